@@ -1,0 +1,74 @@
+//! `jamflow init --n N --phi PHI --seed S -o FILE.data`: a seeded bidisperse
+//! configuration, quenched with FIRE to `E = 0` (below jamming) or force balance
+//! (above), written atomically as a LAMMPS data file. Nothing is written unless
+//! every step succeeded.
+
+use crate::error::Error;
+use crate::io::data::write_data;
+use crate::minimize::Fire;
+use crate::quench::quench;
+use crate::system::System;
+use anyhow::Context;
+use std::path::PathBuf;
+
+/// Arguments of `jamflow init`.
+#[derive(Debug, clap::Args)]
+pub struct InitArgs {
+    /// Number of disks (even: N/2 of diameter 1, N/2 of diameter 1.4).
+    #[arg(long)]
+    pub n: usize,
+    /// Packing fraction φ = Σπr²/L², in (0, 1).
+    #[arg(long)]
+    pub phi: f64,
+    /// Seed of the ChaCha8 generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Quench force tolerance on max_i |F_i| (the quench also stops at E = 0 exactly).
+    #[arg(long, default_value_t = 1e-12)]
+    pub ftol: f64,
+    /// Apply this affine shear strain after the quench (not re-quenched).
+    #[arg(long, default_value_t = 0.0)]
+    pub strain: f64,
+    /// Output LAMMPS data file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Runs `jamflow init`.
+pub fn run(a: &InitArgs) -> anyhow::Result<()> {
+    if !a.strain.is_finite() {
+        return Err(Error::param("--strain", a.strain, "must be finite").into());
+    }
+    let mut sys = System::bidisperse(a.n, a.phi, a.seed)?;
+    let fire = Fire {
+        ftol: a.ftol,
+        ..Fire::default()
+    };
+    let out = quench(&mut sys, &fire)
+        .with_context(|| format!("quenching N = {} at φ = {}", a.n, a.phi))?;
+    if a.strain != 0.0 {
+        sys.shear_affinely(a.strain);
+    }
+    let title = format!(
+        "LAMMPS data file (jamflow {}: init --n {} --phi {} --seed {}; quench {:?} after {} FIRE steps, E = {:e})",
+        env!("CARGO_PKG_VERSION"),
+        a.n,
+        a.phi,
+        a.seed,
+        out.stop,
+        out.iterations,
+        out.energy
+    );
+    write_data(&a.output, &sys, &title)?;
+    eprintln!(
+        "jamflow init: wrote {} (N = {}, φ = {}, L = {}, quench {:?}, {} iterations, E = {:e})",
+        a.output.display(),
+        a.n,
+        sys.packing_fraction(),
+        sys.cell.side(),
+        out.stop,
+        out.iterations,
+        out.energy
+    );
+    Ok(())
+}

@@ -1,0 +1,34 @@
+//! The `jamflow` command line: one subcommand per file. Every subcommand returns
+//! an error (printed by `main` with its chain, exit status 1) instead of
+//! panicking; clap rejects unknown flags with exit status 2.
+
+use clap::{Parser, Subcommand};
+
+pub mod forces;
+pub mod init;
+
+/// jamflow: sheared soft disks close to jamming (Andreotti, Barrat, Heussinger 2012).
+#[derive(Debug, Parser)]
+#[command(name = "jamflow", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate a quenched bidisperse configuration and write it as a LAMMPS data file.
+    Init(init::InitArgs),
+    /// Energy, forces, virial stress and contacts of a configuration.
+    Forces(forces::ForcesArgs),
+}
+
+/// Parses the command line and runs the subcommand.
+pub fn run() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match &cli.command {
+        Command::Init(a) => init::run(a),
+        Command::Forces(a) => forces::run(a),
+    }
+}

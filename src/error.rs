@@ -1,0 +1,76 @@
+//! Error type of the library: every failure names *what* went wrong, *where*
+//! (file and line, or parameter) and *why*. No function of the library panics on
+//! bad input; it returns one of these.
+
+use std::path::PathBuf;
+
+/// All recoverable errors of jamflow.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A parameter given by the caller is out of its domain.
+    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    InvalidParameter {
+        name: &'static str,
+        value: String,
+        reason: String,
+    },
+    /// A file could not be parsed.
+    #[error("{}:{line}: field `{field}`: {reason}", file.display())]
+    Parse {
+        file: PathBuf,
+        line: usize,
+        field: String,
+        reason: String,
+    },
+    /// The simulation box is too small for the requested neighbour method.
+    #[error("box too small for the {method} neighbour method: {reason}")]
+    BoxTooSmall {
+        method: &'static str,
+        reason: String,
+    },
+    /// A run produced a non-physical state (NaN, runaway energy, ...).
+    #[error("run failed: {0}")]
+    Blowup(String),
+    /// Operating-system I/O failure on a named path.
+    #[error("{}: {cause}", path.display())]
+    // `cause` is shown in the message and deliberately not a chained `source`.
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
+}
+
+/// Result alias used throughout the crate.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn param(
+        name: &'static str,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        Error::InvalidParameter {
+            name,
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Shorthand for an I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            cause,
+        }
+    }
+}
+
+/// Checks that `x` is finite, naming the parameter otherwise.
+pub fn finite(name: &'static str, x: f64) -> Result<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(Error::param(name, x, "must be a finite number"))
+    }
+}

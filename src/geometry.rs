@@ -1,0 +1,308 @@
+//! The sheared periodic box (Lees–Edwards), and the only place that knows about
+//! images, the tilt and its flip.
+//!
+//! Contract:
+//! - The box is a square of side `L` with lattice vectors `a = (L, 0)` and
+//!   `b = (t, L)`. The accumulated strain `γ` is stored and unbounded; the tilt is
+//!   *derived* from it, `t = L·fold(γ)` with `fold(γ) = γ − ⌊γ + ½⌋ ∈ [−½, ½)`.
+//!   Folding (the LAMMPS "flip": `t → t ∓ L`) changes no physics, and this module is
+//!   the one place where it happens ([`fold_strain`]). At exactly `γ = ±½` the tilt
+//!   is `−L/2`.
+//! - Particles live in the rectangle `[0, L)²`. Because that domain does not depend
+//!   on the tilt, a flip moves no particle. Wrapping across `y` follows LAMMPS's
+//!   `remap v` rule: crossing `y = L` gives `y −= L, x −= t, v_x −= γ̇L` (and the
+//!   reverse at `y = 0`), so the peculiar velocity `c = v − γ̇ y x̂` is continuous.
+//! - [`ShearBox::separation`] returns the minimum-image separation together with
+//!   the image index `n_y` it used; [`ShearBox::relative_velocity`] turns `n_y` into
+//!   the matching Lees–Edwards velocity shift. Nothing else in the crate computes
+//!   images. The minimum image is exact for separations shorter than `L/2`
+//!   (the reduced basis has shortest vector `L`, so at most one image lies closer).
+//! - Streaming flow `u(r) = γ̇ (y − y_lo) x̂` with `y_lo = 0`.
+
+use crate::error::{finite, Error, Result};
+use nalgebra::Vector2;
+
+/// A 2D vector of `f64` (positions, velocities, forces).
+pub type Vec2 = Vector2<f64>;
+
+/// Folds an accumulated strain into `[−½, ½)`: `fold(γ) = γ − ⌊γ + ½⌋`.
+///
+/// This is the tilt flip, done once for the whole crate. The subtraction of the
+/// integer `⌊γ + ½⌋` is exact in floating point.
+#[inline]
+pub fn fold_strain(strain: f64) -> f64 {
+    let f = strain - (strain + 0.5).floor();
+    // `strain + 0.5` may round up to the next integer for strain just below k − ½;
+    // then f lands just below −½ by rounding; keep the contract f ∈ [−½, ½).
+    if f < -0.5 {
+        f + 1.0
+    } else if f >= 0.5 {
+        f - 1.0
+    } else {
+        f
+    }
+}
+
+/// Number of flips a strain has undergone, `⌊γ + ½⌋` (changes exactly when the
+/// folded tilt jumps by `L`).
+#[inline]
+pub fn flip_count(strain: f64) -> i64 {
+    (strain - fold_strain(strain)).round() as i64
+}
+
+/// Wraps one coordinate into `[0, L)`, returning the number of periods removed.
+///
+/// A value that would round to exactly `L` (a tiny negative input) is snapped to
+/// `0` *without* counting a crossing: a move of less than one ulp of `L`.
+#[inline]
+fn wrap_coordinate(y: f64, l: f64) -> (i64, f64) {
+    let n = (y / l).floor();
+    let mut w = y - n * l;
+    let mut n = n as i64;
+    if w < 0.0 {
+        w += l;
+        n -= 1;
+        if w >= l {
+            w = 0.0;
+            n += 1;
+        }
+    } else if w >= l {
+        w -= l;
+        n += 1;
+    }
+    (n, w)
+}
+
+/// The Lees–Edwards box: side `L` and accumulated strain `γ`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ShearBox {
+    side: f64,
+    strain: f64,
+}
+
+impl ShearBox {
+    /// A box of side `side > 0` at accumulated strain `strain` (both finite).
+    pub fn new(side: f64, strain: f64) -> Result<Self> {
+        finite("box side", side)?;
+        finite("strain", strain)?;
+        if side <= 0.0 {
+            return Err(Error::param("box side", side, "must be positive"));
+        }
+        Ok(Self { side, strain })
+    }
+
+    /// Side `L`.
+    #[inline]
+    pub fn side(&self) -> f64 {
+        self.side
+    }
+
+    /// Area `A = L²`.
+    #[inline]
+    pub fn area(&self) -> f64 {
+        self.side * self.side
+    }
+
+    /// Accumulated (unfolded) strain `γ`.
+    #[inline]
+    pub fn strain(&self) -> f64 {
+        self.strain
+    }
+
+    /// Folded tilt `t = L·fold(γ) ∈ [−L/2, L/2)`.
+    #[inline]
+    pub fn tilt(&self) -> f64 {
+        self.side * fold_strain(self.strain)
+    }
+
+    /// Number of flips so far (see [`flip_count`]).
+    #[inline]
+    pub fn flips(&self) -> i64 {
+        flip_count(self.strain)
+    }
+
+    /// Adds `dgamma` to the accumulated strain (the box only; particles are moved
+    /// by the caller, see [`ShearBox::affine_shift`]).
+    pub fn shear_by(&mut self, dgamma: f64) {
+        self.strain += dgamma;
+    }
+
+    /// Sets the accumulated strain.
+    pub fn set_strain(&mut self, strain: f64) {
+        self.strain = strain;
+    }
+
+    /// Lattice vectors `a = (L, 0)`, `b = (t, L)` with the folded tilt.
+    pub fn lattice(&self) -> (Vec2, Vec2) {
+        (Vec2::new(self.side, 0.0), Vec2::new(self.tilt(), self.side))
+    }
+
+    /// Affine displacement of a point at height `y` under a strain increment:
+    /// `δx = δγ (y − y_lo)`, `y_lo = 0`.
+    #[inline]
+    pub fn affine_shift(dgamma: f64, y: f64) -> f64 {
+        dgamma * y
+    }
+
+    /// Streaming velocity `u(r) = γ̇ (y − y_lo) x̂` at height `y`.
+    #[inline]
+    pub fn streaming(rate: f64, y: f64) -> Vec2 {
+        Vec2::new(rate * y, 0.0)
+    }
+
+    /// Minimum-image separation of `d = r_i − r_j`: returns the reduced vector and
+    /// the number `n_y` of `b` vectors subtracted (`d' = d − n_y b − n_x a`).
+    ///
+    /// `n_y = round(d_y/L)`, then `n_x = round((d_x − n_y t)/L)`. Exact (the
+    /// shortest image) whenever the shortest image is shorter than `L/2`.
+    #[inline]
+    pub fn reduce(&self, d: Vec2, tilt: f64) -> (Vec2, f64) {
+        let l = self.side;
+        let ny = (d.y / l).round();
+        let dy = d.y - ny * l;
+        let dx = d.x - ny * tilt;
+        let dx = dx - (dx / l).round() * l;
+        (Vec2::new(dx, dy), ny)
+    }
+
+    /// Minimum-image separation `r_i − r_j` and the image index `n_y` used.
+    #[inline]
+    pub fn separation(&self, ri: Vec2, rj: Vec2) -> (Vec2, f64) {
+        self.reduce(ri - rj, self.tilt())
+    }
+
+    /// Minimum-image separation `d = r_i − r_j`.
+    #[inline]
+    pub fn minimum_image(&self, d: Vec2) -> Vec2 {
+        self.reduce(d, self.tilt()).0
+    }
+
+    /// Lab-frame relative velocity of `i` and the image of `j` selected by
+    /// [`ShearBox::separation`]: `v_ij = v_i − v_j − n_y γ̇ L x̂`, which equals
+    /// `c_i − c_j + γ̇ y_ij x̂` in peculiar velocities.
+    #[inline]
+    pub fn relative_velocity(&self, vi: Vec2, vj: Vec2, ny: f64, rate: f64) -> Vec2 {
+        Vec2::new(vi.x - vj.x - ny * rate * self.side, vi.y - vj.y)
+    }
+
+    /// Separation and matching relative velocity in one call (HOOMD-style), so no
+    /// caller can forget the Lees–Edwards velocity shift.
+    #[inline]
+    pub fn separation_and_velocity(
+        &self,
+        ri: Vec2,
+        rj: Vec2,
+        vi: Vec2,
+        vj: Vec2,
+        rate: f64,
+    ) -> (Vec2, Vec2) {
+        let (d, ny) = self.separation(ri, rj);
+        (d, self.relative_velocity(vi, vj, ny, rate))
+    }
+
+    /// Wraps a position into `[0, L)²` with the `remap v` velocity rule at shear
+    /// rate `rate`: each crossing of `y = L` gives `y −= L, x −= t, v_x −= γ̇L`.
+    /// Returns the number of `y` periods removed.
+    #[inline]
+    pub fn wrap(&self, r: &mut Vec2, v: &mut Vec2, rate: f64) -> i64 {
+        let (ny, y) = wrap_coordinate(r.y, self.side);
+        let x = r.x - ny as f64 * self.tilt();
+        let (_, x) = wrap_coordinate(x, self.side);
+        r.x = x;
+        r.y = y;
+        if ny != 0 {
+            v.x -= ny as f64 * rate * self.side;
+        }
+        ny
+    }
+
+    /// Wraps a position (no velocity) into `[0, L)²`.
+    #[inline]
+    pub fn wrap_position(&self, r: &mut Vec2) -> i64 {
+        let mut v = Vec2::zeros();
+        self.wrap(r, &mut v, 0.0)
+    }
+
+    /// Fractional coordinates `s` with `r = s_x a + s_y b` (folded tilt), not wrapped.
+    #[inline]
+    pub fn to_fractional(&self, r: Vec2) -> Vec2 {
+        let sy = r.y / self.side;
+        Vec2::new((r.x - sy * self.tilt()) / self.side, sy)
+    }
+
+    /// Perpendicular width of the box across the `a` faces, `L/√(1 + (t/L)²)`,
+    /// minimised over all folded tilts: `L/√(5/4)`.
+    pub fn min_perpendicular_width(&self) -> f64 {
+        self.side / 1.25f64.sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fold_is_in_range_and_periodic() {
+        for &g in &[
+            0.0,
+            0.5,
+            -0.5,
+            0.49999999999,
+            1.5,
+            -1.5,
+            7.25,
+            -7.25,
+            1e9 + 0.3,
+            -0.5000001,
+        ] {
+            let f = fold_strain(g);
+            assert!((-0.5..0.5).contains(&f), "fold({g}) = {f}");
+            assert_eq!(fold_strain(g + 1.0), f, "fold({g}+1)");
+            assert_eq!(f + flip_count(g) as f64, g, "γ = fold + flips for {g}");
+        }
+        assert_eq!(fold_strain(0.5), -0.5);
+        assert_eq!(fold_strain(-0.5), -0.5);
+    }
+
+    #[test]
+    fn wrap_keeps_peculiar_velocity_continuous() {
+        let b = ShearBox::new(10.0, 0.3).unwrap();
+        let rate = 0.01;
+        let mut r = Vec2::new(2.0, 10.5);
+        let mut v = Vec2::new(0.2, 0.0);
+        let c_before = v - ShearBox::streaming(rate, r.y);
+        let ny = b.wrap(&mut r, &mut v, rate);
+        assert_eq!(ny, 1);
+        assert!((r.y - 0.5).abs() < 1e-14);
+        assert!((r.x - (2.0 - 3.0)).rem_euclid(10.0) - r.x < 1e-12);
+        let c_after = v - ShearBox::streaming(rate, r.y);
+        assert!((c_after - c_before).norm() < 1e-15);
+    }
+
+    #[test]
+    fn tiny_negative_coordinate_snaps_to_zero_without_crossing() {
+        let b = ShearBox::new(10.0, 0.2).unwrap();
+        let mut r = Vec2::new(1.0, -1e-17);
+        let mut v = Vec2::new(0.0, 0.0);
+        let ny = b.wrap(&mut r, &mut v, 1.0);
+        assert_eq!(ny, 0);
+        assert_eq!(r, Vec2::new(1.0, 0.0));
+        assert_eq!(v.x, 0.0);
+    }
+
+    #[test]
+    fn minimum_image_across_tilted_boundary() {
+        let b = ShearBox::new(10.0, 0.25).unwrap(); // t = 2.5
+        let (d, ny) = b.separation(Vec2::new(1.0, 9.5), Vec2::new(3.0, 0.5));
+        // image of j at (3 + 2.5, 10.5): d = (1 − 5.5, −1)
+        assert_eq!(ny, 1.0); // d − b
+        assert!((d - Vec2::new(-4.5, -1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn rejects_bad_box() {
+        assert!(ShearBox::new(0.0, 0.0).is_err());
+        assert!(ShearBox::new(f64::NAN, 0.0).is_err());
+        assert!(ShearBox::new(1.0, f64::INFINITY).is_err());
+    }
+}

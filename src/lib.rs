@@ -1,0 +1,21 @@
+//! jamflow: a verification-first reference implementation of sheared soft disks
+//! close to jamming (Andreotti, Barrat, Heussinger, PRL 2012).
+//!
+//! Layers, each one idea: [`geometry`] (the Lees–Edwards box: images, tilt, flip),
+//! [`system`] (particles, generator), [`potential`] (exact harmonic pair sum),
+//! [`neighbors`] (cell and Verlet lists), [`minimize`] (FIRE),
+//! [`quench`], [`io`] (LAMMPS data/dump, extended XYZ, atomic writes).
+
+pub mod cli;
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod minimize;
+pub mod neighbors;
+pub mod potential;
+pub mod quench;
+pub mod system;
+
+pub use error::{Error, Result};
+pub use geometry::{ShearBox, Vec2};
+pub use system::System;

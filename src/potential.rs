@@ -1,0 +1,279 @@
+//! Exact harmonic soft disks and the pair sum: energy, forces, virial, contacts.
+//!
+//! Contract:
+//! - Pair energy for `r < σ_ij = r_i + r_j`, else 0 (no factor ½):
+//!   `E_ij = ε (1 − r/σ_ij)²`.
+//! - Force on `i` from `j`: `f_ij = (2ε/σ_ij)(1 − r/σ_ij) r̂_ij`,
+//!   `r̂_ij = (r_i − r_j)/r` (through the minimum image).
+//! - Coincident centres (`r = 0`, only possible for `i ≠ j`): the direction is
+//!   defined as `r̂_ij = +x̂` for `i < j` (so `i` is pushed to `+x`, `j` to `−x`), the
+//!   magnitude is the exact limit `2ε/σ_ij`, the energy is `ε`. Deterministic, never
+//!   NaN. LAMMPS gives NaN there; no golden case contains coincident centres.
+//! - Virial `W_ab = Σ_pairs r_ij,a f_ij,b`; the virial pressure is `P = W/A`
+//!   (LAMMPS convention, compression positive), shear stress `σ = −P_xy`.
+//! - A particle overlapping its own periodic image (tiny boxes only) contributes
+//!   energy and virial once per image pair `±n`, and no net force.
+//! - One pass over the pairs computes everything; the result does not depend on
+//!   anything but the pair order (which the neighbour lists fix deterministically).
+
+use crate::geometry::Vec2;
+use crate::system::System;
+use nalgebra::Matrix2;
+
+/// The harmonic disk potential `E = ε(1 − r/σ)²` for `r < σ`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Harmonic {
+    /// Energy scale ε (1 in the model's units).
+    pub epsilon: f64,
+}
+
+impl Default for Harmonic {
+    fn default() -> Self {
+        Self { epsilon: 1.0 }
+    }
+}
+
+/// One overlapping pair's contribution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairTerm {
+    /// `ε(1 − r/σ)²`.
+    pub energy: f64,
+    /// Force on `i` (the first particle of the pair).
+    pub force: Vec2,
+}
+
+impl Harmonic {
+    /// Energy at distance `r` for contact distance `sigma`: `ε(1 − r/σ)²` if `r < σ`.
+    #[inline]
+    pub fn energy(&self, r: f64, sigma: f64) -> f64 {
+        if r < sigma {
+            let x = 1.0 - r / sigma;
+            self.epsilon * x * x
+        } else {
+            0.0
+        }
+    }
+
+    /// Energy and force on `i` for separation `d = r_i − r_j`, or `None` when
+    /// `|d| ≥ σ`. `f = (2ε/σ)(1 − r/σ) d/r`; at `d = 0` the direction is `+x̂`.
+    #[inline]
+    pub fn pair(&self, d: Vec2, sigma: f64) -> Option<PairTerm> {
+        let r2 = d.norm_squared();
+        if r2 >= sigma * sigma {
+            return None;
+        }
+        let r = r2.sqrt();
+        let x = 1.0 - r / sigma;
+        let magnitude = 2.0 * self.epsilon / sigma * x;
+        let force = if r > 0.0 {
+            d * (magnitude / r)
+        } else {
+            Vec2::new(magnitude, 0.0)
+        };
+        Some(PairTerm {
+            energy: self.epsilon * x * x,
+            force,
+        })
+    }
+}
+
+/// Which pairs (and which images) a pair sum runs over.
+#[derive(Clone, Copy, Debug)]
+pub enum Pairs<'a> {
+    /// Unique pairs `(i, j)`, each through its minimum image (valid when every
+    /// interacting image is shorter than `L/2`, which the lists guarantee).
+    MinImage(&'a [[u32; 2]]),
+    /// Every pair `i ≤ j` through every periodic image (brute force, exact in any
+    /// box; self-images included).
+    AllImages,
+}
+
+/// Result of one pair sum.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Total potential energy `Σ_pairs E_ij`.
+    pub energy: f64,
+    /// Force on each particle.
+    pub forces: Vec<Vec2>,
+    /// Virial `W_ab = Σ_pairs r_ij,a f_ij,b` (not divided by the area).
+    pub virial: Matrix2<f64>,
+    /// Number of overlapping (pair, image) combinations.
+    pub contacts: usize,
+    /// Overlapping pairs `(i, j, r_ij)` if requested, in evaluation order.
+    pub contact_list: Option<Vec<Contact>>,
+    /// Largest overlap `1 − r/σ` over all contacts (0 if none).
+    pub max_overlap: f64,
+}
+
+/// One overlapping pair (through one image).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// First particle (index, not id).
+    pub i: u32,
+    /// Second particle (`j ≥ i`; `j = i` for a self-image).
+    pub j: u32,
+    /// Separation `r_i − r_j` through the image in contact.
+    pub d: Vec2,
+}
+
+impl Evaluation {
+    /// Virial pressure tensor `P = W/A` (LAMMPS convention).
+    pub fn pressure(&self, area: f64) -> Matrix2<f64> {
+        self.virial / area
+    }
+
+    /// Elastic shear stress `σ_el = −P_xy = −W_xy/A`.
+    pub fn shear_stress(&self, area: f64) -> f64 {
+        -self.virial[(0, 1)] / area
+    }
+
+    /// Coordination number `Z = 2·contacts/N`.
+    pub fn coordination(&self, n: usize) -> f64 {
+        2.0 * self.contacts as f64 / n as f64
+    }
+}
+
+/// Accumulates one pair term into the running sums.
+#[inline]
+fn accumulate(ev: &mut Evaluation, i: usize, j: usize, d: Vec2, sigma: f64, term: PairTerm) {
+    ev.energy += term.energy;
+    let f = term.force;
+    if i != j {
+        ev.forces[i] += f;
+        ev.forces[j] -= f;
+    }
+    ev.virial[(0, 0)] += d.x * f.x;
+    ev.virial[(0, 1)] += d.x * f.y;
+    ev.virial[(1, 0)] += d.y * f.x;
+    ev.virial[(1, 1)] += d.y * f.y;
+    ev.contacts += 1;
+    let overlap = 1.0 - d.norm() / sigma;
+    if overlap > ev.max_overlap {
+        ev.max_overlap = overlap;
+    }
+    if let Some(list) = ev.contact_list.as_mut() {
+        list.push(Contact {
+            i: i as u32,
+            j: j as u32,
+            d,
+        });
+    }
+}
+
+/// Calls `visit(i, j, d)` for every image of every pair `i ≤ j` with
+/// `|d| < σ_ij + extra`, where `d = r_i − r_j − n_a a − n_b b` (self-images:
+/// one of each `±n`). This is the brute-force oracle over all images.
+pub fn for_each_image_pair(sys: &System, extra: f64, mut visit: impl FnMut(usize, usize, Vec2)) {
+    let cell = &sys.cell;
+    let l = cell.side();
+    let (a, b) = cell.lattice();
+    let rmax = sys.max_radius();
+    let reach = 2.0 * rmax + extra;
+    // After reduction |d_y| ≤ L/2 and |d_x| ≤ L/2; images within `reach` have
+    // |n_b| ≤ kb and |n_a| ≤ ka.
+    let kb = ((reach + 0.5 * l) / l).ceil() as i64 + 1;
+    let ka = ((reach + 0.5 * l + kb as f64 * 0.5 * l) / l).ceil() as i64 + 1;
+    let n = sys.len();
+    for i in 0..n {
+        for j in i..n {
+            let cut = sys.radius[i] + sys.radius[j] + extra;
+            let cut2 = cut * cut;
+            let d0 = cell.minimum_image(sys.pos[i] - sys.pos[j]);
+            for nb in -kb..=kb {
+                for na in -ka..=ka {
+                    if i == j && (nb < 0 || (nb == 0 && na <= 0)) {
+                        continue; // self: skip n = 0 and one of each ±n
+                    }
+                    let d = d0 - a * na as f64 - b * nb as f64;
+                    if d.norm_squared() < cut2 {
+                        visit(i, j, d);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Energy, forces, virial and contacts of `sys` over `pairs`, in one pass.
+pub fn evaluate(sys: &System, pairs: Pairs<'_>, pot: Harmonic, contact_list: bool) -> Evaluation {
+    let n = sys.len();
+    let mut ev = Evaluation {
+        energy: 0.0,
+        forces: vec![Vec2::zeros(); n],
+        virial: Matrix2::zeros(),
+        contacts: 0,
+        contact_list: contact_list.then(Vec::new),
+        max_overlap: 0.0,
+    };
+    match pairs {
+        Pairs::MinImage(list) => {
+            let cell = sys.cell;
+            let tilt = cell.tilt();
+            for &[i, j] in list {
+                let (i, j) = (i as usize, j as usize);
+                let (d, _) = cell.reduce(sys.pos[i] - sys.pos[j], tilt);
+                let sigma = sys.radius[i] + sys.radius[j];
+                if let Some(term) = pot.pair(d, sigma) {
+                    accumulate(&mut ev, i, j, d, sigma, term);
+                }
+            }
+        }
+        Pairs::AllImages => {
+            for_each_image_pair(sys, 0.0, |i, j, d| {
+                let sigma = sys.radius[i] + sys.radius[j];
+                if let Some(term) = pot.pair(d, sigma) {
+                    accumulate(&mut ev, i, j, d, sigma, term);
+                }
+            });
+        }
+    }
+    ev
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::ShearBox;
+
+    #[test]
+    fn kernel_matches_formula_and_fd() {
+        let p = Harmonic::default();
+        let sigma = 1.2;
+        let d = Vec2::new(0.7, 0.4);
+        let t = p.pair(d, sigma).unwrap();
+        let r = d.norm();
+        assert!((t.energy - (1.0 - r / sigma).powi(2)).abs() < 1e-15);
+        let h = 1e-6;
+        let fx = -(p.energy((d + Vec2::new(h, 0.0)).norm(), sigma)
+            - p.energy((d - Vec2::new(h, 0.0)).norm(), sigma))
+            / (2.0 * h);
+        assert!((fx - t.force.x).abs() < 1e-9);
+        assert!(p.pair(Vec2::new(1.2, 0.0), sigma).is_none());
+    }
+
+    #[test]
+    fn coincident_centres_are_finite_and_deterministic() {
+        let p = Harmonic::default();
+        let t = p.pair(Vec2::zeros(), 1.0).unwrap();
+        assert_eq!(t.energy, 1.0);
+        assert_eq!(t.force, Vec2::new(2.0, 0.0));
+    }
+
+    #[test]
+    fn two_disks_one_contact() {
+        let cell = ShearBox::new(10.0, 0.0).unwrap();
+        let sys = System::new(
+            cell,
+            vec![Vec2::new(1.0, 1.0), Vec2::new(1.9, 1.0)],
+            vec![Vec2::zeros(); 2],
+            vec![0.5, 0.5],
+            vec![1, 1],
+        )
+        .unwrap();
+        let ev = evaluate(&sys, Pairs::AllImages, Harmonic::default(), true);
+        assert_eq!(ev.contacts, 1);
+        assert!((ev.energy - 0.01).abs() < 1e-15);
+        assert!((ev.forces[0].x + 0.2).abs() < 1e-14);
+        assert!((ev.forces[1].x - 0.2).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,212 @@
+//! Particles in a sheared box, and the seeded bidisperse generator.
+//!
+//! Contract:
+//! - A [`System`] holds the box, positions (wrapped into `[0, L)²`), lab-frame
+//!   velocities, radii and LAMMPS atom types; particle `i` has LAMMPS id `i + 1`.
+//!   Mass is 1 for every particle (the model's unit).
+//! - [`System::bidisperse`] draws a configuration from a seed with
+//!   `ChaCha8Rng::seed_from_u64`: N/2 disks of diameter 1.0 (type 1, ids 1…N/2) and
+//!   N/2 of diameter 1.4 (type 2), uniform positions, `L = √(Σπr²/φ)`. It uses only
+//!   IEEE-exact operations (`+ − × ÷ √`), so the same seed gives a bitwise-identical
+//!   configuration on every machine.
+//! - Construction validates everything: finite values, positive radii, even N > 0,
+//!   `0 < φ < 1`.
+
+use crate::error::{finite, Error, Result};
+use crate::geometry::{ShearBox, Vec2};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Radius of the small disks (diameter 1, the unit of length).
+pub const SMALL_RADIUS: f64 = 0.5;
+/// Radius of the large disks (diameter 1.4).
+pub const LARGE_RADIUS: f64 = 0.7;
+
+/// Particles in a Lees–Edwards box.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct System {
+    /// The sheared periodic box.
+    pub cell: ShearBox,
+    /// Positions, wrapped into `[0, L)²`.
+    pub pos: Vec<Vec2>,
+    /// Lab-frame velocities (LAMMPS `remap v` convention).
+    pub vel: Vec<Vec2>,
+    /// Radii (> 0).
+    pub radius: Vec<f64>,
+    /// LAMMPS atom types (1 = small, 2 = large for generated systems).
+    pub kind: Vec<u32>,
+}
+
+impl System {
+    /// Builds and validates a system; positions are wrapped into the box.
+    pub fn new(
+        cell: ShearBox,
+        pos: Vec<Vec2>,
+        vel: Vec<Vec2>,
+        radius: Vec<f64>,
+        kind: Vec<u32>,
+    ) -> Result<Self> {
+        let n = pos.len();
+        if n == 0 {
+            return Err(Error::param("N", 0, "a system needs at least one particle"));
+        }
+        for (name, len) in [
+            ("velocities", vel.len()),
+            ("radii", radius.len()),
+            ("types", kind.len()),
+        ] {
+            if len != n {
+                return Err(Error::param(
+                    name,
+                    len,
+                    format!("length must equal the number of positions ({n})"),
+                ));
+            }
+        }
+        for i in 0..n {
+            for (name, x) in [
+                ("position x", pos[i].x),
+                ("position y", pos[i].y),
+                ("velocity x", vel[i].x),
+                ("velocity y", vel[i].y),
+                ("radius", radius[i]),
+            ] {
+                if !x.is_finite() {
+                    return Err(Error::param(
+                        name,
+                        x,
+                        format!("of particle id {} must be finite", i + 1),
+                    ));
+                }
+            }
+            if radius[i] <= 0.0 {
+                return Err(Error::param(
+                    "radius",
+                    radius[i],
+                    format!("of particle id {} must be positive", i + 1),
+                ));
+            }
+        }
+        let mut sys = Self {
+            cell,
+            pos,
+            vel,
+            radius,
+            kind,
+        };
+        sys.wrap_all(0.0);
+        Ok(sys)
+    }
+
+    /// A random bidisperse system of `n` disks at packing fraction `phi`, zero
+    /// velocities, strain 0. Not quenched: see [`crate::quench`].
+    pub fn bidisperse(n: usize, phi: f64, seed: u64) -> Result<Self> {
+        if n == 0 || n % 2 != 0 {
+            return Err(Error::param(
+                "N",
+                n,
+                "must be even and positive (N/2 small, N/2 large disks)",
+            ));
+        }
+        finite("phi", phi)?;
+        if !(phi > 0.0 && phi < 1.0) {
+            return Err(Error::param("phi", phi, "must lie in (0, 1)"));
+        }
+        let half = n / 2;
+        let mut radius = vec![SMALL_RADIUS; half];
+        radius.extend(std::iter::repeat_n(LARGE_RADIUS, half));
+        let kind: Vec<u32> = (0..n).map(|i| if i < half { 1 } else { 2 }).collect();
+        let side = side_for_packing_fraction(&radius, phi);
+        let cell = ShearBox::new(side, 0.0)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pos = (0..n)
+            .map(|_| {
+                let x: f64 = rng.random();
+                let y: f64 = rng.random();
+                Vec2::new(x * side, y * side)
+            })
+            .collect();
+        Self::new(cell, pos, vec![Vec2::zeros(); n], radius, kind)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when there are no particles (never, for a validated system).
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Packing fraction `φ = Σ π r_i² / L²`.
+    pub fn packing_fraction(&self) -> f64 {
+        disk_area(&self.radius) / self.cell.area()
+    }
+
+    /// Largest radius.
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Wraps every particle into the box with the `remap v` rule at `rate`.
+    pub fn wrap_all(&mut self, rate: f64) {
+        for (r, v) in self.pos.iter_mut().zip(self.vel.iter_mut()) {
+            self.cell.wrap(r, v, rate);
+        }
+    }
+
+    /// Applies an affine shear `δγ`: `x_i += δγ y_i` and the box strain `+= δγ`,
+    /// then wraps (the `change_box … remap` of LAMMPS).
+    pub fn shear_affinely(&mut self, dgamma: f64) {
+        for r in &mut self.pos {
+            r.x += ShearBox::affine_shift(dgamma, r.y);
+        }
+        self.cell.shear_by(dgamma);
+        self.wrap_all(0.0);
+    }
+}
+
+/// Total disk area `Σ π r_i²`.
+pub fn disk_area(radius: &[f64]) -> f64 {
+    radius.iter().map(|r| std::f64::consts::PI * r * r).sum()
+}
+
+/// Box side for packing fraction `φ`: `L = √(Σ π r_i² / φ)`.
+pub fn side_for_packing_fraction(radius: &[f64], phi: f64) -> f64 {
+    (disk_area(radius) / phi).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generator_is_deterministic_and_has_requested_phi() {
+        let a = System::bidisperse(64, 0.836, 7).unwrap();
+        let b = System::bidisperse(64, 0.836, 7).unwrap();
+        let c = System::bidisperse(64, 0.836, 8).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a.pos, c.pos);
+        assert!((a.packing_fraction() - 0.836).abs() < 1e-14);
+        assert_eq!(a.kind.iter().filter(|&&k| k == 2).count(), 32);
+    }
+
+    #[test]
+    fn generator_rejects_bad_parameters() {
+        assert!(System::bidisperse(3, 0.8, 1).is_err());
+        assert!(System::bidisperse(0, 0.8, 1).is_err());
+        assert!(System::bidisperse(4, 0.0, 1).is_err());
+        assert!(System::bidisperse(4, 1.2, 1).is_err());
+        assert!(System::bidisperse(4, f64::NAN, 1).is_err());
+    }
+
+    #[test]
+    fn new_rejects_negative_radius_and_nan() {
+        let cell = ShearBox::new(5.0, 0.0).unwrap();
+        let p = vec![Vec2::new(1.0, 1.0)];
+        let v = vec![Vec2::zeros()];
+        assert!(System::new(cell, p.clone(), v.clone(), vec![-0.5], vec![1]).is_err());
+        assert!(System::new(cell, vec![Vec2::new(f64::NAN, 0.0)], v, vec![0.5], vec![1]).is_err());
+    }
+}
