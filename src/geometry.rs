@@ -50,6 +50,20 @@ pub fn flip_count(strain: f64) -> i64 {
     (strain - fold_strain(strain)).round() as i64
 }
 
+/// Rounds to the nearest integer, ties to even, without a libm call:
+/// `(x + 1.5·2⁵²) − 1.5·2⁵²` is exact IEEE arithmetic for `|x| < 2⁵¹` (the hot
+/// path of every minimum image); larger values fall back to `f64::round_ties_even`.
+#[inline(always)]
+pub fn round_nearest(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    if x.abs() < 2_251_799_813_685_248.0 {
+        // 2^51
+        (x + MAGIC) - MAGIC
+    } else {
+        x.round_ties_even()
+    }
+}
+
 /// Wraps one coordinate into `[0, L)`, returning the number of periods removed.
 ///
 /// A value that would round to exactly `L` (a tiny negative input) is snapped to
@@ -153,15 +167,16 @@ impl ShearBox {
     /// Minimum-image separation of `d = r_i − r_j`: returns the reduced vector and
     /// the number `n_y` of `b` vectors subtracted (`d' = d − n_y b − n_x a`).
     ///
-    /// `n_y = round(d_y/L)`, then `n_x = round((d_x − n_y t)/L)`. Exact (the
-    /// shortest image) whenever the shortest image is shorter than `L/2`.
+    /// `n_y = round(d_y/L)`, then `n_x = round((d_x − n_y t)/L)` (round half to
+    /// even, [`round_nearest`]). Exact (the shortest image) whenever the shortest
+    /// image is shorter than `L/2`; at an exact tie either image is equally short.
     #[inline]
     pub fn reduce(&self, d: Vec2, tilt: f64) -> (Vec2, f64) {
         let l = self.side;
-        let ny = (d.y / l).round();
+        let ny = round_nearest(d.y / l);
         let dy = d.y - ny * l;
         let dx = d.x - ny * tilt;
-        let dx = dx - (dx / l).round() * l;
+        let dx = dx - round_nearest(dx / l) * l;
         (Vec2::new(dx, dy), ny)
     }
 
@@ -262,6 +277,28 @@ mod tests {
         }
         assert_eq!(fold_strain(0.5), -0.5);
         assert_eq!(fold_strain(-0.5), -0.5);
+    }
+
+    #[test]
+    fn round_nearest_matches_ties_even() {
+        for &x in &[
+            0.0,
+            0.4,
+            0.5,
+            1.5,
+            2.5,
+            -0.5,
+            -1.5,
+            -0.49999999999999994,
+            3.7,
+            -3.7,
+            1e15 + 0.5,
+            4e15 + 1.0,
+            1e300,
+            -0.0,
+        ] {
+            assert_eq!(round_nearest(x), x.round_ties_even(), "{x}");
+        }
     }
 
     #[test]

@@ -40,6 +40,8 @@ pub struct PairTerm {
     pub energy: f64,
     /// Force on `i` (the first particle of the pair).
     pub force: Vec2,
+    /// Overlap `1 − r/σ` (> 0).
+    pub overlap: f64,
 }
 
 impl Harmonic {
@@ -73,6 +75,7 @@ impl Harmonic {
         Some(PairTerm {
             energy: self.epsilon * x * x,
             force,
+            overlap: x,
         })
     }
 }
@@ -135,7 +138,7 @@ impl Evaluation {
 
 /// Accumulates one pair term into the running sums.
 #[inline]
-fn accumulate(ev: &mut Evaluation, i: usize, j: usize, d: Vec2, sigma: f64, term: PairTerm) {
+fn accumulate(ev: &mut Evaluation, i: usize, j: usize, d: Vec2, term: PairTerm) {
     ev.energy += term.energy;
     let f = term.force;
     if i != j {
@@ -147,9 +150,8 @@ fn accumulate(ev: &mut Evaluation, i: usize, j: usize, d: Vec2, sigma: f64, term
     ev.virial[(1, 0)] += d.y * f.x;
     ev.virial[(1, 1)] += d.y * f.y;
     ev.contacts += 1;
-    let overlap = 1.0 - d.norm() / sigma;
-    if overlap > ev.max_overlap {
-        ev.max_overlap = overlap;
+    if term.overlap > ev.max_overlap {
+        ev.max_overlap = term.overlap;
     }
     if let Some(list) = ev.contact_list.as_mut() {
         list.push(Contact {
@@ -214,7 +216,7 @@ pub fn evaluate(sys: &System, pairs: Pairs<'_>, pot: Harmonic, contact_list: boo
                 let (d, _) = cell.reduce(sys.pos[i] - sys.pos[j], tilt);
                 let sigma = sys.radius[i] + sys.radius[j];
                 if let Some(term) = pot.pair(d, sigma) {
-                    accumulate(&mut ev, i, j, d, sigma, term);
+                    accumulate(&mut ev, i, j, d, term);
                 }
             }
         }
@@ -222,7 +224,7 @@ pub fn evaluate(sys: &System, pairs: Pairs<'_>, pot: Harmonic, contact_list: boo
             for_each_image_pair(sys, 0.0, |i, j, d| {
                 let sigma = sys.radius[i] + sys.radius[j];
                 if let Some(term) = pot.pair(d, sigma) {
-                    accumulate(&mut ev, i, j, d, sigma, term);
+                    accumulate(&mut ev, i, j, d, term);
                 }
             });
         }

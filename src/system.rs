@@ -149,6 +149,39 @@ impl System {
         self.radius.iter().copied().fold(0.0, f64::max)
     }
 
+    /// The `k × k` periodic replica (`k ≥ 1`): side `kL`, the same strain (tilt
+    /// `k t`), particle `i + N (p + k q)` at `r_i + p a + q b`. An exact copy of the
+    /// same periodic system, used to build large benchmark configurations.
+    /// Velocities are copied unchanged, which is exact for systems at rest.
+    pub fn replicate(&self, k: usize) -> Result<Self> {
+        if k == 0 {
+            return Err(Error::param("replicate", k, "must be ≥ 1"));
+        }
+        let (a, b) = self.cell.lattice();
+        let cell = ShearBox::new(self.cell.side() * k as f64, self.cell.strain())?;
+        let mut out = Self {
+            cell,
+            pos: Vec::with_capacity(self.len() * k * k),
+            vel: Vec::with_capacity(self.len() * k * k),
+            radius: Vec::with_capacity(self.len() * k * k),
+            kind: Vec::with_capacity(self.len() * k * k),
+        };
+        for q in 0..k {
+            for p in 0..k {
+                let shift = a * p as f64 + b * q as f64;
+                for i in 0..self.len() {
+                    out.pos.push(self.pos[i] + shift);
+                    out.vel.push(self.vel[i]); // copied: meant for systems at rest
+
+                    out.radius.push(self.radius[i]);
+                    out.kind.push(self.kind[i]);
+                }
+            }
+        }
+        out.wrap_all(0.0);
+        Ok(out)
+    }
+
     /// Wraps every particle into the box with the `remap v` rule at `rate`.
     pub fn wrap_all(&mut self, rate: f64) {
         for (r, v) in self.pos.iter_mut().zip(self.vel.iter_mut()) {
@@ -190,6 +223,19 @@ mod tests {
         assert_ne!(a.pos, c.pos);
         assert!((a.packing_fraction() - 0.836).abs() < 1e-14);
         assert_eq!(a.kind.iter().filter(|&&k| k == 2).count(), 32);
+    }
+
+    #[test]
+    fn replica_has_same_phi_and_energy_per_particle() {
+        use crate::potential::{evaluate, Harmonic, Pairs};
+        let mut s = System::bidisperse(16, 0.9, 4).unwrap();
+        s.shear_affinely(0.3);
+        let r = s.replicate(3).unwrap();
+        assert_eq!(r.len(), 144);
+        assert!((r.packing_fraction() - s.packing_fraction()).abs() < 1e-14);
+        let e1 = evaluate(&s, Pairs::AllImages, Harmonic::default(), false).energy;
+        let e9 = evaluate(&r, Pairs::AllImages, Harmonic::default(), false).energy;
+        assert!((e9 - 9.0 * e1).abs() < 1e-11 * e9, "{e9} vs 9 × {e1}");
     }
 
     #[test]

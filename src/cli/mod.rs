@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod bench;
 pub mod forces;
 pub mod init;
 
@@ -22,6 +23,8 @@ pub enum Command {
     Init(init::InitArgs),
     /// Energy, forces, virial stress and contacts of a configuration.
     Forces(forces::ForcesArgs),
+    /// Time a neighbour-list build and a force evaluation (single thread).
+    BenchForces(bench::BenchArgs),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -30,5 +33,6 @@ pub fn run() -> anyhow::Result<()> {
     match &cli.command {
         Command::Init(a) => init::run(a),
         Command::Forces(a) => forces::run(a),
+        Command::BenchForces(a) => bench::run(a),
     }
 }
