@@ -51,16 +51,17 @@ pub fn flip_count(strain: f64) -> i64 {
 }
 
 /// Rounds to the nearest integer, ties to even, without a libm call:
-/// `(x + 1.5·2⁵²) − 1.5·2⁵²` is exact IEEE arithmetic for `|x| < 2⁵¹` (the hot
-/// path of every minimum image); larger values fall back to `f64::round_ties_even`.
+/// `(x + m) − m` with `m = ±2⁵²` (the sign of `x`) is exact IEEE arithmetic for
+/// `|x| < 2⁵²`, and every larger float is already an integer. No call in the hot
+/// path of every minimum image (a call there makes the compiler spill registers).
 #[inline(always)]
 pub fn round_nearest(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-    if x.abs() < 2_251_799_813_685_248.0 {
-        // 2^51
-        (x + MAGIC) - MAGIC
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    if x.abs() < TWO52 {
+        let m = TWO52.copysign(x);
+        (x + m) - m
     } else {
-        x.round_ties_even()
+        x
     }
 }
 
@@ -92,6 +93,8 @@ fn wrap_coordinate(y: f64, l: f64) -> (i64, f64) {
 pub struct ShearBox {
     side: f64,
     strain: f64,
+    /// `1/L`, cached so that minimum images multiply instead of divide.
+    inv_side: f64,
 }
 
 impl ShearBox {
@@ -102,7 +105,11 @@ impl ShearBox {
         if side <= 0.0 {
             return Err(Error::param("box side", side, "must be positive"));
         }
-        Ok(Self { side, strain })
+        Ok(Self {
+            side,
+            strain,
+            inv_side: 1.0 / side,
+        })
     }
 
     /// Side `L`.
@@ -168,15 +175,15 @@ impl ShearBox {
     /// the number `n_y` of `b` vectors subtracted (`d' = d − n_y b − n_x a`).
     ///
     /// `n_y = round(d_y/L)`, then `n_x = round((d_x − n_y t)/L)` (round half to
-    /// even, [`round_nearest`]). Exact (the shortest image) whenever the shortest
+    /// even, [`round_nearest`]; `/L` is a multiplication by the cached `1/L`). Exact (the shortest image) whenever the shortest
     /// image is shorter than `L/2`; at an exact tie either image is equally short.
     #[inline]
     pub fn reduce(&self, d: Vec2, tilt: f64) -> (Vec2, f64) {
         let l = self.side;
-        let ny = round_nearest(d.y / l);
+        let ny = round_nearest(d.y * self.inv_side);
         let dy = d.y - ny * l;
         let dx = d.x - ny * tilt;
-        let dx = dx - round_nearest(dx / l) * l;
+        let dx = dx - round_nearest(dx * self.inv_side) * l;
         (Vec2::new(dx, dy), ny)
     }
 
@@ -241,8 +248,8 @@ impl ShearBox {
     /// Fractional coordinates `s` with `r = s_x a + s_y b` (folded tilt), not wrapped.
     #[inline]
     pub fn to_fractional(&self, r: Vec2) -> Vec2 {
-        let sy = r.y / self.side;
-        Vec2::new((r.x - sy * self.tilt()) / self.side, sy)
+        let sy = r.y * self.inv_side;
+        Vec2::new((r.x - sy * self.tilt()) * self.inv_side, sy)
     }
 
     /// Perpendicular width of the box across the `a` faces, `L/√(1 + (t/L)²)`,

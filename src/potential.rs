@@ -61,22 +61,28 @@ impl Harmonic {
     #[inline]
     pub fn pair(&self, d: Vec2, sigma: f64) -> Option<PairTerm> {
         let r2 = d.norm_squared();
-        if r2 >= sigma * sigma {
-            return None;
-        }
+        (r2 < sigma * sigma).then(|| self.pair_inside(d, r2, sigma))
+    }
+
+    /// [`Harmonic::pair`] for a separation already known to overlap
+    /// (`r2 = |d|² < σ²`). One division and one square root.
+    #[inline(always)]
+    pub fn pair_inside(&self, d: Vec2, r2: f64, sigma: f64) -> PairTerm {
         let r = r2.sqrt();
-        let x = 1.0 - r / sigma;
-        let magnitude = 2.0 * self.epsilon / sigma * x;
+        let inv_sigma = 1.0 / sigma;
+        let x = 1.0 - r * inv_sigma;
+        // |f| = 2ε x/σ; f = |f| d/r = (2ε x/σ) d / r.
+        let magnitude = 2.0 * self.epsilon * inv_sigma * x;
         let force = if r > 0.0 {
             d * (magnitude / r)
         } else {
             Vec2::new(magnitude, 0.0)
         };
-        Some(PairTerm {
+        PairTerm {
             energy: self.epsilon * x * x,
             force,
             overlap: x,
-        })
+        }
     }
 }
 
@@ -136,29 +142,66 @@ impl Evaluation {
     }
 }
 
-/// Accumulates one pair term into the running sums.
-#[inline]
-fn accumulate(ev: &mut Evaluation, i: usize, j: usize, d: Vec2, term: PairTerm) {
-    ev.energy += term.energy;
-    let f = term.force;
-    if i != j {
-        ev.forces[i] += f;
-        ev.forces[j] -= f;
+/// Running sums of a pair pass, kept in locals (not behind `&mut Evaluation`) so
+/// the compiler can hold them in registers while the force array is written.
+#[derive(Default)]
+struct Sums {
+    energy: f64,
+    w: [f64; 4],
+    contacts: usize,
+    max_overlap: f64,
+}
+
+impl Sums {
+    /// Adds one overlapping pair (force on `i`, minus on `j`; none for a self-image).
+    #[inline(always)]
+    fn add(&mut self, forces: &mut [Vec2], i: usize, j: usize, d: Vec2, t: PairTerm) {
+        self.energy += t.energy;
+        let f = t.force;
+        if i != j {
+            forces[i] += f;
+            forces[j] -= f;
+        }
+        self.w[0] += d.x * f.x;
+        self.w[1] += d.x * f.y;
+        self.w[2] += d.y * f.x;
+        self.w[3] += d.y * f.y;
+        self.contacts += 1;
+        if t.overlap > self.max_overlap {
+            self.max_overlap = t.overlap;
+        }
     }
-    ev.virial[(0, 0)] += d.x * f.x;
-    ev.virial[(0, 1)] += d.x * f.y;
-    ev.virial[(1, 0)] += d.y * f.x;
-    ev.virial[(1, 1)] += d.y * f.y;
-    ev.contacts += 1;
-    if term.overlap > ev.max_overlap {
-        ev.max_overlap = term.overlap;
-    }
-    if let Some(list) = ev.contact_list.as_mut() {
-        list.push(Contact {
-            i: i as u32,
-            j: j as u32,
-            d,
-        });
+}
+
+/// The hot loop: unique pairs through their minimum image. `collect` sees each
+/// contact (a no-op closure when no contact list is wanted, so the loop then has
+/// no call in it).
+#[inline(always)]
+fn min_image_pass(
+    sys: &System,
+    pairs: &[[u32; 2]],
+    pot: Harmonic,
+    sums: &mut Sums,
+    forces: &mut [Vec2],
+    collect: &mut impl FnMut(Contact),
+) {
+    let cell = sys.cell;
+    let tilt = cell.tilt();
+    let (pos, radius) = (&sys.pos[..], &sys.radius[..]);
+    for &[i, j] in pairs {
+        let (i, j) = (i as usize, j as usize);
+        let (d, _) = cell.reduce(pos[i] - pos[j], tilt);
+        let sigma = radius[i] + radius[j];
+        let r2 = d.norm_squared();
+        if r2 < sigma * sigma {
+            let term = pot.pair_inside(d, r2, sigma);
+            sums.add(forces, i, j, d, term);
+            collect(Contact {
+                i: i as u32,
+                j: j as u32,
+                d,
+            });
+        }
     }
 }
 
@@ -198,38 +241,71 @@ pub fn for_each_image_pair(sys: &System, extra: f64, mut visit: impl FnMut(usize
 
 /// Energy, forces, virial and contacts of `sys` over `pairs`, in one pass.
 pub fn evaluate(sys: &System, pairs: Pairs<'_>, pot: Harmonic, contact_list: bool) -> Evaluation {
-    let n = sys.len();
     let mut ev = Evaluation {
         energy: 0.0,
-        forces: vec![Vec2::zeros(); n],
+        forces: Vec::new(),
         virial: Matrix2::zeros(),
         contacts: 0,
-        contact_list: contact_list.then(Vec::new),
+        contact_list: None,
         max_overlap: 0.0,
     };
-    match pairs {
-        Pairs::MinImage(list) => {
-            let cell = sys.cell;
-            let tilt = cell.tilt();
-            for &[i, j] in list {
-                let (i, j) = (i as usize, j as usize);
-                let (d, _) = cell.reduce(sys.pos[i] - sys.pos[j], tilt);
-                let sigma = sys.radius[i] + sys.radius[j];
-                if let Some(term) = pot.pair(d, sigma) {
-                    accumulate(&mut ev, i, j, d, term);
-                }
-            }
+    evaluate_into(sys, pairs, pot, contact_list, &mut ev);
+    ev
+}
+
+/// [`evaluate`] into an existing [`Evaluation`], reusing its buffers (no
+/// allocation once the force array has the right length).
+pub fn evaluate_into(
+    sys: &System,
+    pairs: Pairs<'_>,
+    pot: Harmonic,
+    contact_list: bool,
+    ev: &mut Evaluation,
+) {
+    let n = sys.len();
+    ev.forces.clear();
+    ev.forces.resize(n, Vec2::zeros());
+    let mut list = ev
+        .contact_list
+        .take()
+        .filter(|_| contact_list)
+        .map(|mut v| {
+            v.clear();
+            v
+        });
+    if contact_list && list.is_none() {
+        list = Some(Vec::new());
+    }
+    let mut sums = Sums::default();
+    let forces = &mut ev.forces[..];
+    match (pairs, list.as_mut()) {
+        (Pairs::MinImage(pairs), None) => {
+            min_image_pass(sys, pairs, pot, &mut sums, forces, &mut |_| {})
         }
-        Pairs::AllImages => {
+        (Pairs::MinImage(pairs), Some(l)) => {
+            min_image_pass(sys, pairs, pot, &mut sums, forces, &mut |c| l.push(c))
+        }
+        (Pairs::AllImages, l) => {
+            let mut l = l;
             for_each_image_pair(sys, 0.0, |i, j, d| {
-                let sigma = sys.radius[i] + sys.radius[j];
-                if let Some(term) = pot.pair(d, sigma) {
-                    accumulate(&mut ev, i, j, d, term);
+                if let Some(term) = pot.pair(d, sys.radius[i] + sys.radius[j]) {
+                    sums.add(forces, i, j, d, term);
+                    if let Some(l) = l.as_mut() {
+                        l.push(Contact {
+                            i: i as u32,
+                            j: j as u32,
+                            d,
+                        });
+                    }
                 }
             });
         }
     }
-    ev
+    ev.energy = sums.energy;
+    ev.virial = Matrix2::new(sums.w[0], sums.w[1], sums.w[2], sums.w[3]);
+    ev.contacts = sums.contacts;
+    ev.max_overlap = sums.max_overlap;
+    ev.contact_list = list;
 }
 
 #[cfg(test)]
