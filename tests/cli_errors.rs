@@ -1,0 +1,268 @@
+//! The CLI's contract on bad input: a message on stderr naming the file, line and
+//! field (or the parameter), a non-zero exit status that is not a panic (Rust
+//! panics exit with 101), and no output file left behind. Also checks that
+//! `init` + `forces --json` work end to end and that `forces` output is
+//! deterministic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn jamflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(args)
+        .output()
+        .expect("the jamflow binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts a clean failure whose message contains every `needle`.
+fn fails_with(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert!(
+        !o.status.success(),
+        "expected failure, got success; stderr: {e}"
+    );
+    assert_ne!(o.status.code(), Some(101), "panicked: {e}");
+    assert!(!e.contains("panicked"), "panicked: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks `{n}`: {e}");
+    }
+}
+
+fn good_file(dir: &Path) -> PathBuf {
+    let p = dir.join("good.data");
+    let o = jamflow(&[
+        "init",
+        "--n",
+        "16",
+        "--phi",
+        "0.8",
+        "--seed",
+        "4",
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "init failed: {}", stderr(&o));
+    p
+}
+
+/// Writes `good` with line `line` (1-based) replaced and returns the path.
+fn with_line(dir: &Path, good: &Path, name: &str, line: usize, text: &str) -> PathBuf {
+    let src = std::fs::read_to_string(good).unwrap();
+    let mut lines: Vec<String> = src.lines().map(str::to_string).collect();
+    lines[line - 1] = text.to_string();
+    let p = dir.join(name);
+    std::fs::write(&p, lines.join("\n")).unwrap();
+    p
+}
+
+fn first_atom_line(good: &Path) -> usize {
+    let src = std::fs::read_to_string(good).unwrap();
+    src.lines().position(|l| l.starts_with("Atoms")).unwrap() + 3
+}
+
+#[test]
+fn init_then_forces_json_is_complete_and_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = good_file(dir.path());
+    let a = jamflow(&["forces", p.to_str().unwrap(), "--json", "--strain", "0.05"]);
+    let b = jamflow(&["forces", p.to_str().unwrap(), "--json", "--strain", "0.05"]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    assert_eq!(a.stdout, b.stdout, "same input, same bytes");
+    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    for key in ["energy", "shear_stress", "contacts", "z"] {
+        assert!(v[key].is_number(), "missing {key}");
+    }
+    for key in ["xx", "xy", "yy"] {
+        assert!(v["pressure"][key].is_number(), "missing pressure.{key}");
+    }
+    let forces = v["forces"].as_array().unwrap();
+    assert_eq!(forces.len(), 16);
+    for (k, f) in forces.iter().enumerate() {
+        assert_eq!(f["id"].as_u64(), Some(k as u64 + 1), "ordered by id");
+    }
+    assert_eq!(
+        v["shear_stress"].as_f64().unwrap(),
+        -v["pressure"]["xy"].as_f64().unwrap()
+    );
+}
+
+#[test]
+fn init_rejects_bad_parameters_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.data");
+    let o = out.to_str().unwrap();
+    fails_with(
+        &jamflow(&["init", "--n", "7", "--phi", "0.8", "-o", o]),
+        &["`N` = 7", "even"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "0", "-o", o]),
+        &["`phi`"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "-0.3", "-o", o]),
+        &["phi"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "1.5", "-o", o]),
+        &["`phi`", "(0, 1)"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "NaN", "-o", o]),
+        &["`phi`", "finite"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "inf", "-o", o]),
+        &["`phi`"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "8", "--phi", "0.8", "--frobnicate", "-o", o]),
+        &["--frobnicate"],
+    );
+    fails_with(
+        &jamflow(&["init", "--n", "eight", "--phi", "0.8", "-o", o]),
+        &["--n"],
+    );
+    let missing_dir = dir.path().join("no/such/dir/x.data");
+    fails_with(
+        &jamflow(&[
+            "init",
+            "--n",
+            "8",
+            "--phi",
+            "0.8",
+            "-o",
+            missing_dir.to_str().unwrap(),
+        ]),
+        &["no/such/dir"],
+    );
+    assert!(!out.exists(), "no output file after a failure");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(leftovers.is_empty(), "nothing left behind: {leftovers:?}");
+}
+
+#[test]
+fn forces_reports_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let atom = first_atom_line(&good);
+    let d = dir.path();
+    let cases: Vec<(PathBuf, Vec<String>)> = vec![
+        (
+            with_line(
+                d,
+                &good,
+                "neg.data",
+                atom,
+                "1 1 -1.0 1.9098593171027443 1.0 1.0 0.0",
+            ),
+            vec![format!("neg.data:{atom}"), "diameter".into()],
+        ),
+        (
+            with_line(
+                d,
+                &good,
+                "nan.data",
+                atom,
+                "1 1 1.0 1.9098593171027443 nan 1.0 0.0",
+            ),
+            vec![
+                format!("nan.data:{atom}"),
+                "`x`".into(),
+                "not finite".into(),
+            ],
+        ),
+        (
+            with_line(
+                d,
+                &good,
+                "inf.data",
+                atom,
+                "1 1 1.0 1.9098593171027443 1.0 inf 0.0",
+            ),
+            vec![format!("inf.data:{atom}"), "`y`".into()],
+        ),
+        (
+            with_line(
+                d,
+                &good,
+                "word.data",
+                atom,
+                "1 1 1.0 1.9098593171027443 one 1.0 0.0",
+            ),
+            vec![
+                format!("word.data:{atom}"),
+                "`one` is not a valid number".into(),
+            ],
+        ),
+        (
+            with_line(d, &good, "short.data", atom, "1 1 1.0"),
+            vec![
+                format!("short.data:{atom}"),
+                "expected 7 or 10 fields".into(),
+            ],
+        ),
+        (
+            with_line(d, &good, "dup.data", atom, &{
+                let src = std::fs::read_to_string(&good).unwrap();
+                let second = src.lines().nth(atom).unwrap().to_string();
+                second
+            }),
+            vec!["dup.data".into(), "duplicate id 2".into()],
+        ),
+        (
+            with_line(d, &good, "mass.data", atom, "1 1 1.0 1.0 1.0 1.0 0.0"),
+            vec![
+                format!("mass.data:{atom}"),
+                "density".into(),
+                "unit masses".into(),
+            ],
+        ),
+        (
+            with_line(d, &good, "header.data", 3, "16 atomz"),
+            vec!["header.data:3".into(), "header".into()],
+        ),
+    ];
+    for (path, needles) in &cases {
+        let o = jamflow(&["forces", path.to_str().unwrap(), "--json"]);
+        let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
+        fails_with(&o, &needles);
+        assert!(
+            o.stdout.is_empty(),
+            "no partial output on stdout for {}",
+            path.display()
+        );
+    }
+    // Truncated in the middle of the Atoms section.
+    let src = std::fs::read_to_string(&good).unwrap();
+    let cut: Vec<&str> = src.lines().take(atom + 4).collect();
+    let p = d.join("cut.data");
+    std::fs::write(&p, cut.join("\n")).unwrap();
+    fails_with(
+        &jamflow(&["forces", p.to_str().unwrap()]),
+        &["cut.data", "Atoms", "has 5 rows", "16 atoms"],
+    );
+    // Not a data file at all, empty file, binary garbage, missing file.
+    std::fs::write(d.join("empty.data"), "").unwrap();
+    fails_with(
+        &jamflow(&["forces", d.join("empty.data").to_str().unwrap()]),
+        &["empty.data"],
+    );
+    std::fs::write(d.join("bin.data"), [0xff, 0xfe, 0x00, 0x41]).unwrap();
+    fails_with(
+        &jamflow(&["forces", d.join("bin.data").to_str().unwrap()]),
+        &["bin.data", "UTF-8"],
+    );
+    fails_with(
+        &jamflow(&["forces", d.join("missing.data").to_str().unwrap()]),
+        &["missing.data", "No such file"],
+    );
+    fails_with(
+        &jamflow(&["forces", good.to_str().unwrap(), "--strain", "nan"]),
+        &["--strain"],
+    );
+}
