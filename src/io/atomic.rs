@@ -4,22 +4,45 @@
 //! leaves no file behind.
 
 use crate::error::{Error, Result};
-use std::io::Write;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically (write, sync, rename in the same directory).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, |tmp| {
+        std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e))
+    })
+}
+
+/// Atomic output through a producer that writes a file by path (e.g. an image
+/// encoder): `produce` writes a temporary file in `path`'s directory that has
+/// `path`'s extension; it is then synced, given mode 0644 and renamed to `path`.
+/// On any error the temporary file is removed.
+pub fn write_atomic_with(path: &Path, produce: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
+    let suffix = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let tmp = tempfile::Builder::new()
         .prefix(".jamflow-")
-        .suffix(".tmp")
+        .suffix(&suffix)
         .tempfile_in(dir)
         .map_err(|e| Error::io(dir, e))?;
-    tmp.write_all(bytes).map_err(|e| Error::io(path, e))?;
-    tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
+    produce(tmp.path())?;
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .open(tmp.path())
+        .map_err(|e| Error::io(path, e))?;
+    file.sync_all().map_err(|e| Error::io(path, e))?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        file.set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| Error::io(path, e))?;
+    }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
 }

@@ -1,0 +1,309 @@
+//! Figures as PNG and SVG with no system libraries (plotters' bitmap and SVG
+//! backends, text through ab_glyph with the bundled DejaVu Sans, see
+//! `DejaVuSans-LICENSE.txt`).
+//!
+//! Contract: a [`Figure`] is plain data (axes, log flags, series of points with
+//! optional error bars, drawn as markers or lines); [`Figure::save`] writes
+//! `<stem>.png` and `<stem>.svg` atomically and the data as `<stem>.csv` beside
+//! them (columns `series,x,y,err`). Non-finite points, and non-positive ones on a
+//! log axis, are dropped from the drawing (never from the CSV); a figure with
+//! nothing drawable still renders its axes.
+
+use crate::error::{Error, Result};
+use crate::io::atomic::{write_atomic, write_atomic_with};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // The bundled font is valid; a failure here would be a build defect.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Style {
+    /// Markers (with error bars when given).
+    Points,
+    /// A polyline.
+    Line,
+    /// A dashed polyline (fits, predictions).
+    Dashed,
+}
+
+/// One data series.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// `(x, y)` points.
+    pub points: Vec<(f64, f64)>,
+    /// Standard errors of `y` (same length as `points`), if any.
+    pub errors: Option<Vec<f64>>,
+    /// Drawing style.
+    pub style: Style,
+}
+
+impl Series {
+    /// A series drawn as markers.
+    pub fn points(
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        errors: Option<Vec<f64>>,
+    ) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            errors,
+            style: Style::Points,
+        }
+    }
+
+    /// A series drawn as a line.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>, style: Style) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            errors: None,
+            style,
+        }
+    }
+}
+
+/// A 2D plot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    /// Title above the plot.
+    pub title: String,
+    /// x-axis label.
+    pub x_label: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// The series, drawn in order.
+    pub series: Vec<Series>,
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+impl Figure {
+    fn drawable(&self, x: f64, y: f64) -> bool {
+        x.is_finite() && y.is_finite() && (!self.log_x || x > 0.0) && (!self.log_y || y > 0.0)
+    }
+
+    /// Axis range over all drawable points (with error bars), padded.
+    fn range(&self, axis: usize) -> (f64, f64) {
+        let log = if axis == 0 { self.log_x } else { self.log_y };
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for s in &self.series {
+            for (k, &(x, y)) in s.points.iter().enumerate() {
+                if !self.drawable(x, y) {
+                    continue;
+                }
+                let v = if axis == 0 { x } else { y };
+                let e = if axis == 1 {
+                    s.errors.as_ref().map_or(0.0, |e| e[k].abs())
+                } else {
+                    0.0
+                };
+                let (a, b) = (v - e, v + e);
+                let a = if log && a <= 0.0 { v } else { a };
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
+        }
+        if !lo.is_finite() || !hi.is_finite() {
+            return if log { (1.0, 10.0) } else { (0.0, 1.0) };
+        }
+        if log {
+            let (l, h) = (lo.ln(), hi.ln());
+            let pad = ((h - l) * 0.05).max(0.05);
+            ((l - pad).exp(), (h + pad).exp())
+        } else {
+            let pad = ((hi - lo) * 0.05).max(1e-12 * hi.abs().max(1.0));
+            (lo - pad, hi + pad)
+        }
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let fail =
+            |e: &dyn std::fmt::Display| Error::Blowup(format!("plotting `{}`: {e}", self.title));
+        root.fill(&WHITE).map_err(|e| fail(&e))?;
+        let (x0, x1) = self.range(0);
+        let (y0, y1) = self.range(1);
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&self.title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(70);
+        macro_rules! body {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(self.x_label.as_str())
+                    .y_desc(self.y_label.as_str())
+                    .label_style(("sans-serif", 14))
+                    .draw()
+                    .map_err(|e| fail(&e))?;
+                for (k, s) in self.series.iter().enumerate() {
+                    let color = PALETTE[k % PALETTE.len()];
+                    let pts: Vec<(f64, f64)> = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|&(x, y)| self.drawable(x, y))
+                        .collect();
+                    let anno = match s.style {
+                        Style::Points => {
+                            if let Some(err) = &s.errors {
+                                let bars = s
+                                    .points
+                                    .iter()
+                                    .zip(err)
+                                    .filter(|((x, y), _)| self.drawable(*x, *y))
+                                    .map(|(&(x, y), &e)| {
+                                        let lo = if self.log_y && y - e <= 0.0 { y } else { y - e };
+                                        ErrorBar::new_vertical(x, lo, y, y + e, color.filled(), 6)
+                                    });
+                                chart.draw_series(bars).map_err(|e| fail(&e))?;
+                            }
+                            chart
+                                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                                .map_err(|e| fail(&e))?
+                        }
+                        Style::Line => chart
+                            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                            .map_err(|e| fail(&e))?,
+                        Style::Dashed => chart
+                            .draw_series(DashedLineSeries::new(
+                                pts.clone(),
+                                8,
+                                5,
+                                color.stroke_width(2),
+                            ))
+                            .map_err(|e| fail(&e))?,
+                    };
+                    anno.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3))
+                    });
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 13))
+                    .draw()
+                    .map_err(|e| fail(&e))?;
+            }};
+        }
+        match (self.log_x, self.log_y) {
+            (false, false) => body!(builder
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| fail(&e))?),
+            (true, false) => body!(builder
+                .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                .map_err(|e| fail(&e))?),
+            (false, true) => body!(builder
+                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                .map_err(|e| fail(&e))?),
+            (true, true) => body!(builder
+                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .map_err(|e| fail(&e))?),
+        }
+        root.present().map_err(|e| fail(&e))?;
+        Ok(())
+    }
+
+    /// The figure's data as CSV (`series,x,y,err`).
+    pub fn csv(&self) -> String {
+        let mut out = String::from("series,x,y,err\n");
+        for s in &self.series {
+            for (k, &(x, y)) in s.points.iter().enumerate() {
+                let e = s
+                    .errors
+                    .as_ref()
+                    .map_or(String::new(), |e| format!("{:?}", e[k]));
+                out.push_str(&format!(
+                    "\"{}\",{x:?},{y:?},{e}\n",
+                    s.label.replace('"', "'")
+                ));
+            }
+        }
+        out
+    }
+
+    /// Writes `<stem>.png`, `<stem>.svg` and `<stem>.csv` (each atomically: the
+    /// PNG is encoded into a temporary file in the same directory, then renamed).
+    pub fn save(&self, stem: &Path) -> Result<()> {
+        register_font();
+        let (w, h) = (900u32, 620u32);
+        let mut svg = String::new();
+        self.draw(SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area())?;
+        write_atomic_with(&stem.with_extension("png"), |tmp| {
+            self.draw(BitMapBackend::new(tmp, (w, h)).into_drawing_area())
+        })?;
+        write_atomic(&stem.with_extension("svg"), svg.as_bytes())?;
+        write_atomic(&stem.with_extension("csv"), self.csv().as_bytes())?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saves_png_svg_and_csv() {
+        let dir = tempfile::tempdir().unwrap();
+        let fig = Figure {
+            title: "test η(φ)".into(),
+            x_label: "φ".into(),
+            y_label: "η/ζ".into(),
+            log_x: false,
+            log_y: true,
+            series: vec![
+                Series::points(
+                    "data",
+                    vec![(0.8, 10.0), (0.82, 30.0), (0.83, -1.0)],
+                    Some(vec![1.0, 3.0, 0.5]),
+                ),
+                Series::line("fit", vec![(0.8, 9.0), (0.83, 60.0)], Style::Dashed),
+            ],
+        };
+        let stem = dir.path().join("fig1");
+        fig.save(&stem).unwrap();
+        let png = std::fs::read(stem.with_extension("png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("fit"));
+        let csv = std::fs::read_to_string(stem.with_extension("csv")).unwrap();
+        assert_eq!(
+            csv.lines().count(),
+            1 + 3 + 2,
+            "every point in the CSV, drawable or not"
+        );
+    }
+}
