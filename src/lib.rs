@@ -3,15 +3,17 @@
 //!
 //! Layers, each one idea: [`geometry`] (the Lees–Edwards box: images, tilt, flip),
 //! [`system`] (particles, generator), [`potential`] (exact harmonic pair sum),
-//! [`neighbors`] (cell and Verlet lists), [`minimize`] (FIRE),
+//! [`neighbors`] (cell and Verlet lists), [`minimize`] (FIRE 2.0, CG),
 //! [`quench`], [`io`] (LAMMPS data/dump, extended XYZ, atomic writes).
 
 pub mod cli;
 pub mod error;
+pub mod fit;
 pub mod geometry;
 pub mod io;
 pub mod minimize;
 pub mod neighbors;
+pub mod plot;
 pub mod potential;
 pub mod quench;
 pub mod system;

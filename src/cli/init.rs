@@ -27,7 +27,7 @@ pub struct InitArgs {
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
     /// Apply this affine shear strain after the quench (not re-quenched).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub strain: f64,
     /// Output LAMMPS data file.
     #[arg(short, long)]
