@@ -9,6 +9,7 @@
 pub mod cli;
 pub mod error;
 pub mod fit;
+pub mod fuzzing;
 pub mod geometry;
 pub mod io;
 pub mod minimize;

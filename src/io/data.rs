@@ -215,6 +215,18 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     if n == 0 {
         return Err(p.err(k, "atoms", "the file declares 0 atoms"));
     }
+    // Every atom needs a line: a count beyond the file's length is rejected before
+    // anything is allocated for it (found by the data_reader fuzzer).
+    if n > lines.len() {
+        return Err(p.err(
+            k,
+            "atoms",
+            format!(
+                "the header declares {n} atoms but the file has only {} lines",
+                lines.len()
+            ),
+        ));
+    }
     let (xlo, xhi) = x.ok_or_else(|| p.err(k, "xlo xhi", "missing box line"))?;
     let (ylo, yhi) = y.ok_or_else(|| p.err(k, "ylo yhi", "missing box line"))?;
     let side = xhi - xlo;

@@ -1,0 +1,351 @@
+//! Fuzzing entry points: arbitrary bytes in, assertions out.
+//!
+//! Contract:
+//! - [`check_geometry`] decodes any byte string into a valid sheared system
+//!   (every decoded number is finite and bounded: side from a packing fraction in
+//!   `[0.02, 0.95]`, `N ≤ 64`, radii in `[0.3, 0.8]`, strains up to `±2·10⁹`
+//!   including exact flips `±½`, coordinates anywhere in `[−3L, 4L]` including `0`,
+//!   `L − ulp`, `L`, `−10⁻³⁰⁰` and copies of the previous particle's coordinate) and
+//!   asserts the geometric invariants of the crate: positions wrapped into
+//!   `[0, L)²`; the minimum image is the shortest image; the all-images evaluation
+//!   is finite with `ΣF ≈ 0`; cell and Verlet lists find exactly the brute-force
+//!   pairs when the box allows them and are refused with
+//!   [`Error::BoxTooSmall`] otherwise; a Verlet list kept by
+//!   [`NeighborList::update`] along a decoded sequence of moves and shears still
+//!   gives the brute-force contacts and energy.
+//! - [`check_data_reader`] feeds the bytes, as UTF-8-lossy text, to
+//!   [`parse_data`]: it must return `Ok` or `Err` and never panic; an `Ok` system
+//!   is finite, wrapped, and round-trips bit for bit through
+//!   [`write_data_string`].
+//! - Both functions panic (`assert!`) exactly when an invariant is broken: a panic
+//!   is a fuzz finding. They never panic on "bad" input, which cannot exist here.
+//!   The `fuzz/` cargo-fuzz project and `tests/fuzz_replay.rs` call them.
+
+use crate::error::Error;
+use crate::geometry::{ShearBox, Vec2};
+use crate::io::data::{parse_data, write_data_string};
+use crate::neighbors::{Method, NeighborList};
+use crate::potential::{evaluate, for_each_image_pair, Evaluation, Harmonic, Pairs};
+use crate::system::System;
+
+/// Reads bytes from the front; past the end every read is 0.
+struct Bytes<'a> {
+    data: &'a [u8],
+    at: usize,
+}
+
+impl Bytes<'_> {
+    fn u8(&mut self) -> u8 {
+        let b = self.data.get(self.at).copied().unwrap_or(0);
+        self.at += 1;
+        b
+    }
+    fn u16(&mut self) -> u16 {
+        u16::from_le_bytes([self.u8(), self.u8()])
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes([self.u8(), self.u8(), self.u8(), self.u8()])
+    }
+    fn u64(&mut self) -> u64 {
+        (self.u32() as u64) | ((self.u32() as u64) << 32)
+    }
+    fn remaining(&self) -> bool {
+        self.at < self.data.len()
+    }
+    /// `b/255` in `[0, 1]`.
+    fn unit(&mut self) -> f64 {
+        self.u8() as f64 / 255.0
+    }
+}
+
+/// Accumulated strain: ordinary, exact dyadic, half-integers (flips), huge, a few
+/// ulp around `±½`, or raw bits (when finite and `|γ| ≤ 10¹²`).
+fn decode_strain(b: &mut Bytes) -> f64 {
+    match b.u8() % 8 {
+        0 => (b.u16() as f64 / 65535.0 - 0.5) * 4.0,
+        1 => (b.u16() as i16) as f64 * 0.5,
+        2 => (b.u16() as i16) as f64 / 64.0,
+        3 => (b.u32() as i32) as f64 + b.u16() as f64 / 65536.0,
+        4 => {
+            let g = f64::from_bits(b.u64());
+            if g.is_finite() && g.abs() <= 1e12 {
+                g
+            } else {
+                0.0
+            }
+        }
+        5 => {
+            let k = (b.u8() as i8) as i64;
+            let half: f64 = if b.u8() % 2 == 0 { 0.5 } else { -0.5 };
+            f64::from_bits((half.to_bits() as i64 + k) as u64)
+        }
+        6 => 1e6 + 0.3,
+        _ => -1e9 + 0.5,
+    }
+}
+
+/// One coordinate in `[−3L, 4L]`; `prev` is the previous particle's value.
+fn decode_coordinate(v: u16, l: f64, prev: f64) -> f64 {
+    match v {
+        0xFFFF => l,
+        0xFFFE => f64::from_bits(l.to_bits() - 1),
+        0xFFFD => -1e-300,
+        0xFFFC => -0.0,
+        0xFFFB => prev,
+        0xF000..=0xFFFA => ((v - 0xF000) as f64 / (0xFFFA - 0xF000) as f64) * 7.0 * l - 3.0 * l,
+        _ => v as f64 / 0xF000 as f64 * l,
+    }
+}
+
+fn brute(sys: &System) -> Evaluation {
+    evaluate(sys, Pairs::AllImages, Harmonic::default(), false)
+}
+
+fn sorted_brute_pairs(sys: &System, skin: f64) -> Vec<[u32; 2]> {
+    let mut v = Vec::new();
+    for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
+    v.sort_unstable();
+    v
+}
+
+fn assert_finite(ev: &Evaluation) {
+    assert!(
+        ev.energy.is_finite() && ev.energy >= 0.0,
+        "energy {}",
+        ev.energy
+    );
+    assert!(
+        ev.forces.iter().all(|f| f.x.is_finite() && f.y.is_finite()),
+        "non-finite force"
+    );
+    assert!(ev.virial.iter().all(|w| w.is_finite()), "non-finite virial");
+    assert!(ev.max_overlap.is_finite());
+}
+
+/// `|ΣF| ≤ 1e-12 Σ|F_i|`: the pair forces cancel exactly up to the rounding of
+/// the per-particle sums (`≤ N ε Σ|F_i|`, N ≤ 64).
+fn assert_total_force_zero(ev: &Evaluation) {
+    let sum_abs: f64 = ev.forces.iter().map(|f| f.norm()).sum();
+    let total: Vec2 = ev.forces.iter().sum();
+    assert!(
+        total.norm() <= 1e-12 * sum_abs,
+        "|ΣF| = {:e}, Σ|F| = {sum_abs:e}",
+        total.norm()
+    );
+}
+
+/// A list's evaluation against the brute force: the same contacts (the image
+/// `n = 0` is computed identically), the energy to summation order (`1e-12`
+/// relative), forces to `1e-10` absolute (a sum of ≤ 64 terms of size ≤ 2/σ ≤ 3.4).
+fn assert_same_as_brute(sys: &System, want: &Evaluation, list: &NeighborList, label: &str) {
+    let got = evaluate(sys, list.pairs(), Harmonic::default(), false);
+    assert_eq!(
+        got.contacts, want.contacts,
+        "{label}: contacts (list vs brute force)"
+    );
+    assert!(
+        (got.energy - want.energy).abs() <= 1e-12 * want.energy,
+        "{label}: energy {} vs brute force {}",
+        got.energy,
+        want.energy
+    );
+    for (i, (f, g)) in got.forces.iter().zip(&want.forces).enumerate() {
+        assert!(
+            (f - g).norm() <= 1e-10,
+            "{label}: force on {i}: {f:?} vs brute force {g:?}"
+        );
+    }
+}
+
+/// Decodes `data` into a system and asserts the geometric invariants (see the
+/// module contract). Panics only on a broken invariant.
+pub fn check_geometry(data: &[u8]) {
+    let mut b = Bytes { data, at: 0 };
+    let n = 1 + (b.u8() % 64) as usize;
+    let phi = 0.02 + 0.93 * b.unit();
+    let strain = decode_strain(&mut b);
+    let skin_byte = b.u8();
+    let skin = if skin_byte < 64 {
+        0.0
+    } else {
+        (skin_byte - 64) as f64 / 191.0
+    };
+    let bidisperse = b.u8() % 2 == 0;
+    let mut codes = Vec::with_capacity(n);
+    let mut radius = Vec::with_capacity(n);
+    for i in 0..n {
+        codes.push((b.u16(), b.u16()));
+        let r = 0.3 + 0.5 * b.unit();
+        radius.push(if bidisperse { [0.5, 0.7][i % 2] } else { r });
+    }
+    let area: f64 = radius.iter().map(|r| std::f64::consts::PI * r * r).sum();
+    let l = (area / phi).sqrt();
+    let cell = ShearBox::new(l, strain).expect("decoded side and strain are finite and positive");
+    let mut pos: Vec<Vec2> = Vec::with_capacity(n);
+    for (i, &(cx, cy)) in codes.iter().enumerate() {
+        let prev = if i > 0 { pos[i - 1] } else { Vec2::zeros() };
+        pos.push(Vec2::new(
+            decode_coordinate(cx, l, prev.x),
+            decode_coordinate(cy, l, prev.y),
+        ));
+    }
+    let mut sys = System::new(cell, pos, vec![Vec2::zeros(); n], radius, vec![1; n])
+        .expect("decoded system is valid");
+
+    // Wrapped positions.
+    for r in &sys.pos {
+        assert!(
+            (0.0..l).contains(&r.x) && (0.0..l).contains(&r.y),
+            "{r:?} not in [0, {l})²"
+        );
+    }
+
+    // Minimum image vs brute force over images (first 16 particles). After
+    // wrapping |d| < L per coordinate and |t| ≤ L/2, so images shorter than L/2
+    // have |n_b| ≤ 2, |n_a| ≤ 3.
+    let (a, bv) = sys.cell.lattice();
+    let tol = 1e-12 * 8.0 * l;
+    let m = n.min(16);
+    for i in 0..m {
+        for j in 0..m {
+            let d = sys.pos[i] - sys.pos[j];
+            let mi = sys.cell.minimum_image(d);
+            assert!(
+                mi.x.abs() <= 0.5 * l + tol && mi.y.abs() <= 0.5 * l + tol,
+                "minimum image {mi:?} of {d:?} outside the reduced cell"
+            );
+            let mut best = f64::INFINITY;
+            for nb in -3..=3 {
+                for na in -4..=4 {
+                    best = best.min((d - a * na as f64 - bv * nb as f64).norm());
+                }
+            }
+            if best < 0.5 * l - tol {
+                assert!(
+                    mi.norm() <= best + tol,
+                    "minimum image |{mi:?}| = {} but an image of length {best} exists",
+                    mi.norm()
+                );
+            }
+        }
+    }
+
+    // All-images evaluation.
+    let ev = brute(&sys);
+    assert_finite(&ev);
+    assert_total_force_zero(&ev);
+
+    // Lists vs brute force, or a clear refusal.
+    let reach = 2.0 * sys.max_radius() + skin;
+    let allowed = (l / 1.25f64.sqrt() / reach).floor() >= 3.0 && (l / reach).floor() >= 3.0;
+    let method = if skin == 0.0 {
+        Method::Cells
+    } else {
+        Method::Verlet { skin }
+    };
+    let mut list = match NeighborList::new(&sys, method) {
+        Ok(list) => {
+            assert!(
+                allowed,
+                "{method:?} accepted a box of side {l} with reach {reach}"
+            );
+            assert!(!list.is_brute_force());
+            let Pairs::MinImage(p) = list.pairs() else {
+                panic!("a cell/Verlet list returned the brute-force pair set");
+            };
+            let mut got = p.to_vec();
+            got.sort_unstable();
+            assert_eq!(
+                got,
+                sorted_brute_pairs(&sys, skin),
+                "{method:?} pairs vs brute force"
+            );
+            assert_same_as_brute(&sys, &ev, &list, "initial list");
+            list
+        }
+        Err(Error::BoxTooSmall { .. }) => {
+            assert!(
+                !allowed,
+                "{method:?} refused a box of side {l} with reach {reach}"
+            );
+            let auto =
+                NeighborList::new(&sys, Method::Auto { skin }).expect("Auto never refuses a box");
+            assert!(auto.is_brute_force());
+            auto
+        }
+        Err(e) => panic!("unexpected error from NeighborList::new: {e}"),
+    };
+
+    // A decoded walk: up to 8 steps of small moves and shears, the list updated.
+    let mut step = 0;
+    while b.remaining() && step < 8 {
+        let dgamma = (b.unit() - 0.5) * 0.04;
+        let affine = b.u8() % 2 == 0;
+        for r in &mut sys.pos {
+            r.x += (b.unit() - 0.5) * 0.1;
+            r.y += (b.unit() - 0.5) * 0.1;
+        }
+        if affine {
+            sys.shear_affinely(dgamma);
+        } else {
+            sys.cell.shear_by(dgamma);
+            sys.wrap_all(0.0);
+        }
+        list.update(&sys)
+            .expect("update keeps a box that was accepted");
+        let ev = brute(&sys);
+        assert_finite(&ev);
+        assert_total_force_zero(&ev);
+        assert_same_as_brute(&sys, &ev, &list, &format!("walk step {step}"));
+        step += 1;
+    }
+}
+
+/// Parses `data` (UTF-8-lossy) as a LAMMPS data file and asserts that the reader
+/// never panics and that an accepted system is finite and round-trips through
+/// the writer bit for bit.
+pub fn check_data_reader(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    let origin = std::path::Path::new("fuzz-input.data");
+    match parse_data(&text, origin) {
+        Err(e) => {
+            // The message must be printable.
+            let _ = e.to_string();
+        }
+        Ok((sys, _extras)) => {
+            let l = sys.cell.side();
+            assert!(l.is_finite() && l > 0.0, "side {l}");
+            assert!(
+                sys.cell.strain().is_finite(),
+                "strain {}",
+                sys.cell.strain()
+            );
+            let n = sys.len();
+            assert!(n > 0);
+            assert!(sys.vel.len() == n && sys.radius.len() == n && sys.kind.len() == n);
+            for i in 0..n {
+                let (r, v) = (sys.pos[i], sys.vel[i]);
+                assert!(
+                    (0.0..l).contains(&r.x) && (0.0..l).contains(&r.y),
+                    "position {r:?} not in [0, {l})²"
+                );
+                assert!(v.x.is_finite() && v.y.is_finite(), "velocity {v:?}");
+                assert!(
+                    sys.radius[i].is_finite() && sys.radius[i] > 0.0,
+                    "radius {}",
+                    sys.radius[i]
+                );
+            }
+            let written = write_data_string(&sys, "jamflow fuzz round trip");
+            let (back, extras) = match parse_data(&written, origin) {
+                Ok(x) => x,
+                Err(e) => panic!("the reader rejects the writer's output: {e}\n{written}"),
+            };
+            assert!(
+                extras.strain_from_title,
+                "the written title carries the strain"
+            );
+            assert_eq!(back, sys, "data file round trip changed the system");
+        }
+    }
+}
