@@ -6,7 +6,9 @@
 //! [`neighbors`] (cell and Verlet lists), [`minimize`] (FIRE 2.0, CG),
 //! [`quench`], [`io`] (LAMMPS data/dump, extended XYZ, atomic writes).
 
+pub mod checkpoint;
 pub mod cli;
+pub mod dynamics;
 pub mod error;
 pub mod fit;
 pub mod fuzzing;
@@ -14,6 +16,7 @@ pub mod geometry;
 pub mod io;
 pub mod minimize;
 pub mod neighbors;
+pub mod observe;
 pub mod plot;
 pub mod potential;
 pub mod quench;

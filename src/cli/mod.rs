@@ -5,8 +5,10 @@
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod flowcurve;
 pub mod forces;
 pub mod init;
+pub mod md;
 
 /// jamflow: sheared soft disks close to jamming (Andreotti, Barrat, Heussinger 2012).
 #[derive(Debug, Parser)]
@@ -25,6 +27,10 @@ pub enum Command {
     Forces(forces::ForcesArgs),
     /// Time a neighbour-list build and a force evaluation (single thread).
     BenchForces(bench::BenchArgs),
+    /// Sheared MD run (drag or LF dissipation): time series, P(Δ_y), summary with η and the energy ledger.
+    Md(md::MdArgs),
+    /// Sheared MD at several shear rates in parallel: one directory per rate and a combined CSV.
+    Flowcurve(flowcurve::FlowcurveArgs),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -34,5 +40,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Init(a) => init::run(a),
         Command::Forces(a) => forces::run(a),
         Command::BenchForces(a) => bench::run(a),
+        Command::Md(a) => md::run(a),
+        Command::Flowcurve(a) => flowcurve::run(a),
     }
 }

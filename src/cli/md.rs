@@ -1,0 +1,511 @@
+//! `jamflow md CONFIG.data --rate R --zeta Z (--nu NU | --lf) [--dt DT] --strain S
+//! [--transient S0] [--checkpoint-every K] [--resume] -o DIR`: one sheared MD run.
+//!
+//! Contract:
+//! - Reads a LAMMPS data file, starts (by default) from the streaming profile
+//!   `v = γ̇ y x̂` (`--init-velocity keep` keeps the file's velocities), runs until
+//!   the strain has grown by `S` (`⌈S/(|γ̇| dt)⌉` steps), averaging after `S0`.
+//! - Writes into `DIR`, every file atomically (temporary file, fsync, rename):
+//!   `timeseries.csv` (one row every `--sample-every` steps, columns in
+//!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` (`delta_y,count,density`: the
+//!   histogram of `Δ_y = c_y/γ̇`, see [`crate::observe`]), `summary.json`
+//!   ([`crate::observe::Summary`] plus the run configuration), `final.data` (the
+//!   last configuration), and `checkpoint.bin` every `K` steps and at the end.
+//! - `--resume` continues from `DIR/checkpoint.bin` bit for bit (the parameters
+//!   must agree with the checkpoint's; `--strain` may extend the run). The time
+//!   series on disk is cut back to the checkpoint's step before appending.
+//! - A blow-up ([`crate::Error::Blowup`]) writes the newest state that passed the
+//!   guard to `DIR/last_good.data`, then fails naming step and particle.
+
+use crate::checkpoint::{self, Checkpoint};
+use crate::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
+use crate::io::atomic::write_atomic;
+use crate::io::data::{read_data, write_data};
+use crate::observe::{ObserveConfig, Observer, Sample, Summary};
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// How the run starts its velocities.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+pub enum InitVelocity {
+    /// `v_i = γ̇ y_i x̂` (zero peculiar velocity).
+    Streaming,
+    /// The data file's velocities (lab frame).
+    Keep,
+}
+
+/// Arguments of `jamflow md`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(group(clap::ArgGroup::new("model").required(true).args(["nu", "lf"])))]
+pub struct MdArgs {
+    /// LAMMPS data file (atom_style sphere) with the starting configuration.
+    pub config: PathBuf,
+    /// Shear rate γ̇ (non-zero).
+    #[arg(long, allow_hyphen_values = true)]
+    pub rate: f64,
+    /// Friction coefficient ζ ≥ 0.
+    #[arg(long)]
+    pub zeta: f64,
+    /// Drag exponent ν > 0: F = −ζ c |c|^(ν−1).
+    #[arg(long)]
+    pub nu: Option<f64>,
+    /// Pairwise normal damping of contacts (LF) instead of drag.
+    #[arg(long)]
+    pub lf: bool,
+    /// Time step.
+    #[arg(long, default_value_t = 0.05)]
+    pub dt: f64,
+    /// Strain to run (from the start of the run).
+    #[arg(long)]
+    pub strain: f64,
+    /// Strain discarded before averaging.
+    #[arg(long, default_value_t = 0.0)]
+    pub transient: f64,
+    /// Write a checkpoint every K steps (0: only at the end).
+    #[arg(long, default_value_t = 0)]
+    pub checkpoint_every: u64,
+    /// Continue from DIR/checkpoint.bin.
+    #[arg(long)]
+    pub resume: bool,
+    /// Time-series row and per-particle observables every M steps.
+    #[arg(long, default_value_t = 10)]
+    pub sample_every: u64,
+    /// Verlet skin.
+    #[arg(long, default_value_t = 0.3)]
+    pub skin: f64,
+    /// Initial velocities.
+    #[arg(long, value_enum, default_value_t = InitVelocity::Streaming)]
+    pub init_velocity: InitVelocity,
+    /// Output directory (created if missing).
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+}
+
+/// Everything that defines a run (stored in `summary.json` and the checkpoint).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub config: PathBuf,
+    pub params: MdParams,
+    pub strain: f64,
+    pub transient: f64,
+    pub checkpoint_every: u64,
+    pub sample_every: u64,
+    pub init_velocity: InitVelocity,
+}
+
+impl RunConfig {
+    /// Validates the arguments into a configuration.
+    pub fn from_args(a: &MdArgs) -> anyhow::Result<Self> {
+        let dissipation = match (a.nu, a.lf) {
+            (Some(nu), false) => Dissipation::Drag { zeta: a.zeta, nu },
+            (None, true) => Dissipation::Lf { zeta: a.zeta },
+            _ => bail!("give exactly one of --nu NU and --lf"),
+        };
+        let mut params = MdParams::new(a.dt, a.rate, dissipation);
+        params.skin = a.skin;
+        params.validate()?;
+        let cfg = Self {
+            config: a.config.clone(),
+            params,
+            strain: a.strain,
+            transient: a.transient,
+            checkpoint_every: a.checkpoint_every,
+            sample_every: a.sample_every,
+            init_velocity: a.init_velocity,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks the run-level settings (rate ≠ 0, strain, transient, sampling).
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if self.params.rate == 0.0 {
+            bail!("--rate must be non-zero (the run length is given as a strain)");
+        }
+        if !(self.strain.is_finite() && self.strain > 0.0) {
+            bail!("--strain must be finite and positive, got {}", self.strain);
+        }
+        if !(self.transient.is_finite() && self.transient >= 0.0 && self.transient < self.strain) {
+            bail!(
+                "--transient must lie in [0, strain) = [0, {}), got {}",
+                self.strain,
+                self.transient
+            );
+        }
+        if self.sample_every == 0 {
+            bail!("--sample-every must be ≥ 1");
+        }
+        Ok(())
+    }
+
+    /// Steps for the whole run: `⌈S/(|γ̇| dt)⌉`.
+    pub fn total_steps(&self) -> u64 {
+        let s = self.strain / (self.params.rate.abs() * self.params.dt);
+        (s - 1e-9).ceil().max(1.0) as u64
+    }
+}
+
+/// Columns of `timeseries.csv`.
+pub const TIMESERIES_HEADER: &str = "step,time,strain,sigma,sigma_el,sigma_kin,sigma_diss,p_xx,p_yy,p_xy,\
+dissipation,dissipation_formula,e_pot,k_pec,z,max_overlap,ledger_work,ledger_dissipated,ledger_delta_energy,ledger_residual";
+
+fn timeseries_row(out: &mut String, s: &Sample, md: &Md) {
+    let p = s.pressure();
+    let l = md.ledger();
+    let _ = writeln!(
+        out,
+        "{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
+        s.step,
+        s.time,
+        s.strain,
+        s.sigma(),
+        s.sigma_el(),
+        s.sigma_kin(),
+        s.sigma_diss(),
+        p[(0, 0)],
+        p[(1, 1)],
+        p[(0, 1)],
+        s.dissipation,
+        s.dissipation_formula,
+        s.energy,
+        s.kinetic,
+        s.z(),
+        s.max_overlap,
+        l.work(),
+        l.dissipated(),
+        l.delta_energy(),
+        l.residual()
+    );
+}
+
+/// Rows of an existing time series with `step ≤ last` (after a resume).
+fn existing_rows(path: &Path, last: u64) -> anyhow::Result<String> {
+    let mut out = String::from(TIMESERIES_HEADER);
+    out.push('\n');
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    for line in text.lines().skip(1) {
+        let step: u64 = line
+            .split(',')
+            .next()
+            .and_then(|s| s.parse().ok())
+            .with_context(|| format!("{}: malformed row {line:?}", path.display()))?;
+        if step <= last {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    Ok(out)
+}
+
+/// Writes the histogram CSV.
+fn histogram_csv(obs: &Observer) -> String {
+    let h = obs.histogram();
+    let mut s = String::from("delta_y,count,density\n");
+    for (x, c, p) in h.rows() {
+        let _ = writeln!(s, "{x:?},{c},{p:?}");
+    }
+    s
+}
+
+#[derive(Serialize)]
+struct SummaryFile<'a> {
+    #[serde(flatten)]
+    summary: &'a Summary,
+    config: &'a RunConfig,
+}
+
+fn write_outputs(
+    dir: &Path,
+    cfg: &RunConfig,
+    md: &Md,
+    obs: &Observer,
+    series: &str,
+) -> anyhow::Result<Summary> {
+    let summary = obs.summary(md);
+    let json = serde_json::to_string_pretty(&SummaryFile {
+        summary: &summary,
+        config: cfg,
+    })?;
+    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
+    write_atomic(&dir.join("timeseries.csv"), series.as_bytes())?;
+    write_atomic(&dir.join("p_delta_y.csv"), histogram_csv(obs).as_bytes())?;
+    let title = format!(
+        "jamflow md step {} strain = {:?}",
+        md.step_count(),
+        md.strain()
+    );
+    write_data(&dir.join("final.data"), &md.system(), &title)?;
+    Ok(summary)
+}
+
+fn save_checkpoint(
+    dir: &Path,
+    cfg: &RunConfig,
+    md: &Md,
+    obs: &Observer,
+    series: &str,
+) -> anyhow::Result<()> {
+    let extra = serde_json::to_string(cfg)?;
+    checkpoint::save(
+        &dir.join("checkpoint.bin"),
+        &Checkpoint::capture(md, obs, extra),
+    )?;
+    // The time series on disk always matches the newest checkpoint.
+    write_atomic(&dir.join("timeseries.csv"), series.as_bytes())?;
+    Ok(())
+}
+
+/// Runs one configuration into `dir` (shared with `flowcurve`). `progress`, if
+/// given, is advanced by steps.
+pub fn execute(
+    cfg: &RunConfig,
+    resume: bool,
+    dir: &Path,
+    progress: Option<&ProgressBar>,
+) -> anyhow::Result<Summary> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let ckpt_path = dir.join("checkpoint.bin");
+    let (mut md, mut obs, mut series) = if resume {
+        let ck = checkpoint::load(&ckpt_path)
+            .with_context(|| format!("--resume needs {}", ckpt_path.display()))?;
+        if ck.state.params != cfg.params {
+            bail!(
+                "{} was written with parameters {:?}, the command line gives {:?}",
+                ckpt_path.display(),
+                ck.state.params,
+                cfg.params
+            );
+        }
+        let (md, obs) = ck.restore()?;
+        let series = existing_rows(&dir.join("timeseries.csv"), md.step_count())?;
+        (md, obs, series)
+    } else {
+        let (mut sys, _) = read_data(&cfg.config)?;
+        if cfg.init_velocity == InitVelocity::Streaming {
+            set_streaming_velocities(&mut sys, cfg.params.rate, None);
+        }
+        let md = Md::new(sys, cfg.params)?;
+        let ocfg = ObserveConfig {
+            transient_strain: cfg.transient,
+            every: cfg.sample_every,
+            ..Default::default()
+        };
+        let obs = Observer::new(ocfg, md.strain())?;
+        let mut series = String::from(TIMESERIES_HEADER);
+        series.push('\n');
+        timeseries_row(&mut series, md.sample(), &md);
+        (md, obs, series)
+    };
+    let total = cfg.total_steps();
+    if let Some(p) = progress {
+        p.set_length(total);
+        p.set_position(md.step_count().min(total));
+    }
+    while md.step_count() < total {
+        if let Err(e) = md.step() {
+            if let Some(good) = md.last_good() {
+                let title = format!(
+                    "jamflow md last good state, step {} strain = {:?}",
+                    good.step,
+                    good.sys.cell.strain()
+                );
+                write_data(&dir.join("last_good.data"), &good.system(), &title)?;
+            }
+            return Err(e).with_context(|| {
+                format!(
+                    "MD run in {} stopped; the last good state is in last_good.data",
+                    dir.display()
+                )
+            });
+        }
+        obs.observe(&md);
+        let step = md.step_count();
+        if step % cfg.sample_every == 0 {
+            timeseries_row(&mut series, md.sample(), &md);
+        }
+        if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 && step < total {
+            save_checkpoint(dir, cfg, &md, &obs, &series)?;
+        }
+        if let Some(p) = progress {
+            if step % 256 == 0 {
+                p.set_position(step);
+            }
+        }
+    }
+    save_checkpoint(dir, cfg, &md, &obs, &series)?;
+    let summary = write_outputs(dir, cfg, &md, &obs, &series)?;
+    if let Some(p) = progress {
+        p.set_position(total);
+    }
+    Ok(summary)
+}
+
+/// A progress bar on stderr, hidden when stderr is not a terminal.
+pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
+    use std::io::IsTerminal;
+    let target = if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    };
+    let bar = ProgressBar::with_draw_target(Some(len), target);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{prefix:>14} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+/// Runs `jamflow md`.
+pub fn run(args: &MdArgs) -> anyhow::Result<()> {
+    let cfg = RunConfig::from_args(args)?;
+    let bar = progress_bar(cfg.total_steps(), "md");
+    let summary = execute(&cfg, args.resume, &args.output, Some(&bar))?;
+    bar.finish_and_clear();
+    println!(
+        "eta = {:.6e} ± {:.2e}, <sigma> = {:.6e} ± {:.2e}, <Gamma> = {:.6e}, Z = {:.3}, ledger residual/W = {:.2e} ({})",
+        summary.eta,
+        summary.eta_err,
+        summary.shear_stress,
+        summary.shear_stress_err,
+        summary.dissipation,
+        summary.z,
+        summary.ledger.relative_residual,
+        args.output.join("summary.json").display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::minimize::Fire;
+    use crate::system::System;
+
+    fn args(dir: &Path, data: &Path) -> MdArgs {
+        MdArgs {
+            config: data.to_path_buf(),
+            rate: 1e-2,
+            zeta: 1.0,
+            nu: Some(1.0),
+            lf: false,
+            dt: 0.05,
+            strain: 0.6,
+            transient: 0.2,
+            checkpoint_every: 0,
+            resume: false,
+            sample_every: 10,
+            skin: 0.3,
+            init_velocity: InitVelocity::Streaming,
+            output: dir.to_path_buf(),
+        }
+    }
+
+    #[test]
+    fn run_writes_outputs_and_resume_is_bit_identical() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut sys = System::bidisperse(64, 0.8, 3).unwrap();
+        crate::quench::quench(&mut sys, &Fire::default()).unwrap();
+        let data = tmp.path().join("start.data");
+        write_data(&data, &sys, "test").unwrap();
+
+        let full = tmp.path().join("full");
+        run(&args(&full, &data)).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(full.join("summary.json")).unwrap())
+                .unwrap();
+        for key in [
+            "eta",
+            "eta_err",
+            "shear_stress",
+            "shear_stress_err",
+            "dissipation",
+            "z",
+        ] {
+            assert!(summary[key].is_number(), "summary.json lacks {key}");
+        }
+        for key in ["work", "dissipated", "delta_energy", "residual"] {
+            assert!(
+                summary["ledger"][key].is_number(),
+                "summary.json lacks ledger.{key}"
+            );
+        }
+        let series = std::fs::read_to_string(full.join("timeseries.csv")).unwrap();
+        assert!(series.starts_with(TIMESERIES_HEADER));
+        assert_eq!(
+            series.lines().count(),
+            2 + 1200 / 10,
+            "header, step 0, one row per 10 steps"
+        );
+        assert!(
+            std::fs::read_to_string(full.join("p_delta_y.csv"))
+                .unwrap()
+                .lines()
+                .count()
+                > 100
+        );
+
+        // Half the run, then resume to the full strain.
+        let part = tmp.path().join("part");
+        let mut a = args(&part, &data);
+        a.strain = 0.3;
+        a.checkpoint_every = 200;
+        run(&a).unwrap();
+        let mut b = args(&part, &data);
+        b.resume = true;
+        run(&b).unwrap();
+        for f in [
+            "summary.json",
+            "timeseries.csv",
+            "p_delta_y.csv",
+            "final.data",
+        ] {
+            let (x, y) = (
+                std::fs::read(full.join(f)).unwrap(),
+                std::fs::read(part.join(f)).unwrap(),
+            );
+            if f == "summary.json" {
+                // Only the recorded command line differs (checkpoint_every).
+                let mut x: serde_json::Value = serde_json::from_slice(&x).unwrap();
+                let mut y: serde_json::Value = serde_json::from_slice(&y).unwrap();
+                x.as_object_mut().unwrap().remove("config");
+                y.as_object_mut().unwrap().remove("config");
+                assert_eq!(x, y);
+            } else {
+                assert_eq!(x, y, "{f} differs after resume");
+            }
+        }
+        // Resume with other parameters is refused.
+        let mut c = args(&part, &data);
+        c.resume = true;
+        c.dt = 0.04;
+        assert!(run(&c).unwrap_err().to_string().contains("parameters"));
+    }
+
+    #[test]
+    fn bad_arguments_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("x.data");
+        let mut a = args(tmp.path(), &p);
+        a.transient = 0.7;
+        assert!(RunConfig::from_args(&a).is_err());
+        let mut a = args(tmp.path(), &p);
+        a.rate = 0.0;
+        assert!(RunConfig::from_args(&a).is_err());
+        let mut a = args(tmp.path(), &p);
+        a.lf = true;
+        assert!(RunConfig::from_args(&a).is_err());
+        let mut a = args(tmp.path(), &p);
+        a.zeta = -1.0;
+        assert!(RunConfig::from_args(&a).is_err());
+    }
+}

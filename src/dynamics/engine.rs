@@ -1,0 +1,817 @@
+//! The MD engine: state, one step in LAMMPS's order, sampling, guard rails and
+//! the energy ledger (contract in [`crate::dynamics`]).
+//!
+//! Ledger contract ([`Ledger`]): with `E = K_pec + U` (U of the step's force
+//! evaluation), per step
+//! `W += γ̇ A dt (σ_n + σ_{n+1})/2`, `D += A dt (Γ_n + Γ_{n+1})/2` (trapezoid on the
+//! sampled values, σ total incl. the LF dissipative virial, Γ the applied power of
+//! [`crate::observe::Sample::dissipation`]); `residual = W − D − ΔE`.
+//! Why this closes at second order although the dissipative trajectory is first
+//! order: velocity Verlet gives exactly
+//! `K_{n+1} − K_n = dt v_{n+½}·(F_n + F_{n+1})/2 + (dt²/8)(|F_{n+1}|² − |F_n|²)` for
+//! the forces *as applied*; booking `c_n·F^d_n` with those same forces turns the
+//! difference to the trapezoid into telescoping `O(dt²)` end terms, and the
+//! conservative and shear parts are trapezoid rules of smooth integrands, `O(dt³)`
+//! per step. So `residual = O(dt²)` over a fixed time. Booking instead the formula
+//! Γ at the sampled velocities leaves an `O(dt²)` error per step, `O(dt)` in total
+//! (`residual_formula`, kept as a diagnostic).
+//!
+//! The ledger is anchored at the state after the first step of a fresh start: the
+//! setup force evaluation and the first step's use the same box (LAMMPS does the
+//! same), so the box-lags-by-one-step dynamics is uniform only from state 1 on.
+//! A restored run continues the ledger unchanged.
+
+use super::kernel::{pair_forces, PairInput, PairSums};
+use super::verlet::{permute, spatial_order, PairList};
+use super::{Dissipation, MdParams};
+use crate::error::{Error, Result};
+use crate::geometry::Vec2;
+use crate::observe::Sample;
+use crate::potential::Harmonic;
+use crate::system::System;
+use serde::{Deserialize, Serialize};
+
+/// The energy balance `W − D = Δ(K_pec + U)` accumulated along a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Ledger {
+    from_step: Option<u64>,
+    e_start: f64,
+    e_now: f64,
+    work: f64,
+    dissipated: f64,
+    dissipated_formula: f64,
+    prev: Option<(f64, f64, f64)>,
+}
+
+impl Ledger {
+    fn record(&mut self, s: &Sample, dt: f64) {
+        let e = s.total_energy();
+        let a = s.area;
+        let now = (s.sigma(), s.dissipation, s.dissipation_formula);
+        match self.prev {
+            None => {
+                self.from_step = Some(s.step);
+                self.e_start = e;
+            }
+            Some((sig, gam, gamf)) => {
+                self.work += s.rate * a * dt * 0.5 * (sig + now.0);
+                self.dissipated += a * dt * 0.5 * (gam + now.1);
+                self.dissipated_formula += a * dt * 0.5 * (gamf + now.2);
+            }
+        }
+        self.e_now = e;
+        self.prev = Some(now);
+    }
+
+    /// Step at which the ledger starts (`None` before the first step).
+    pub fn from_step(&self) -> Option<u64> {
+        self.from_step
+    }
+    /// `W_shear = ∫ γ̇ A σ dt`.
+    pub fn work(&self) -> f64 {
+        self.work
+    }
+    /// `D = ∫ A Γ dt`.
+    pub fn dissipated(&self) -> f64 {
+        self.dissipated
+    }
+    /// `D` with the formula Γ.
+    pub fn dissipated_formula(&self) -> f64 {
+        self.dissipated_formula
+    }
+    /// `Δ(K_pec + U)` since the anchor.
+    pub fn delta_energy(&self) -> f64 {
+        self.e_now - self.e_start
+    }
+    /// `W − D − Δ(K_pec + U)`.
+    pub fn residual(&self) -> f64 {
+        self.work - self.dissipated - self.delta_energy()
+    }
+    /// The residual with the formula Γ.
+    pub fn residual_formula(&self) -> f64 {
+        self.work - self.dissipated_formula - self.delta_energy()
+    }
+}
+
+/// Everything that determines the continuation of a run (serialisable; see
+/// [`crate::checkpoint`]). Per-particle arrays are in slot order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MdState {
+    pub params: MdParams,
+    /// Particles in slot order; `sys.cell` is the box after the last step.
+    pub sys: System,
+    /// Slot → particle index (id − 1).
+    pub id: Vec<u32>,
+    /// Total force of the last evaluation (used by the next half kick).
+    pub force: Vec<Vec2>,
+    pub list: PairList,
+    pub step: u64,
+    /// The box strain is `strain_origin + γ̇ dt (step − step_origin)`.
+    pub step_origin: u64,
+    pub strain_origin: f64,
+    /// Observables of the current state.
+    pub sample: Sample,
+    pub ledger: Ledger,
+}
+
+/// The per-particle dissipation law of loop 2.
+trait Law: Copy {
+    /// `(F^d, |c|^(1+ν))` for the peculiar velocity `c` the force sees.
+    fn drag(&self, c: Vec2) -> (Vec2, f64);
+}
+#[derive(Clone, Copy)]
+struct NoDrag;
+impl Law for NoDrag {
+    #[inline(always)]
+    fn drag(&self, _: Vec2) -> (Vec2, f64) {
+        (Vec2::zeros(), 0.0)
+    }
+}
+/// ν = 1: `F = −ζ c` (no `powf`).
+#[derive(Clone, Copy)]
+struct Linear(f64);
+impl Law for Linear {
+    #[inline(always)]
+    fn drag(&self, c: Vec2) -> (Vec2, f64) {
+        (c * -self.0, c.norm_squared())
+    }
+}
+/// `F = −ζ c |c|^(ν−1)` with `|c|^(ν−1) = (|c|²)^((ν−1)/2)`, 0 at `c = 0`.
+#[derive(Clone, Copy)]
+struct Power {
+    zeta: f64,
+    half_exp: f64,
+}
+impl Law for Power {
+    #[inline(always)]
+    fn drag(&self, c: Vec2) -> (Vec2, f64) {
+        let c2 = c.norm_squared();
+        if c2 > 0.0 {
+            let p = c2.powf(self.half_exp);
+            (c * (-self.zeta * p), c2 * p)
+        } else {
+            (Vec2::zeros(), 0.0)
+        }
+    }
+}
+
+/// Sums of loop 2.
+#[derive(Clone, Copy, Default)]
+struct KickSums {
+    kxx: f64,
+    kxy: f64,
+    kyy: f64,
+    /// `Σ c_i·F^d_i` with the post-kick peculiar velocities.
+    c_fd: f64,
+    /// `Σ |c̃|^(1+ν)` (drag formula, velocities the force saw).
+    pow_sum: f64,
+    /// `max |c|²` (post-kick).
+    max_c2: f64,
+}
+
+/// Loop 2: dissipative forces from `(x, v)` as they are, total force into
+/// `force`, then (if `KICK`) `v += (dt/2) F`, and the kinetic sums with the final
+/// velocities. `fd` holds the LF pair dissipation when `LF`.
+#[inline(always)]
+fn finish<L: Law, const LF: bool, const KICK: bool>(
+    law: L,
+    pos: &[Vec2],
+    vel: &mut [Vec2],
+    force: &mut [Vec2],
+    fd: &[Vec2],
+    rate: f64,
+    half_dt: f64,
+) -> KickSums {
+    let n = pos.len();
+    assert!(vel.len() == n && force.len() == n && (!LF || fd.len() == n));
+    let mut k = KickSums::default();
+    for i in 0..n {
+        let y = pos[i].y;
+        let v = vel[i];
+        let ct = Vec2::new(v.x - rate * y, v.y);
+        let (fdi, pw) = if LF { (fd[i], 0.0) } else { law.drag(ct) };
+        let f = if LF { force[i] } else { force[i] + fdi };
+        force[i] = f;
+        let v = if KICK { v + f * half_dt } else { v };
+        vel[i] = v;
+        let c = Vec2::new(v.x - rate * y, v.y);
+        k.kxx += c.x * c.x;
+        k.kxy += c.x * c.y;
+        k.kyy += c.y * c.y;
+        k.c_fd += c.x * fdi.x + c.y * fdi.y;
+        k.pow_sum += pw;
+        // Compare-select (not f64::max: no NaN handling on the loop-carried chain;
+        // a NaN is caught by the finiteness check of the sums).
+        let c2 = c.x * c.x + c.y * c.y;
+        k.max_c2 = if c2 > k.max_c2 { c2 } else { k.max_c2 };
+    }
+    k
+}
+
+/// A running sheared MD simulation.
+#[derive(Clone, Debug)]
+pub struct Md {
+    st: MdState,
+    fd: Vec<Vec2>,
+    perm: Vec<u32>,
+    scratch_v: Vec<Vec2>,
+    scratch_f: Vec<f64>,
+    scratch_u: Vec<u32>,
+    last_good: Option<Box<MdState>>,
+    failed: Option<String>,
+}
+
+impl Md {
+    /// Starts a run from `sys` (lab-frame velocities as given; see
+    /// [`super::set_streaming_velocities`]): validates the parameters, builds the
+    /// list, evaluates the forces at `(x_0, v_0)` in the initial box (LAMMPS's
+    /// setup) and checks the guard on the initial state.
+    pub fn new(mut sys: System, params: MdParams) -> Result<Self> {
+        params.validate()?;
+        sys.wrap_all(params.rate);
+        let n = sys.len();
+        let strain = sys.cell.strain();
+        let st = MdState {
+            params,
+            force: vec![Vec2::zeros(); n],
+            id: (0..n as u32).collect(),
+            list: PairList::new(n, params.skin),
+            step: 0,
+            step_origin: 0,
+            strain_origin: strain,
+            sample: Sample::default(),
+            ledger: Ledger::default(),
+            sys,
+        };
+        let mut md = Self::from_parts(st);
+        md.rebuild()?;
+        let (pair, kick) = md.evaluate::<false>();
+        md.st.sample = md.make_sample(&pair, &kick, strain);
+        md.check(&pair, &kick)?;
+        md.last_good = Some(Box::new(md.st.clone()));
+        Ok(md)
+    }
+
+    fn from_parts(st: MdState) -> Self {
+        let n = st.sys.len();
+        let lf = matches!(st.params.dissipation, Dissipation::Lf { .. });
+        Self {
+            fd: if lf {
+                vec![Vec2::zeros(); n]
+            } else {
+                Vec::new()
+            },
+            perm: Vec::with_capacity(n),
+            scratch_v: Vec::with_capacity(n),
+            scratch_f: Vec::with_capacity(n),
+            scratch_u: Vec::with_capacity(n),
+            last_good: None,
+            failed: None,
+            st,
+        }
+    }
+
+    /// Continues from a saved state (bit for bit: nothing is recomputed).
+    pub fn from_state(st: MdState) -> Result<Self> {
+        st.params.validate()?;
+        let n = st.sys.len();
+        let ok = st.id.len() == n
+            && st.force.len() == n
+            && st.list.is_consistent(n)
+            && st.sys.vel.len() == n
+            && st.sys.radius.len() == n
+            && st.sys.kind.len() == n;
+        let mut seen = vec![false; n];
+        let perm_ok = st
+            .id
+            .iter()
+            .all(|&i| (i as usize) < n && !std::mem::replace(&mut seen[i as usize], true));
+        if !(ok && perm_ok) {
+            return Err(Error::param(
+                "state",
+                "MdState",
+                "inconsistent array lengths or slot → id map",
+            ));
+        }
+        let mut md = Self::from_parts(st);
+        md.last_good = Some(Box::new(md.st.clone()));
+        Ok(md)
+    }
+
+    /// The complete state (for checkpoints).
+    pub fn state(&self) -> &MdState {
+        &self.st
+    }
+
+    /// Parameters of the run.
+    pub fn params(&self) -> &MdParams {
+        &self.st.params
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.st.step
+    }
+
+    /// Accumulated strain of the box.
+    pub fn strain(&self) -> f64 {
+        self.st.sys.cell.strain()
+    }
+
+    /// Observables of the current state.
+    pub fn sample(&self) -> &Sample {
+        &self.st.sample
+    }
+
+    /// The energy ledger.
+    pub fn ledger(&self) -> &Ledger {
+        &self.st.ledger
+    }
+
+    /// Packing fraction.
+    pub fn packing_fraction(&self) -> f64 {
+        self.st.sys.packing_fraction()
+    }
+
+    /// Neighbour-list builds so far.
+    pub fn list_builds(&self) -> u64 {
+        self.st.list.builds()
+    }
+
+    /// Pairs in the Verlet list.
+    pub fn list_len(&self) -> usize {
+        self.st.list.len()
+    }
+
+    /// Peculiar velocities `c_i = v_i − γ̇ y_i x̂`, in slot order.
+    pub fn peculiar_velocities(&self) -> impl Iterator<Item = Vec2> + '_ {
+        let rate = self.st.params.rate;
+        self.st
+            .sys
+            .pos
+            .iter()
+            .zip(&self.st.sys.vel)
+            .map(move |(r, v)| Vec2::new(v.x - rate * r.y, v.y))
+    }
+
+    /// The current configuration in id order (box after the last step).
+    pub fn system(&self) -> System {
+        state_system(&self.st)
+    }
+
+    /// Forces of the last evaluation, in id order.
+    pub fn forces(&self) -> Vec<Vec2> {
+        let mut f = vec![Vec2::zeros(); self.st.force.len()];
+        for (k, &i) in self.st.id.iter().enumerate() {
+            f[i as usize] = self.st.force[k];
+        }
+        f
+    }
+
+    /// The newest state that passed every guard check (refreshed every
+    /// `guard.snapshot_every` steps, and at the start).
+    pub fn last_good(&self) -> Option<&MdState> {
+        self.last_good.as_deref()
+    }
+
+    /// Reorders the slots along the cell grid and rebuilds the list.
+    fn rebuild(&mut self) -> Result<()> {
+        let st = &mut self.st;
+        let reach = st.list.reach(&st.sys);
+        spatial_order(&st.sys, reach, &mut self.perm)?;
+        let sys = &mut st.sys;
+        permute(&mut sys.pos, &self.perm, &mut self.scratch_v);
+        permute(&mut sys.vel, &self.perm, &mut self.scratch_v);
+        // The force buffer is overwritten by the evaluation that follows every
+        // rebuild; it is permuted anyway to keep the state consistent.
+        permute(&mut st.force, &self.perm, &mut self.scratch_v);
+        permute(&mut sys.radius, &self.perm, &mut self.scratch_f);
+        permute(&mut sys.kind, &self.perm, &mut self.scratch_u);
+        permute(&mut st.id, &self.perm, &mut self.scratch_u);
+        st.list.build(sys)
+    }
+
+    /// Pair forces, then dissipative forces and (if `KICK`) the second half kick.
+    fn evaluate<const KICK: bool>(&mut self) -> (PairSums, KickSums) {
+        let st = &mut self.st;
+        let p = st.params;
+        let (pi, pj, sigma) = st.list.pairs();
+        let (zeta, lf) = match p.dissipation {
+            Dissipation::Lf { zeta } => (zeta, true),
+            _ => (0.0, false),
+        };
+        let inp = PairInput {
+            cell: &st.sys.cell,
+            pos: &st.sys.pos,
+            vel: &st.sys.vel,
+            id: &st.id,
+            pi,
+            pj,
+            sigma,
+            pot: Harmonic::default(),
+            rate: p.rate,
+            zeta,
+        };
+        let pair = if lf {
+            pair_forces::<true>(&inp, &mut st.force, &mut self.fd)
+        } else {
+            pair_forces::<false>(&inp, &mut st.force, &mut [])
+        };
+        let (pos, vel, force, fd) = (&st.sys.pos, &mut st.sys.vel, &mut st.force, &self.fd);
+        let h = 0.5 * p.dt;
+        let kick = match p.dissipation {
+            Dissipation::None => finish::<_, false, KICK>(NoDrag, pos, vel, force, fd, p.rate, h),
+            Dissipation::Lf { .. } => {
+                finish::<_, true, KICK>(NoDrag, pos, vel, force, fd, p.rate, h)
+            }
+            Dissipation::Drag { zeta, nu: 1.0 } => {
+                finish::<_, false, KICK>(Linear(zeta), pos, vel, force, fd, p.rate, h)
+            }
+            Dissipation::Drag { zeta, nu } => {
+                let law = Power {
+                    zeta,
+                    half_exp: 0.5 * (nu - 1.0),
+                };
+                finish::<_, false, KICK>(law, pos, vel, force, fd, p.rate, h)
+            }
+        };
+        (pair, kick)
+    }
+
+    fn make_sample(&self, pair: &PairSums, kick: &KickSums, force_strain: f64) -> Sample {
+        let st = &self.st;
+        let p = st.params;
+        let area = st.sys.cell.area();
+        let zeta = p.dissipation.zeta();
+        let (gamma, gamma_formula) = match p.dissipation {
+            Dissipation::None => (0.0, 0.0),
+            // A Γ = −Σ c_i·F^d_i.
+            Dissipation::Drag { .. } => (-kick.c_fd / area, zeta * kick.pow_sum / area),
+            // A Γ = −Σ_pairs v_ij·f^d_ij = −Σ c_i·F^d_i − γ̇ W^d_xy.
+            Dissipation::Lf { .. } => (
+                (-kick.c_fd - p.rate * pair.wd_xy) / area,
+                zeta * pair.lf_sq / area,
+            ),
+        };
+        Sample {
+            step: st.step,
+            time: st.step as f64 * p.dt,
+            strain: st.sys.cell.strain(),
+            force_strain,
+            n: st.sys.len(),
+            area,
+            rate: p.rate,
+            energy: pair.energy,
+            kinetic: 0.5 * (kick.kxx + kick.kyy),
+            virial: [pair.w_xx, pair.w_xy, pair.w_yy],
+            virial_diss_xy: pair.wd_xy,
+            kinetic_tensor: [kick.kxx, kick.kxy, kick.kyy],
+            dissipation: gamma,
+            dissipation_formula: gamma_formula,
+            contacts: pair.contacts,
+            max_overlap: pair.max_overlap,
+        }
+    }
+
+    /// One MD step (module contract). On a blow-up the run is stopped: this and
+    /// every later call return [`Error::Blowup`]; see [`Md::last_good`].
+    pub fn step(&mut self) -> Result<()> {
+        if let Some(msg) = &self.failed {
+            return Err(Error::Blowup(format!("the run already failed: {msg}")));
+        }
+        let p = self.st.params;
+        let (dt, h, rate) = (p.dt, 0.5 * p.dt, p.rate);
+        let cell = self.st.sys.cell;
+        let l = cell.side();
+        // 1–2. Half kick, drift, true displacement, wrap (remap v).
+        let mut max_d2 = 0.0f64;
+        let mut bad = None;
+        {
+            let st = &mut self.st;
+            // Plain slices, so the loop does not reload the vectors' headers.
+            let (pos, vel) = (st.sys.pos.as_mut_slice(), st.sys.vel.as_mut_slice());
+            let (force, disp) = (st.force.as_slice(), st.list.disp.as_mut_slice());
+            let n = pos.len();
+            assert!(vel.len() == n && force.len() == n && disp.len() == n);
+            for i in 0..n {
+                let mut v = vel[i] + force[i] * h;
+                let dx = v * dt;
+                let mut r = pos[i] + dx;
+                let d = disp[i] + dx;
+                disp[i] = d;
+                // Compare-select: a NaN displacement comes with a NaN position,
+                // which the box test below catches.
+                let d2 = d.x * d.x + d.y * d.y;
+                max_d2 = if d2 > max_d2 { d2 } else { max_d2 };
+                if !(r.x >= 0.0 && r.x < l && r.y >= 0.0 && r.y < l) {
+                    if r.x.is_finite() && r.y.is_finite() && v.x.is_finite() && v.y.is_finite() {
+                        cell.wrap(&mut r, &mut v, rate);
+                    } else if bad.is_none() {
+                        bad = Some(i);
+                    }
+                }
+                pos[i] = r;
+                vel[i] = v;
+            }
+        }
+        let next = self.st.step + 1;
+        if let Some(i) = bad {
+            return Err(self.fail(format!(
+                "step {next}: particle id {} has a non-finite position or velocity",
+                self.st.id[i] + 1
+            )));
+        }
+        // 3. Neighbour update (the forces are evaluated in the box `cell`).
+        if self.st.list.stale(max_d2, cell.strain(), l) {
+            if let Err(e) = self.rebuild() {
+                return Err(self.fail(format!("step {next}: neighbour list rebuild failed: {e}")));
+            }
+        }
+        // 4–6. Forces at x(t+dt) in the old box, dissipation with v(t+dt/2), kick.
+        let (pair, kick) = self.evaluate::<true>();
+        // 7. Box.
+        self.st.step = next;
+        let strain = self.st.strain_origin + rate * dt * (next - self.st.step_origin) as f64;
+        self.st.sys.cell.set_strain(strain);
+        self.st.sample = self.make_sample(&pair, &kick, cell.strain());
+        self.check(&pair, &kick)?;
+        self.st.ledger.record(&self.st.sample, dt);
+        let every = p.guard.snapshot_every;
+        if every > 0 && next % every == 0 {
+            match &mut self.last_good {
+                Some(b) => (**b).clone_from(&self.st),
+                None => self.last_good = Some(Box::new(self.st.clone())),
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs `steps` steps, calling `each` after every one.
+    pub fn run(&mut self, steps: u64, mut each: impl FnMut(&Md) -> Result<()>) -> Result<()> {
+        for _ in 0..steps {
+            self.step()?;
+            each(self)?;
+        }
+        Ok(())
+    }
+
+    fn fail(&mut self, msg: String) -> Error {
+        self.failed = Some(msg.clone());
+        Error::Blowup(msg)
+    }
+
+    /// The guard rails on the state just computed (cheap sums first; the culprit
+    /// is searched only when a limit is exceeded).
+    fn check(&mut self, pair: &PairSums, kick: &KickSums) -> Result<()> {
+        let g = self.st.params.guard;
+        let s = self.st.sample;
+        let step = s.step;
+        let finite = s.energy.is_finite()
+            && s.kinetic.is_finite()
+            && s.virial.iter().all(|x| x.is_finite())
+            && s.dissipation.is_finite()
+            && kick.max_c2.is_finite();
+        if !finite {
+            let st = &self.st;
+            let slot = (0..st.sys.len())
+                .find(|&k| {
+                    let (r, v, f) = (st.sys.pos[k], st.sys.vel[k], st.force[k]);
+                    !(r.x.is_finite()
+                        && r.y.is_finite()
+                        && v.x.is_finite()
+                        && v.y.is_finite()
+                        && f.x.is_finite()
+                        && f.y.is_finite())
+                })
+                .unwrap_or(0);
+            return Err(self.fail(format!(
+                "step {step}: non-finite state (U = {}, K = {}) at particle id {}",
+                s.energy,
+                s.kinetic,
+                st.id[slot] + 1
+            )));
+        }
+        if pair.max_overlap > g.max_overlap {
+            let (i, j, x) = self.worst_overlap();
+            return Err(self.fail(format!(
+                "step {step}: particles id {i} and id {j} overlap by 1 − r/σ = {x:.4} > {} (guard.max_overlap)",
+                g.max_overlap
+            )));
+        }
+        let dt = self.st.params.dt;
+        if kick.max_c2.sqrt() * dt > g.max_step_displacement {
+            let (k, c) = self.fastest();
+            return Err(self.fail(format!(
+                "step {step}: particle id {} moves |c| dt = {:.4} per step > {} (guard.max_step_displacement)",
+                self.st.id[k] + 1,
+                c * dt,
+                g.max_step_displacement
+            )));
+        }
+        let e = s.total_energy() / s.n as f64;
+        if e > g.max_energy_per_particle {
+            let (k, _) = self.fastest();
+            return Err(self.fail(format!(
+                "step {step}: runaway energy (K_pec + U)/N = {e:.4} > {} (guard.max_energy_per_particle); fastest particle id {}",
+                g.max_energy_per_particle,
+                self.st.id[k] + 1
+            )));
+        }
+        Ok(())
+    }
+
+    /// `(id_i, id_j, 1 − r/σ)` of the most overlapping pair.
+    fn worst_overlap(&self) -> (u32, u32, f64) {
+        let st = &self.st;
+        // The forces were evaluated in the box of `force_strain`.
+        let tilt = st.sys.cell.side() * crate::geometry::fold_strain(st.sample.force_strain);
+        let mut best = (0, 0, f64::NEG_INFINITY);
+        let (pi, pj, sigma) = st.list.pairs();
+        for k in 0..pi.len() {
+            let (i, j) = (pi[k] as usize, pj[k] as usize);
+            let (d, _) = st.sys.cell.reduce(st.sys.pos[i] - st.sys.pos[j], tilt);
+            let x = 1.0 - d.norm() / sigma[k];
+            if x > best.2 {
+                best = (st.id[i] + 1, st.id[j] + 1, x);
+            }
+        }
+        best
+    }
+
+    /// `(slot, |c|)` of the fastest particle.
+    fn fastest(&self) -> (usize, f64) {
+        let mut best = (0, 0.0);
+        for (k, c) in self.peculiar_velocities().enumerate() {
+            if c.norm() > best.1 {
+                best = (k, c.norm());
+            }
+        }
+        best
+    }
+}
+
+/// The configuration of a state in id order.
+pub(crate) fn state_system(st: &MdState) -> System {
+    let n = st.sys.len();
+    let mut out = st.sys.clone();
+    for (k, &i) in st.id.iter().enumerate() {
+        let i = i as usize;
+        out.pos[i] = st.sys.pos[k];
+        out.vel[i] = st.sys.vel[k];
+        out.radius[i] = st.sys.radius[k];
+        out.kind[i] = st.sys.kind[k];
+    }
+    debug_assert_eq!(out.len(), n);
+    out
+}
+
+impl MdState {
+    /// The configuration in id order.
+    pub fn system(&self) -> System {
+        state_system(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::set_streaming_velocities;
+    use crate::minimize::Fire;
+    use crate::potential::{evaluate, Pairs};
+
+    fn quenched(n: usize, phi: f64, seed: u64) -> System {
+        let mut sys = System::bidisperse(n, phi, seed).unwrap();
+        crate::quench::quench(&mut sys, &Fire::default()).unwrap();
+        sys
+    }
+
+    #[test]
+    fn forces_and_sample_match_the_reference_pair_sum() {
+        let mut sys = quenched(128, 0.9, 4);
+        sys.shear_affinely(0.21);
+        let md = Md::new(sys.clone(), MdParams::new(0.05, 0.0, Dissipation::None)).unwrap();
+        let ev = evaluate(&sys, Pairs::AllImages, Harmonic::default(), false);
+        for (a, b) in md.forces().iter().zip(&ev.forces) {
+            assert!((a - b).norm() < 1e-13);
+        }
+        let s = md.sample();
+        assert!((s.energy - ev.energy).abs() < 1e-13);
+        assert!((s.sigma_el() - ev.shear_stress(sys.cell.area())).abs() < 1e-15);
+        assert_eq!(s.contacts as usize, ev.contacts);
+        assert_eq!(md.system(), sys, "slot order is invisible from outside");
+    }
+
+    #[test]
+    fn free_particle_drag_decays_as_the_leapfrog_predicts() {
+        // One isolated disk, ν = 1, no shear: v_{n+½} = (1 − ζ dt) v_{n−½}, hence
+        // v_{n+1} = (1 − ζ dt) v_n exactly after the first step (module doc).
+        let cell = crate::ShearBox::new(20.0, 0.0).unwrap();
+        let sys = System::new(
+            cell,
+            vec![Vec2::new(10.0, 10.0)],
+            vec![Vec2::new(0.3, -0.2)],
+            vec![0.5],
+            vec![1],
+        )
+        .unwrap();
+        let (zeta, dt) = (0.4, 0.05);
+        let mut md = Md::new(
+            sys,
+            MdParams::new(dt, 0.0, Dissipation::Drag { zeta, nu: 1.0 }),
+        )
+        .unwrap();
+        md.step().unwrap();
+        let v1 = md.system().vel[0];
+        for _ in 0..10 {
+            md.step().unwrap();
+        }
+        let v11 = md.system().vel[0];
+        let want = v1 * (1.0 - zeta * dt).powi(10);
+        assert!((v11 - want).norm() < 1e-15, "{v11:?} vs {want:?}");
+    }
+
+    #[test]
+    fn drag_exponent_one_and_general_power_agree() {
+        // ν = 1 through the Power law (forced) must agree with the Linear path.
+        let c = Vec2::new(0.3, -0.4);
+        let (a, pa) = Linear(0.7).drag(c);
+        let (b, pb) = Power {
+            zeta: 0.7,
+            half_exp: 0.0,
+        }
+        .drag(c);
+        assert!((a - b).norm() < 1e-16 && (pa - pb).abs() < 1e-16);
+        let (z, pz) = Power {
+            zeta: 0.7,
+            half_exp: -1.0 / 6.0,
+        }
+        .drag(Vec2::zeros());
+        assert_eq!(
+            (z, pz),
+            (Vec2::zeros(), 0.0),
+            "zero at c = 0, no NaN for ν < 1"
+        );
+        let (f, pw) = Power {
+            zeta: 2.0,
+            half_exp: -1.0 / 6.0,
+        }
+        .drag(c); // ν = 2/3, |c| = 0.5
+        assert!((f.norm() - 2.0 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-14);
+        assert!((pw - 0.5f64.powf(5.0 / 3.0)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn streaming_start_has_zero_peculiar_velocity_and_stays_sheared() {
+        let mut sys = quenched(64, 0.8, 2);
+        let rate = 1e-2;
+        set_streaming_velocities(&mut sys, rate, None);
+        let mut md = Md::new(
+            sys,
+            MdParams::new(0.05, rate, Dissipation::Drag { zeta: 1.0, nu: 1.0 }),
+        )
+        .unwrap();
+        assert!(md.sample().kinetic < 1e-28);
+        md.run(2000, |_| Ok(())).unwrap();
+        assert!((md.strain() - rate * 0.05 * 2000.0).abs() < 1e-14);
+        let s = md.sample();
+        assert!(s.sigma() > 0.0, "positive stress under positive shear");
+        // Positions in the box, velocities lab-frame.
+        let sys = md.system();
+        let l = sys.cell.side();
+        assert!(sys
+            .pos
+            .iter()
+            .all(|r| (0.0..l).contains(&r.x) && (0.0..l).contains(&r.y)));
+    }
+
+    #[test]
+    fn blowup_names_the_step_and_the_particle() {
+        // An absurd time step: the overlap or displacement guard trips.
+        let mut sys = quenched(64, 0.9, 3);
+        for (k, v) in sys.vel.iter_mut().enumerate() {
+            *v = Vec2::new(if k % 2 == 0 { 2.4 } else { -2.4 }, 0.0);
+        }
+        let mut md = Md::new(sys, MdParams::new(0.2, 0.0, Dissipation::None)).unwrap();
+        let err = (0..100)
+            .find_map(|_| md.step().err())
+            .expect("must blow up");
+        let msg = err.to_string();
+        assert!(matches!(err, Error::Blowup(_)));
+        assert!(
+            msg.contains("step ") && msg.contains("particle") && msg.contains("id "),
+            "{msg}"
+        );
+        assert!(md.step().is_err(), "a failed run stays failed");
+        assert!(md.last_good().is_some());
+    }
+
+    #[test]
+    fn nan_velocity_is_caught_with_its_id() {
+        let sys = quenched(64, 0.8, 5);
+        let mut md = Md::new(sys, MdParams::new(0.05, 0.0, Dissipation::None)).unwrap();
+        let k = md.st.id.iter().position(|&i| i == 17).unwrap();
+        md.st.sys.vel[k].x = f64::NAN;
+        let msg = md.step().unwrap_err().to_string();
+        assert!(msg.contains("step 1") && msg.contains("id 18"), "{msg}");
+    }
+}

@@ -1,0 +1,723 @@
+//! The MD pair kernel: conservative harmonic forces, optionally the LF pair
+//! dissipation, energy, virial, contacts and largest overlap, in one pass over the
+//! Verlet pairs, without allocation.
+//!
+//! Contract:
+//! - Same physics as [`crate::potential::evaluate`] (tested against it): for
+//!   `r < σ_ij`, `E_ij = ε(1 − r/σ)²`, `f_ij = (2ε/σ)(1 − r/σ) r̂_ij`; evaluated with
+//!   one division and one square root per pair, `q = 1/(σ r)`, `1/σ = r q`,
+//!   `1/r = σ q` (agrees with `evaluate` to a few ulps, not bit for bit).
+//! - LF (`LF = true`): `f^d_ij(on i) = −ζ r̂ (r̂·v_ij) = −ζ d (d·v_ij)/r²` with
+//!   `v_ij = v_i − v_j − n_y γ̇L x̂`, `n_y` the image index of the minimum image
+//!   ([`crate::ShearBox::relative_velocity`]'s rule). The dissipative pair force is
+//!   added to the forces *and* to the virial (as LAMMPS's granular pair style
+//!   does); it is also accumulated alone into `fd` and `W^d_xy`, and
+//!   `Σ (r̂·v_ij)²` is returned (the formula value of Γ·A/ζ).
+//! - Coincident centres (`r = 0`): `r̂ = +x̂` for the pair member with the smaller
+//!   id (the rule of [`crate::potential`], stated on ids so that it does not depend
+//!   on the slot order).
+//! - Minimum image: positions are in `[0, L)²`, so `|Δy| < L`, and the image is
+//!   `n_y = ±1` when `|Δy| > L/2`, then one `±L` in `x` ([`min_image_in_box`]). For
+//!   every pair closer than `L/2` this is the image of
+//!   [`crate::ShearBox::reduce`] (tested); it differs from it only at exact
+//!   half-box ties, which never interact. It is an inlined special case of the
+//!   box's rule, kept here because `reduce`'s `round` is a library call on the
+//!   baseline x86-64 target and this loop is the hot spot of the program.
+//! - Evaluation order (what makes the result reproducible bit for bit): pairs are
+//!   taken in chunks of four "lanes"; a chunk without any overlapping pair adds
+//!   nothing; otherwise every lane of it is evaluated branch-free with a 0/1
+//!   contact mask, each lane accumulates into its own partial sums, and the
+//!   forces are scattered in lane order. The partial sums are combined as
+//!   `(s₀ + s₁) + (s₂ + s₃)`. On x86-64 with AVX2 (detected at run time) the
+//!   chunks run as 4-wide vectors; elsewhere the same operations run lane by
+//!   lane. Both paths use only correctly rounded IEEE operations (no fused
+//!   multiply–add) in the same order and give identical bits (tested).
+
+use crate::geometry::{ShearBox, Vec2};
+use crate::potential::Harmonic;
+
+/// Sums returned by one pass (virial not divided by the area).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PairSums {
+    /// `Σ E_ij`.
+    pub energy: f64,
+    /// `W_xx = Σ d_x f_x` (conservative + LF dissipative).
+    pub w_xx: f64,
+    /// `W_xy = Σ d_x f_y` (= `W_yx` for central forces).
+    pub w_xy: f64,
+    /// `W_yy = Σ d_y f_y`.
+    pub w_yy: f64,
+    /// LF dissipative part of `W_xy` alone.
+    pub wd_xy: f64,
+    /// `Σ_contacts (r̂·v_ij)²` (LF only).
+    pub lf_sq: f64,
+    /// Overlapping pairs.
+    pub contacts: u64,
+    /// Largest `1 − r/σ` (0 without contacts).
+    pub max_overlap: f64,
+}
+
+/// Read-only inputs of the kernel (slot order).
+pub(crate) struct PairInput<'a> {
+    pub cell: &'a ShearBox,
+    pub pos: &'a [Vec2],
+    pub vel: &'a [Vec2],
+    pub id: &'a [u32],
+    /// Pairs `(pi[p], pj[p])` with contact distance `sigma[p]`.
+    pub pi: &'a [u32],
+    pub pj: &'a [u32],
+    pub sigma: &'a [f64],
+    pub pot: Harmonic,
+    pub rate: f64,
+    pub zeta: f64,
+}
+
+/// Minimum image of `d = r_i − r_j` for `r_i, r_j ∈ [0, L)²` and folded tilt
+/// `|t| ≤ L/2`: returns `(d'_x, d'_y, n_y)`.
+#[inline(always)]
+pub(crate) fn min_image_in_box(dx: f64, dy: f64, l: f64, half: f64, tilt: f64) -> (f64, f64, f64) {
+    let ny = (dy > half) as i32 as f64 - (dy < -half) as i32 as f64;
+    let dy = dy - ny * l;
+    let dx = dx - ny * tilt;
+    let nx = (dx > half) as i32 as f64 - (dx < -half) as i32 as f64;
+    (dx - nx * l, dy, ny)
+}
+
+/// Constants of one pass.
+#[derive(Clone, Copy)]
+struct Consts {
+    l: f64,
+    half: f64,
+    tilt: f64,
+    /// `γ̇L`: Lees–Edwards velocity jump of one image.
+    shift: f64,
+    eps: f64,
+    two_eps: f64,
+    zeta: f64,
+}
+
+impl Consts {
+    fn new(inp: &PairInput<'_>) -> Self {
+        let l = inp.cell.side();
+        Self {
+            l,
+            half: 0.5 * l,
+            tilt: inp.cell.tilt(),
+            shift: inp.rate * l,
+            eps: inp.pot.epsilon,
+            two_eps: 2.0 * inp.pot.epsilon,
+            zeta: inp.zeta,
+        }
+    }
+}
+
+/// Per-lane partial sums.
+#[derive(Clone, Copy, Default)]
+struct Acc {
+    energy: [f64; 4],
+    wxx: [f64; 4],
+    wxy: [f64; 4],
+    wyy: [f64; 4],
+    wdxy: [f64; 4],
+    lfsq: [f64; 4],
+    maxx: [f64; 4],
+    contacts: u64,
+}
+
+impl Acc {
+    fn finish(&self) -> PairSums {
+        let red = |a: &[f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
+        let m = &self.maxx;
+        let mx = |a: f64, b: f64| if a > b { a } else { b };
+        PairSums {
+            energy: red(&self.energy),
+            w_xx: red(&self.wxx),
+            w_xy: red(&self.wxy),
+            w_yy: red(&self.wyy),
+            wd_xy: red(&self.wdxy),
+            lf_sq: red(&self.lfsq),
+            contacts: self.contacts,
+            max_overlap: mx(mx(m[0], m[1]), mx(m[2], m[3])),
+        }
+    }
+}
+
+fn check_lengths<const LF: bool>(inp: &PairInput<'_>, force: &[Vec2], fd: &[Vec2]) {
+    let n = inp.pos.len();
+    assert!(inp.vel.len() == n && force.len() == n && inp.id.len() == n && (!LF || fd.len() == n));
+    assert!(inp.pi.len() == inp.pj.len() && inp.pi.len() == inp.sigma.len());
+}
+
+/// The pairs `base..base+len` (`len ≤ 4`) as one chunk, lane by lane: the
+/// reference semantics of the kernel (module doc).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lanes index several arrays in step
+fn chunk_scalar<const LF: bool>(
+    inp: &PairInput<'_>,
+    c: &Consts,
+    base: usize,
+    len: usize,
+    force: &mut [Vec2],
+    fd: &mut [Vec2],
+    acc: &mut Acc,
+) {
+    let mut g = [[0.0f64; 5]; 4]; // dx, dy, n_y, r², σ
+    let mut any = false;
+    for k in 0..len {
+        let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
+        let (ri, rj) = (inp.pos[i], inp.pos[j]);
+        let (dx, dy, ny) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, c.l, c.half, c.tilt);
+        let r2 = dx * dx + dy * dy;
+        let s = inp.sigma[base + k];
+        any |= r2 < s * s;
+        g[k] = [dx, dy, ny, r2, s];
+    }
+    if !any {
+        return;
+    }
+    let mut f = [Vec2::zeros(); 4];
+    let mut fdl = [Vec2::zeros(); 4];
+    for k in 0..len {
+        let [dx, dy, ny, r2, s] = g[k];
+        let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
+        let inside = r2 < s * s;
+        let m = inside as u64 as f64;
+        // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
+        let (ex, ey, x, fs, inv_r) = if r2 > 0.0 {
+            let r = r2.sqrt();
+            let q = 1.0 / (s * r);
+            let x = (1.0 - r2 * q) * m; // 1 − r/σ, masked
+            let inv_r = s * q;
+            (dx, dy, x, c.two_eps * (r * q) * x * inv_r, inv_r)
+        } else {
+            // Coincident centres (always inside): r̂ = +x̂ for the smaller id.
+            let sign = if inp.id[i] < inp.id[j] { 1.0 } else { -1.0 };
+            (sign, 0.0, 1.0, c.two_eps / s, 1.0)
+        };
+        acc.energy[k] += c.eps * x * x;
+        acc.maxx[k] = if x > acc.maxx[k] { x } else { acc.maxx[k] };
+        acc.contacts += inside as u64;
+        let mut fsum = fs;
+        if LF {
+            let (vi, vj) = (inp.vel[i], inp.vel[j]);
+            let vx = vi.x - vj.x - ny * c.shift;
+            let vy = vi.y - vj.y;
+            let dv = (ex * vx + ey * vy) * m;
+            let fds = -c.zeta * dv * inv_r * inv_r;
+            acc.lfsq[k] += dv * dv * inv_r * inv_r;
+            fdl[k] = Vec2::new(ex * fds, ey * fds);
+            acc.wdxy[k] += dx * fdl[k].y;
+            fsum = fs + fds;
+        }
+        f[k] = Vec2::new(ex * fsum, ey * fsum);
+        acc.wxx[k] += dx * f[k].x;
+        acc.wxy[k] += dx * f[k].y;
+        acc.wyy[k] += dy * f[k].y;
+    }
+    for k in 0..len {
+        let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
+        force[i] += f[k];
+        force[j] -= f[k];
+        if LF {
+            fd[i] += fdl[k];
+            fd[j] -= fdl[k];
+        }
+    }
+}
+
+/// The lane-by-lane path (any target).
+pub(crate) fn pair_forces_scalar<const LF: bool>(
+    inp: &PairInput<'_>,
+    force: &mut [Vec2],
+    fd: &mut [Vec2],
+) -> PairSums {
+    check_lengths::<LF>(inp, force, fd);
+    force.fill(Vec2::zeros());
+    if LF {
+        fd.fill(Vec2::zeros());
+    }
+    let c = Consts::new(inp);
+    let mut acc = Acc::default();
+    let np = inp.pi.len();
+    let mut base = 0;
+    while base < np {
+        let len = (np - base).min(4);
+        chunk_scalar::<LF>(inp, &c, base, len, force, fd, &mut acc);
+        base += 4;
+    }
+    acc.finish()
+}
+
+/// One pass over the pairs: writes the pair forces into `force` (overwritten), the
+/// LF dissipative part into `fd` (overwritten, LF only), returns the sums.
+pub(crate) fn pair_forces<const LF: bool>(
+    inp: &PairInput<'_>,
+    force: &mut [Vec2],
+    fd: &mut [Vec2],
+) -> PairSums {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            check_lengths::<LF>(inp, force, fd);
+            // SAFETY: AVX2 is available (checked just above); the lengths were
+            // checked, and the AVX2 path checks every slot index before use.
+            return unsafe { avx2::pair_forces::<LF>(inp, force, fd) };
+        }
+    }
+    pair_forces_scalar::<LF>(inp, force, fd)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    //! The 4-wide AVX2 form of [`super::chunk_scalar`], operation for operation.
+    //! Vector slots hold the lanes in the order `[0, 2, 1, 3]` (what the
+    //! unpack-based transpose produces); the partial sums are kept in that order
+    //! and mapped back to lanes whenever the scalar path takes over.
+    use super::{chunk_scalar, Acc, Consts, PairInput, PairSums};
+    use crate::geometry::Vec2;
+    use std::arch::x86_64::*;
+
+    /// Lane held by each vector slot.
+    const LANE_OF_SLOT: [usize; 4] = [0, 2, 1, 3];
+
+    #[derive(Clone, Copy)]
+    struct VAcc {
+        energy: __m256d,
+        wxx: __m256d,
+        wxy: __m256d,
+        wyy: __m256d,
+        wdxy: __m256d,
+        lfsq: __m256d,
+        maxx: __m256d,
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn put(x: __m256d, a: &mut [f64; 4]) {
+        let mut t = [0.0; 4];
+        // SAFETY: `t` holds four f64.
+        unsafe { _mm256_storeu_pd(t.as_mut_ptr(), x) };
+        for (s, &k) in LANE_OF_SLOT.iter().enumerate() {
+            a[k] = t[s];
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn get(a: &[f64; 4]) -> __m256d {
+        _mm256_setr_pd(
+            a[LANE_OF_SLOT[0]],
+            a[LANE_OF_SLOT[1]],
+            a[LANE_OF_SLOT[2]],
+            a[LANE_OF_SLOT[3]],
+        )
+    }
+
+    /// Vector partial sums → lane partial sums.
+    #[target_feature(enable = "avx2")]
+    fn spill(v: &VAcc, acc: &mut Acc) {
+        put(v.energy, &mut acc.energy);
+        put(v.wxx, &mut acc.wxx);
+        put(v.wxy, &mut acc.wxy);
+        put(v.wyy, &mut acc.wyy);
+        put(v.wdxy, &mut acc.wdxy);
+        put(v.lfsq, &mut acc.lfsq);
+        put(v.maxx, &mut acc.maxx);
+    }
+
+    /// Lane partial sums → vector partial sums.
+    #[target_feature(enable = "avx2")]
+    fn load(acc: &Acc) -> VAcc {
+        VAcc {
+            energy: get(&acc.energy),
+            wxx: get(&acc.wxx),
+            wxy: get(&acc.wxy),
+            wyy: get(&acc.wyy),
+            wdxy: get(&acc.wdxy),
+            lfsq: get(&acc.lfsq),
+            maxx: get(&acc.maxx),
+        }
+    }
+
+    /// `(a_k − b_k)` for four 2-vectors, transposed into `(x, y)` vectors in slot
+    /// order `[0, 2, 1, 3]`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn diff_t(p: *const f64, i: [usize; 4], j: [usize; 4]) -> (__m256d, __m256d) {
+        let d = |k: usize| _mm_sub_pd(_mm_loadu_pd(p.add(2 * i[k])), _mm_loadu_pd(p.add(2 * j[k])));
+        let d01 = _mm256_set_m128d(d(1), d(0));
+        let d23 = _mm256_set_m128d(d(3), d(2));
+        (_mm256_unpacklo_pd(d01, d23), _mm256_unpackhi_pd(d01, d23))
+    }
+
+    /// Scatters `(fx, fy)` (slot order) in lane order: `p[i_k] += f_k`, `p[j_k] −= f_k`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn scatter(p: *mut f64, i: [usize; 4], j: [usize; 4], fx: __m256d, fy: __m256d) {
+        let lo = _mm256_unpacklo_pd(fx, fy); // lanes 0, 1
+        let hi = _mm256_unpackhi_pd(fx, fy); // lanes 2, 3
+        let f = [
+            _mm256_castpd256_pd128(lo),
+            _mm256_extractf128_pd::<1>(lo),
+            _mm256_castpd256_pd128(hi),
+            _mm256_extractf128_pd::<1>(hi),
+        ];
+        for k in 0..4 {
+            let a = p.add(2 * i[k]);
+            _mm_storeu_pd(a, _mm_add_pd(_mm_loadu_pd(a), f[k]));
+            let b = p.add(2 * j[k]);
+            _mm_storeu_pd(b, _mm_sub_pd(_mm_loadu_pd(b), f[k]));
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn pair_forces<const LF: bool>(
+        inp: &PairInput<'_>,
+        force: &mut [Vec2],
+        fd: &mut [Vec2],
+    ) -> PairSums {
+        const _: () = assert!(std::mem::size_of::<Vec2>() == 16);
+        force.fill(Vec2::zeros());
+        if LF {
+            fd.fill(Vec2::zeros());
+        }
+        let c = Consts::new(inp);
+        let n = inp.pos.len();
+        let np = inp.pi.len();
+        let pos = inp.pos.as_ptr() as *const f64;
+        let vel = inp.vel.as_ptr() as *const f64;
+        let fp = force.as_mut_ptr() as *mut f64;
+        let fdp = fd.as_mut_ptr() as *mut f64;
+        let vl = _mm256_set1_pd(c.l);
+        let vhalf = _mm256_set1_pd(c.half);
+        let vnhalf = _mm256_set1_pd(-c.half);
+        let vtilt = _mm256_set1_pd(c.tilt);
+        let vone = _mm256_set1_pd(1.0);
+        let vzero = _mm256_setzero_pd();
+        let veps = _mm256_set1_pd(c.eps);
+        let vtwo_eps = _mm256_set1_pd(c.two_eps);
+        let vshift = _mm256_set1_pd(c.shift);
+        let vnzeta = _mm256_set1_pd(-c.zeta);
+        let mut acc = Acc::default();
+        let mut v = load(&acc);
+        let full = np / 4;
+        for ch in 0..full {
+            let b = 4 * ch;
+            let i = [
+                inp.pi[b] as usize,
+                inp.pi[b + 1] as usize,
+                inp.pi[b + 2] as usize,
+                inp.pi[b + 3] as usize,
+            ];
+            let j = [
+                inp.pj[b] as usize,
+                inp.pj[b + 1] as usize,
+                inp.pj[b + 2] as usize,
+                inp.pj[b + 3] as usize,
+            ];
+            let top = i[0]
+                .max(i[1])
+                .max(i[2])
+                .max(i[3])
+                .max(j[0])
+                .max(j[1])
+                .max(j[2])
+                .max(j[3]);
+            assert!(top < n, "pair list slot out of range");
+            // SAFETY: every slot index is < n (asserted), the position, velocity and
+            // force arrays hold n 2-vectors of f64 (lengths checked by the caller),
+            // and `sigma` has ≥ b + 4 entries (b + 4 ≤ np).
+            unsafe {
+                let (dx0, dy0) = diff_t(pos, i, j);
+                let sg = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_loadu_pd(
+                    inp.sigma.as_ptr().add(b),
+                ));
+                // Minimum image (min_image_in_box).
+                let ny = _mm256_sub_pd(
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dy0, vhalf), vone),
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dy0, vnhalf), vone),
+                );
+                let dy = _mm256_sub_pd(dy0, _mm256_mul_pd(ny, vl));
+                let dx1 = _mm256_sub_pd(dx0, _mm256_mul_pd(ny, vtilt));
+                let nx = _mm256_sub_pd(
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dx1, vhalf), vone),
+                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dx1, vnhalf), vone),
+                );
+                let dx = _mm256_sub_pd(dx1, _mm256_mul_pd(nx, vl));
+                let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+                let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sg, sg));
+                let mask = _mm256_movemask_pd(inside);
+                if mask == 0 {
+                    continue;
+                }
+                if _mm256_movemask_pd(_mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_EQ_OQ>(r2, vzero),
+                    inside,
+                )) != 0
+                {
+                    // Coincident centres: this chunk lane by lane.
+                    spill(&v, &mut acc);
+                    chunk_scalar::<LF>(
+                        inp,
+                        &c,
+                        b,
+                        4,
+                        force_slice(fp, n),
+                        force_slice(fdp, if LF { n } else { 0 }),
+                        &mut acc,
+                    );
+                    v = load(&acc);
+                    continue;
+                }
+                acc.contacts += mask.count_ones() as u64;
+                let m = _mm256_and_pd(inside, vone);
+                let r = _mm256_sqrt_pd(r2);
+                let q = _mm256_div_pd(vone, _mm256_mul_pd(sg, r));
+                let x = _mm256_mul_pd(_mm256_sub_pd(vone, _mm256_mul_pd(r2, q)), m);
+                let inv_r = _mm256_mul_pd(sg, q);
+                let fs = _mm256_mul_pd(
+                    _mm256_mul_pd(_mm256_mul_pd(vtwo_eps, _mm256_mul_pd(r, q)), x),
+                    inv_r,
+                );
+                v.energy = _mm256_add_pd(v.energy, _mm256_mul_pd(_mm256_mul_pd(veps, x), x));
+                v.maxx = _mm256_max_pd(x, v.maxx);
+                let mut fsum = fs;
+                if LF {
+                    let (evx, evy) = diff_t(vel, i, j);
+                    let vx = _mm256_sub_pd(evx, _mm256_mul_pd(ny, vshift));
+                    let dv = _mm256_mul_pd(
+                        _mm256_add_pd(_mm256_mul_pd(dx, vx), _mm256_mul_pd(dy, evy)),
+                        m,
+                    );
+                    let fds = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(vnzeta, dv), inv_r), inv_r);
+                    v.lfsq = _mm256_add_pd(
+                        v.lfsq,
+                        _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(dv, dv), inv_r), inv_r),
+                    );
+                    let fdx = _mm256_mul_pd(dx, fds);
+                    let fdy = _mm256_mul_pd(dy, fds);
+                    v.wdxy = _mm256_add_pd(v.wdxy, _mm256_mul_pd(dx, fdy));
+                    fsum = _mm256_add_pd(fs, fds);
+                    scatter(fdp, i, j, fdx, fdy);
+                }
+                let fx = _mm256_mul_pd(dx, fsum);
+                let fy = _mm256_mul_pd(dy, fsum);
+                v.wxx = _mm256_add_pd(v.wxx, _mm256_mul_pd(dx, fx));
+                v.wxy = _mm256_add_pd(v.wxy, _mm256_mul_pd(dx, fy));
+                v.wyy = _mm256_add_pd(v.wyy, _mm256_mul_pd(dy, fy));
+                scatter(fp, i, j, fx, fy);
+            }
+        }
+        spill(&v, &mut acc);
+        if full * 4 < np {
+            // SAFETY: the slices are rebuilt from the exclusive borrows held above.
+            let (f, d) = unsafe { (force_slice(fp, n), force_slice(fdp, if LF { n } else { 0 })) };
+            chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, f, d, &mut acc);
+        }
+        acc.finish()
+    }
+
+    /// Re-borrows a force buffer from its raw pointer (the kernel holds the only
+    /// borrow of it for the whole pass).
+    #[inline(always)]
+    unsafe fn force_slice<'a>(p: *mut f64, n: usize) -> &'a mut [Vec2] {
+        std::slice::from_raw_parts_mut(p as *mut Vec2, n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::verlet::PairList;
+    use crate::potential::{evaluate, Pairs};
+    use crate::system::System;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn min_image_matches_the_box_rule() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for &strain in &[0.0, 0.2, -0.5, 0.4999, 7.3] {
+            let cell = ShearBox::new(9.0, strain).unwrap();
+            let l = cell.side();
+            for _ in 0..20_000 {
+                let ri = Vec2::new(rng.random::<f64>() * l, rng.random::<f64>() * l);
+                let rj = Vec2::new(rng.random::<f64>() * l, rng.random::<f64>() * l);
+                let (want, want_ny) = cell.separation(ri, rj);
+                let (dx, dy, ny) =
+                    min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, cell.tilt());
+                if want.norm() < 0.49 * l {
+                    assert_eq!(
+                        (dx, dy, ny),
+                        (want.x, want.y, want_ny),
+                        "strain {strain}, {ri:?} {rj:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    struct Fixture {
+        sys: System,
+        list: PairList,
+        id: Vec<u32>,
+    }
+
+    impl Fixture {
+        fn new(sys: System) -> Self {
+            let mut list = PairList::new(sys.len(), 0.3);
+            list.build(&sys).unwrap();
+            let id = (0..sys.len() as u32).collect();
+            Self { sys, list, id }
+        }
+        fn input(&self, rate: f64, zeta: f64) -> PairInput<'_> {
+            let (pi, pj, sigma) = self.list.pairs();
+            PairInput {
+                cell: &self.sys.cell,
+                pos: &self.sys.pos,
+                vel: &self.sys.vel,
+                id: &self.id,
+                pi,
+                pj,
+                sigma,
+                pot: Harmonic::default(),
+                rate,
+                zeta,
+            }
+        }
+    }
+
+    #[test]
+    fn conservative_part_equals_the_reference_pair_sum() {
+        for &(strain, phi) in &[(0.0, 0.9), (0.31, 0.86), (-0.5, 0.95), (12.7, 0.88)] {
+            let mut sys = System::bidisperse(256, phi, 9).unwrap();
+            sys.shear_affinely(strain);
+            let fx = Fixture::new(sys);
+            let mut force = vec![Vec2::zeros(); fx.sys.len()];
+            let sums = pair_forces::<false>(&fx.input(0.0, 0.0), &mut force, &mut []);
+            let ev = evaluate(&fx.sys, Pairs::AllImages, Harmonic::default(), false);
+            assert_eq!(sums.contacts as usize, ev.contacts);
+            let tol = 1e-13 * (1.0 + ev.energy.abs());
+            assert!(
+                (sums.energy - ev.energy).abs() < tol,
+                "{} vs {}",
+                sums.energy,
+                ev.energy
+            );
+            assert!((sums.w_xy - ev.virial[(0, 1)]).abs() < 1e-12);
+            assert!((sums.w_xx - ev.virial[(0, 0)]).abs() < 1e-12);
+            assert!((sums.w_yy - ev.virial[(1, 1)]).abs() < 1e-12);
+            assert!((sums.max_overlap - ev.max_overlap).abs() < 1e-14);
+            for (a, b) in force.iter().zip(&ev.forces) {
+                assert!((a - b).norm() < 1e-13, "{a:?} vs {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn vector_and_lane_paths_agree_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for (k, &(n, phi, strain)) in [(256, 0.9, 0.3), (254, 0.86, -0.45), (98, 0.95, 3.1)]
+            .iter()
+            .enumerate()
+        {
+            let mut sys = System::bidisperse(n, phi, k as u64).unwrap();
+            sys.shear_affinely(strain);
+            for v in &mut sys.vel {
+                *v = Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            }
+            if k == 2 {
+                sys.pos[7] = sys.pos[40]; // a coincident pair takes the lane path inside the vector loop
+            }
+            let fx = Fixture::new(sys);
+            let inp = fx.input(0.013, 0.7);
+            for lf in [false, true] {
+                let mut fa = vec![Vec2::zeros(); n];
+                let mut fb = vec![Vec2::zeros(); n];
+                let mut da = vec![Vec2::zeros(); n];
+                let mut db = vec![Vec2::zeros(); n];
+                let (a, b) = if lf {
+                    (
+                        pair_forces::<true>(&inp, &mut fa, &mut da),
+                        pair_forces_scalar::<true>(&inp, &mut fb, &mut db),
+                    )
+                } else {
+                    (
+                        pair_forces::<false>(&inp, &mut fa, &mut []),
+                        pair_forces_scalar::<false>(&inp, &mut fb, &mut []),
+                    )
+                };
+                assert_eq!(a, b, "sums, lf = {lf}, case {k}");
+                assert_eq!(fa, fb, "forces, lf = {lf}, case {k}");
+                assert_eq!(da, db, "LF forces, case {k}");
+                assert!(a.energy.is_finite() && fa.iter().all(|f| f.x.is_finite()));
+            }
+        }
+    }
+
+    #[test]
+    fn lf_force_is_the_boundary_corrected_normal_damping() {
+        // Two disks in contact across the y boundary of a sheared box, with a
+        // shear rate: the pair force must use v_ij = v_i − v_j − n_y γ̇L x̂.
+        let cell = ShearBox::new(10.0, 0.13).unwrap();
+        let (rate, zeta) = (0.07, 0.4);
+        let pos = vec![Vec2::new(4.0, 9.7), Vec2::new(4.2 - 1.3, 0.2)];
+        let vel = vec![Vec2::new(0.3, -0.1), Vec2::new(-0.2, 0.05)];
+        let sys = System::new(cell, pos, vel, vec![0.5, 0.5], vec![1, 1]).unwrap();
+        let (d, vij) =
+            cell.separation_and_velocity(sys.pos[0], sys.pos[1], sys.vel[0], sys.vel[1], rate);
+        assert!(
+            d.norm() < 1.0,
+            "test setup: the disks overlap through the boundary"
+        );
+        let rhat = d / d.norm();
+        let want_fd = -zeta * rhat * rhat.dot(&vij);
+        let want_fc = Harmonic::default().pair(d, 1.0).unwrap().force;
+        let (pi, pj, sigma, id) = (vec![0], vec![1], vec![1.0], vec![0, 1]);
+        let inp = PairInput {
+            cell: &cell,
+            pos: &sys.pos,
+            vel: &sys.vel,
+            id: &id,
+            pi: &pi,
+            pj: &pj,
+            sigma: &sigma,
+            pot: Harmonic::default(),
+            rate,
+            zeta,
+        };
+        let mut force = vec![Vec2::zeros(); 2];
+        let mut fd = vec![Vec2::zeros(); 2];
+        let s = pair_forces::<true>(&inp, &mut force, &mut fd);
+        assert!((fd[0] - want_fd).norm() < 1e-15);
+        assert!((fd[1] + want_fd).norm() < 1e-15);
+        assert!((force[0] - want_fc - want_fd).norm() < 1e-15);
+        assert!((s.lf_sq - rhat.dot(&vij).powi(2)).abs() < 1e-15);
+        assert!((s.wd_xy - d.x * want_fd.y).abs() < 1e-15);
+        assert!((s.w_xy - d.x * (want_fc.y + want_fd.y)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn coincident_centres_follow_the_id_rule() {
+        let cell = ShearBox::new(10.0, 0.0).unwrap();
+        let pos = vec![Vec2::new(3.0, 3.0); 2];
+        let vel = vec![Vec2::zeros(); 2];
+        let (pi, pj, sigma) = (vec![0], vec![1], vec![1.0]);
+        for (id, sign) in [(vec![0u32, 1], 1.0), (vec![1u32, 0], -1.0)] {
+            let inp = PairInput {
+                cell: &cell,
+                pos: &pos,
+                vel: &vel,
+                id: &id,
+                pi: &pi,
+                pj: &pj,
+                sigma: &sigma,
+                pot: Harmonic::default(),
+                rate: 0.0,
+                zeta: 0.0,
+            };
+            let mut force = vec![Vec2::zeros(); 2];
+            let s = pair_forces::<false>(&inp, &mut force, &mut []);
+            assert_eq!(force[0], Vec2::new(2.0 * sign, 0.0));
+            assert_eq!(s.energy, 1.0);
+        }
+    }
+}

@@ -1,0 +1,274 @@
+//! The MD pair list: a half Verlet list stored as flat arrays (`i`, `j`, `σ_ij`),
+//! built from [`crate::neighbors::CellList`], with a displacement check that costs
+//! one multiply–add per particle and step, and spatial reordering at rebuilds.
+//!
+//! Contract:
+//! - Pairs: every slot pair `(i, j)`, `i < j`, whose minimum-image distance was
+//!   `< σ_ij + skin` at the build (the cell list's candidate pairs, exactly the
+//!   brute-force set; see [`crate::neighbors`]), with `σ_ij = r_i + r_j`
+//!   precomputed. Order: the cell list's order cut into chunks of 4 pairs (the
+//!   kernel's unit), the chunks dealt round-robin from [`SEGMENTS`] contiguous
+//!   segments, so that chunks evaluated one after the other touch different,
+//!   distant particles (no store→load dependency between their force scatters),
+//!   while each segment still sweeps space in cell order; a final partial chunk
+//!   stays last.
+//! - Validity: between builds the list still contains every pair with
+//!   `r < σ_ij` as long as `2 max_i |Δr_i| + L |γ − γ_build| < skin`, with `Δr_i` the
+//!   *true* displacement since the build (accumulated `Σ dt v`, unaffected by
+//!   wrapping) and `γ` the strain of the box the forces are evaluated in. A pair
+//!   across the `y` boundary moves by `L Δγ` relative to its image; any other pair
+//!   by at most `2 max|Δr|`. A tilt flip (`t → t ∓ L`) does not invalidate the
+//!   list: it is a change of lattice basis, and every force evaluation recomputes
+//!   the minimum image.
+//! - Reordering: at each build the particle slots are sorted by cell (row-major over
+//!   the fractional cell grid, stable within a cell); [`spatial_order`] returns the
+//!   permutation, which the engine applies to every per-particle array together
+//!   with the slot → id map, so results stay attributable to ids.
+//! - Everything is deterministic and serialisable: a restored list continues with
+//!   the same pairs in the same order.
+
+use crate::error::Result;
+use crate::geometry::Vec2;
+use crate::neighbors::CellList;
+use crate::system::System;
+use serde::{Deserialize, Serialize};
+
+/// Number of interleaved segments of the pair order (module doc).
+pub const SEGMENTS: usize = 8;
+
+/// A half Verlet list (structure of arrays) plus its validity bookkeeping.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairList {
+    skin: f64,
+    /// First slot of each pair.
+    pi: Vec<u32>,
+    /// Second slot of each pair (`> i`).
+    pj: Vec<u32>,
+    /// Contact distance `σ_ij = r_i + r_j` of each pair.
+    sigma: Vec<f64>,
+    /// True displacement of each slot since the build.
+    pub(crate) disp: Vec<Vec2>,
+    /// Strain of the box at the build.
+    ref_strain: f64,
+    builds: u64,
+    /// Candidate pairs of the last build, in cell order (scratch, kept to avoid
+    /// re-allocating).
+    #[serde(skip)]
+    scratch: Vec<[u32; 2]>,
+}
+
+impl PairList {
+    /// An empty list (call [`PairList::build`] before use).
+    pub fn new(n: usize, skin: f64) -> Self {
+        Self {
+            skin,
+            pi: Vec::new(),
+            pj: Vec::new(),
+            sigma: Vec::new(),
+            disp: vec![Vec2::zeros(); n],
+            ref_strain: 0.0,
+            builds: 0,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Interaction reach of a cell: `2 r_max + skin`.
+    pub fn reach(&self, sys: &System) -> f64 {
+        2.0 * sys.max_radius() + self.skin
+    }
+
+    /// Builds the rows for `sys` (positions in `[0, L)²`) and resets the
+    /// displacements. Errors with [`crate::Error::BoxTooSmall`] when the box has
+    /// fewer than 3 cells of reach in a direction.
+    pub fn build(&mut self, sys: &System) -> Result<()> {
+        let n = sys.len();
+        let cells = CellList::build(sys, self.reach(sys))?;
+        cells.pairs_into(sys, self.skin, &mut self.scratch);
+        self.pi.clear();
+        self.pj.clear();
+        self.sigma.clear();
+        let np = self.scratch.len();
+        let full = np / 4;
+        let seg = full.div_ceil(SEGMENTS);
+        let mut push = |p: usize| {
+            let [i, j] = self.scratch[p];
+            self.pi.push(i);
+            self.pj.push(j);
+            self.sigma
+                .push(sys.radius[i as usize] + sys.radius[j as usize]);
+        };
+        for t in 0..seg {
+            for s in 0..SEGMENTS {
+                let chunk = s * seg + t;
+                if chunk < full {
+                    (0..4).for_each(|k| push(4 * chunk + k));
+                }
+            }
+        }
+        (4 * full..np).for_each(&mut push);
+        self.disp.clear();
+        self.disp.resize(n, Vec2::zeros());
+        self.ref_strain = sys.cell.strain();
+        self.builds += 1;
+        Ok(())
+    }
+
+    /// The pairs as `(i, j, σ_ij)` arrays.
+    #[inline]
+    pub fn pairs(&self) -> (&[u32], &[u32], &[f64]) {
+        (&self.pi, &self.pj, &self.sigma)
+    }
+
+    /// Number of pairs in the list.
+    pub fn len(&self) -> usize {
+        self.pi.len()
+    }
+
+    /// True when the list holds no pair.
+    pub fn is_empty(&self) -> bool {
+        self.pi.is_empty()
+    }
+
+    /// Whether every slot index is `< n` and the arrays agree in length (checked
+    /// on restore; the kernel relies on it).
+    pub fn is_consistent(&self, n: usize) -> bool {
+        self.pi.len() == self.pj.len()
+            && self.pi.len() == self.sigma.len()
+            && self.disp.len() == n
+            && self.pi.iter().chain(&self.pj).all(|&k| (k as usize) < n)
+    }
+
+    /// Builds so far.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// The skin.
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Whether the list may miss a pair, given `max_i |Δr_i|²` and the strain of
+    /// the box the next forces are evaluated in (the contract's criterion).
+    #[inline]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN displacement must count as stale
+    pub fn stale(&self, max_disp2: f64, strain: f64, side: f64) -> bool {
+        let dtilt = (strain - self.ref_strain).abs() * side;
+        !(2.0 * max_disp2.sqrt() + dtilt < self.skin)
+    }
+}
+
+/// The slot permutation that sorts `sys` by cell of the grid of reach `reach`:
+/// new slot `k` takes old slot `perm[k]`. Row-major over `(c_y, c_x)`, stable.
+pub fn spatial_order(sys: &System, reach: f64, perm: &mut Vec<u32>) -> Result<()> {
+    let (nx, ny) = CellList::grid(sys.cell.side(), reach)?;
+    let n = sys.len();
+    let mut count = vec![0u32; nx * ny + 1];
+    let mut key = Vec::with_capacity(n);
+    for &r in &sys.pos {
+        let s = sys.cell.to_fractional(r);
+        let cx = cell_index(s.x, nx);
+        let cy = cell_index(s.y, ny);
+        let c = cy * nx + cx;
+        key.push(c as u32);
+        count[c + 1] += 1;
+    }
+    for c in 0..nx * ny {
+        count[c + 1] += count[c];
+    }
+    perm.clear();
+    perm.resize(n, 0);
+    for (i, &c) in key.iter().enumerate() {
+        let slot = &mut count[c as usize];
+        perm[*slot as usize] = i as u32;
+        *slot += 1;
+    }
+    Ok(())
+}
+
+/// Cell index of a fractional coordinate, wrapped into `0..n` (as the cell list).
+#[inline]
+fn cell_index(s: f64, n: usize) -> usize {
+    let w = s - s.floor();
+    ((w * n as f64) as usize).min(n - 1)
+}
+
+/// Applies `perm` (new slot `k` ← old slot `perm[k]`) to `v`, using `scratch`.
+pub(crate) fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+    scratch.clear();
+    scratch.extend(perm.iter().map(|&p| v[p as usize]));
+    std::mem::swap(v, scratch);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::potential::for_each_image_pair;
+
+    fn brute(sys: &System, skin: f64) -> Vec<[u32; 2]> {
+        let mut v = Vec::new();
+        for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn rows_hold_exactly_the_brute_force_pairs() {
+        for &strain in &[0.0, 0.37, -0.5, 3.2] {
+            let mut sys = System::bidisperse(300, 0.84, 11).unwrap();
+            sys.shear_affinely(strain);
+            let mut list = PairList::new(sys.len(), 0.3);
+            list.build(&sys).unwrap();
+            let (pi, pj, sg) = list.pairs();
+            let mut got: Vec<[u32; 2]> = pi.iter().zip(pj).map(|(&i, &j)| [i, j]).collect();
+            assert!(got.iter().all(|&[i, j]| i < j));
+            for k in 0..pi.len() {
+                assert_eq!(
+                    sg[k],
+                    sys.radius[pi[k] as usize] + sys.radius[pj[k] as usize]
+                );
+            }
+            assert!(list.is_consistent(sys.len()));
+            got.sort();
+            assert_eq!(got, brute(&sys, 0.3), "strain {strain}");
+        }
+    }
+
+    #[test]
+    fn spatial_order_is_a_permutation_sorted_by_cell() {
+        let sys = System::bidisperse(200, 0.8, 5).unwrap();
+        let mut perm = Vec::new();
+        spatial_order(&sys, 1.7, &mut perm).unwrap();
+        let mut seen = perm.clone();
+        seen.sort();
+        assert_eq!(seen, (0..200).collect::<Vec<u32>>());
+        let mut pos = sys.pos.clone();
+        let mut scratch = Vec::new();
+        permute(&mut pos, &perm, &mut scratch);
+        let (nx, ny) = CellList::grid(sys.cell.side(), 1.7).unwrap();
+        let keys: Vec<usize> = pos
+            .iter()
+            .map(|&r| {
+                let s = sys.cell.to_fractional(r);
+                cell_index(s.y, ny) * nx + cell_index(s.x, nx)
+            })
+            .collect();
+        assert!(keys.windows(2).all(|w| w[0] <= w[1]));
+    }
+
+    #[test]
+    fn staleness_criterion() {
+        let sys = System::bidisperse(100, 0.8, 1).unwrap();
+        let mut list = PairList::new(sys.len(), 0.3);
+        list.build(&sys).unwrap();
+        let l = sys.cell.side();
+        assert!(!list.stale(0.1f64.powi(2), 0.0, l));
+        assert!(list.stale(0.15f64.powi(2), 0.0, l));
+        assert!(list.stale(0.0, 0.3 / l, l));
+        assert!(!list.stale(0.0, 0.29 / l, l));
+        assert!(
+            list.stale(f64::NAN, 0.0, l),
+            "NaN displacement must force a rebuild"
+        );
+    }
+}

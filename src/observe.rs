@@ -1,0 +1,664 @@
+//! Observables of a sheared MD run: the per-step [`Sample`] (stress, pressure
+//! tensor, dissipation Γ, energies, Z), streaming block averages with error bars,
+//! the histogram of `Δ_y = c_y/γ̇`, and the steady-state [`Summary`] (η, ⟨σ⟩, ⟨Γ⟩,
+//! Z, ⟨Δ_y²⟩, ⟨|Δ|^(1+ν)⟩, the energy ledger).
+//!
+//! Contract (DESIGN §2; `A = L²`, `m = 1`, `c_i = v_i − γ̇ y_i x̂`):
+//! - Pressure tensor `P_ab = (1/A)[Σ_i c_ia c_ib + W_ab]`, `W_ab = Σ_pairs d_a f_b`
+//!   with the LF dissipative pair forces included (LAMMPS's virial). Shear stress
+//!   `σ = −P_xy = σ_el + σ_kin`, `σ_el = −W_xy/A`, `σ_kin = −(1/A) Σ c_x c_y`.
+//! - A sample is taken at the end of a step: positions `x(t+dt)`, velocities
+//!   `v(t+dt)`, the virial and energy of the force evaluation of that step (box of
+//!   the previous step, `force_strain`), and the dissipative forces as applied
+//!   (computed with `v(t+dt/2)`).
+//! - Dissipated power per area, [`Sample::dissipation`] (Γ): the power of the
+//!   dissipative forces *as applied* against the sampled relative velocities,
+//!   drag `Γ = −(1/A) Σ_i c_i·F^d_i`, LF `Γ = −(1/A) Σ_pairs v_ij·f^d_ij`. With
+//!   forces evaluated at the sampled velocities these are DESIGN's
+//!   `(ζ/A) Σ|c_i|^(1+ν)` and `(ζ/A) Σ_contacts (r̂·v_ij)²`; the formula values at
+//!   the velocities the forces saw are [`Sample::dissipation_formula`]. The two
+//!   differ by `O(dt)`. The applied power is the one that makes the discrete
+//!   energy balance close at second order (see [`crate::dynamics::Ledger`]), and
+//!   therefore the one with `⟨σ⟩γ̇ = ⟨Γ⟩` in steady state.
+//! - Steady state: from the first step with `|γ − γ_start| ≥ transient_strain`
+//!   on. Scalar observables are accumulated every step; the per-particle ones
+//!   (`P(Δ_y)`, `⟨Δ_y²⟩`, `⟨|Δ|^(1+ν)⟩`, 2D `Δ = c/γ̇`) every `every` steps.
+//! - Error bars ([`BlockAverage`]): Flyvbjerg–Petersen blocking, streamed. Level `k`
+//!   holds the means of consecutive blocks of `2^k` values; its standard error is
+//!   `s_k/√(n_k)`. The reported error is the largest over all levels with at least
+//!   [`MIN_BLOCKS`] = 16 blocks (the plateau of a correlated series, taken
+//!   conservatively; each level's estimate has a relative uncertainty
+//!   `≈ 1/√(2(n_k−1)) ≤ 18 %`). With fewer than 16 values, level 0 alone
+//!   (`NaN` below 2 values).
+//! - `P(Δ_y)`: fixed linear bins, by default 1000 bins of width 0.1 on
+//!   `[−50, 50)`, with under- and overflow counts (a NaN counts as underflow); the
+//!   density is `count/(total·width)` with `total` including the outliers. Not
+//!   defined at `γ̇ = 0` (nothing is histogrammed).
+//! - Viscosity `η = ⟨σ⟩/γ̇^ν` (`ν` of the drag; 1 for LF), `η_err = σ_err/|γ̇|^ν`;
+//!   for `γ̇ < 0`, `γ̇^ν ≡ −|γ̇|^ν`.
+
+use crate::dynamics::{Dissipation, Md};
+use nalgebra::Matrix2;
+use serde::{Deserialize, Serialize};
+
+/// One sampled state (raw sums; the derived observables are methods).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Step number.
+    pub step: u64,
+    /// Time `step·dt`.
+    pub time: f64,
+    /// Accumulated strain of the box after the step.
+    pub strain: f64,
+    /// Strain of the box the step's forces were evaluated in.
+    pub force_strain: f64,
+    /// Number of particles.
+    pub n: usize,
+    /// Area `A = L²`.
+    pub area: f64,
+    /// Shear rate γ̇.
+    pub rate: f64,
+    /// Potential energy `U`.
+    pub energy: f64,
+    /// Peculiar kinetic energy `K_pec = Σ ½|c_i|²`.
+    pub kinetic: f64,
+    /// Virial `[W_xx, W_xy, W_yy]` (conservative + LF dissipative pair forces).
+    pub virial: [f64; 3],
+    /// LF dissipative part of `W_xy`.
+    pub virial_diss_xy: f64,
+    /// Kinetic tensor `[Σ c_x², Σ c_x c_y, Σ c_y²]`.
+    pub kinetic_tensor: [f64; 3],
+    /// Γ: power of the applied dissipative forces per area (module doc).
+    pub dissipation: f64,
+    /// DESIGN's Γ formula at the velocities the dissipative forces saw.
+    pub dissipation_formula: f64,
+    /// Overlapping pairs.
+    pub contacts: u64,
+    /// Largest `1 − r/σ`.
+    pub max_overlap: f64,
+}
+
+impl Sample {
+    /// Elastic (virial) shear stress `σ_el = −W_xy/A`.
+    pub fn sigma_el(&self) -> f64 {
+        -self.virial[1] / self.area
+    }
+    /// LF dissipative part of `σ_el`.
+    pub fn sigma_diss(&self) -> f64 {
+        -self.virial_diss_xy / self.area
+    }
+    /// Kinetic shear stress `σ_kin = −(1/A) Σ c_x c_y`.
+    pub fn sigma_kin(&self) -> f64 {
+        -self.kinetic_tensor[1] / self.area
+    }
+    /// Total shear stress `σ = σ_el + σ_kin`.
+    pub fn sigma(&self) -> f64 {
+        self.sigma_el() + self.sigma_kin()
+    }
+    /// Pressure tensor `P = (K + W)/A` (kinetic with peculiar velocities).
+    pub fn pressure(&self) -> Matrix2<f64> {
+        let (k, w) = (self.kinetic_tensor, self.virial);
+        Matrix2::new(k[0] + w[0], k[1] + w[1], k[1] + w[1], k[2] + w[2]) / self.area
+    }
+    /// Virial part of the pressure tensor `W/A`.
+    pub fn pressure_virial(&self) -> Matrix2<f64> {
+        let w = self.virial;
+        Matrix2::new(w[0], w[1], w[1], w[2]) / self.area
+    }
+    /// Coordination `Z = 2·contacts/N`.
+    pub fn z(&self) -> f64 {
+        2.0 * self.contacts as f64 / self.n as f64
+    }
+    /// `K_pec + U`.
+    pub fn total_energy(&self) -> f64 {
+        self.kinetic + self.energy
+    }
+}
+
+/// Minimum number of blocks for a blocking level to enter the error estimate.
+pub const MIN_BLOCKS: u64 = 16;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+struct Level {
+    /// First half of a pending block pair.
+    carry: Option<f64>,
+    count: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Level {
+    fn push(&mut self, x: f64) {
+        // Welford.
+        self.count += 1;
+        let d = x - self.mean;
+        self.mean += d / self.count as f64;
+        self.m2 += d * (x - self.mean);
+    }
+    fn std_err(&self) -> f64 {
+        if self.count < 2 {
+            return f64::NAN;
+        }
+        let c = self.count as f64;
+        (self.m2 / (c - 1.0) / c).sqrt()
+    }
+}
+
+/// Streaming mean with a Flyvbjerg–Petersen blocking error (module doc).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BlockAverage {
+    count: u64,
+    sum: f64,
+    levels: Vec<Level>,
+}
+
+impl BlockAverage {
+    /// An empty accumulator.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds one value of the series.
+    pub fn push(&mut self, x: f64) {
+        self.count += 1;
+        self.sum += x;
+        let mut x = x;
+        let mut k = 0;
+        loop {
+            if self.levels.len() == k {
+                self.levels.push(Level::default());
+            }
+            let lev = &mut self.levels[k];
+            lev.push(x);
+            match lev.carry.take() {
+                None => {
+                    lev.carry = Some(x);
+                    break;
+                }
+                Some(first) => {
+                    x = 0.5 * (first + x);
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    /// Number of values.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// Mean (`NaN` when empty).
+    pub fn mean(&self) -> f64 {
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.count as f64
+        }
+    }
+
+    /// Standard error of the mean by blocking (module doc).
+    pub fn error(&self) -> f64 {
+        let mut best = f64::NAN;
+        for lev in self.levels.iter().filter(|l| l.count >= MIN_BLOCKS) {
+            let e = lev.std_err();
+            if best.is_nan() || e > best {
+                best = e;
+            }
+        }
+        if best.is_nan() {
+            self.levels.first().map_or(f64::NAN, Level::std_err)
+        } else {
+            best
+        }
+    }
+
+    /// `(block size, blocks, standard error)` of every level (diagnostics).
+    pub fn levels(&self) -> Vec<(u64, u64, f64)> {
+        self.levels
+            .iter()
+            .enumerate()
+            .map(|(k, l)| (1u64 << k, l.count, l.std_err()))
+            .collect()
+    }
+}
+
+/// Fixed linear binning of `[lo, hi)` into `bins` bins.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HistogramSpec {
+    pub lo: f64,
+    pub hi: f64,
+    pub bins: usize,
+}
+
+impl Default for HistogramSpec {
+    /// `[−50, 50)` in 1000 bins of width 0.1.
+    fn default() -> Self {
+        Self {
+            lo: -50.0,
+            hi: 50.0,
+            bins: 1000,
+        }
+    }
+}
+
+/// A histogram with under- and overflow counts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Histogram {
+    pub spec: HistogramSpec,
+    pub counts: Vec<u64>,
+    pub under: u64,
+    pub over: u64,
+}
+
+impl Histogram {
+    /// An empty histogram (spec validated: finite, `lo < hi`, `bins ≥ 1`).
+    pub fn new(spec: HistogramSpec) -> crate::Result<Self> {
+        if !(spec.lo.is_finite() && spec.hi.is_finite() && spec.lo < spec.hi) || spec.bins == 0 {
+            return Err(crate::Error::param(
+                "histogram",
+                format!("[{}, {}) in {} bins", spec.lo, spec.hi, spec.bins),
+                "needs finite lo < hi and at least one bin",
+            ));
+        }
+        Ok(Self {
+            spec,
+            counts: vec![0; spec.bins],
+            under: 0,
+            over: 0,
+        })
+    }
+
+    /// Bin width.
+    pub fn width(&self) -> f64 {
+        (self.spec.hi - self.spec.lo) / self.spec.bins as f64
+    }
+
+    /// Adds one value.
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        let s = self.spec;
+        if x.is_nan() || x < s.lo {
+            self.under += 1;
+        } else if x >= s.hi {
+            self.over += 1;
+        } else {
+            let k = (((x - s.lo) / (s.hi - s.lo)) * s.bins as f64) as usize;
+            self.counts[k.min(s.bins - 1)] += 1;
+        }
+    }
+
+    /// Total count including outliers.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum::<u64>() + self.under + self.over
+    }
+
+    /// `(bin centre, count, density)` rows; density `count/(total·width)`.
+    pub fn rows(&self) -> Vec<(f64, u64, f64)> {
+        let w = self.width();
+        let t = self.total().max(1) as f64;
+        self.counts
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| (self.spec.lo + (k as f64 + 0.5) * w, c, c as f64 / (t * w)))
+            .collect()
+    }
+}
+
+/// What to observe.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObserveConfig {
+    /// Strain after which averages start (`|γ − γ_start| ≥ transient_strain`).
+    pub transient_strain: f64,
+    /// Per-particle observables every this many steps (≥ 1).
+    pub every: u64,
+    /// Binning of `P(Δ_y)`.
+    pub histogram: HistogramSpec,
+}
+
+impl Default for ObserveConfig {
+    fn default() -> Self {
+        Self {
+            transient_strain: 0.0,
+            every: 10,
+            histogram: HistogramSpec::default(),
+        }
+    }
+}
+
+/// Mean and error of one observable.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub mean: f64,
+    pub err: f64,
+}
+
+impl From<&BlockAverage> for Estimate {
+    fn from(b: &BlockAverage) -> Self {
+        Self {
+            mean: b.mean(),
+            err: b.error(),
+        }
+    }
+}
+
+/// Accumulates steady-state averages along a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Observer {
+    pub config: ObserveConfig,
+    strain_start: f64,
+    steady_from: Option<(u64, f64)>,
+    last_step: u64,
+    sigma: BlockAverage,
+    sigma_el: BlockAverage,
+    sigma_kin: BlockAverage,
+    sigma_diss: BlockAverage,
+    dissipation: BlockAverage,
+    dissipation_formula: BlockAverage,
+    z: BlockAverage,
+    energy: BlockAverage,
+    kinetic: BlockAverage,
+    p_xx: BlockAverage,
+    p_yy: BlockAverage,
+    delta_y2: BlockAverage,
+    delta_pow: BlockAverage,
+    delta2: BlockAverage,
+    hist: Histogram,
+}
+
+impl Observer {
+    /// An observer for a run whose strain is now `strain_start`.
+    pub fn new(config: ObserveConfig, strain_start: f64) -> crate::Result<Self> {
+        if config.every == 0 {
+            return Err(crate::Error::param(
+                "every",
+                0,
+                "the sampling interval must be ≥ 1",
+            ));
+        }
+        if !(config.transient_strain >= 0.0 && config.transient_strain.is_finite()) {
+            return Err(crate::Error::param(
+                "transient_strain",
+                config.transient_strain,
+                "must be finite and ≥ 0",
+            ));
+        }
+        Ok(Self {
+            config,
+            strain_start,
+            steady_from: None,
+            last_step: 0,
+            sigma: BlockAverage::new(),
+            sigma_el: BlockAverage::new(),
+            sigma_kin: BlockAverage::new(),
+            sigma_diss: BlockAverage::new(),
+            dissipation: BlockAverage::new(),
+            dissipation_formula: BlockAverage::new(),
+            z: BlockAverage::new(),
+            energy: BlockAverage::new(),
+            kinetic: BlockAverage::new(),
+            p_xx: BlockAverage::new(),
+            p_yy: BlockAverage::new(),
+            delta_y2: BlockAverage::new(),
+            delta_pow: BlockAverage::new(),
+            delta2: BlockAverage::new(),
+            hist: Histogram::new(config.histogram)?,
+        })
+    }
+
+    /// Whether the steady-state averaging has started.
+    pub fn steady(&self) -> bool {
+        self.steady_from.is_some()
+    }
+
+    /// The histogram of `Δ_y`.
+    pub fn histogram(&self) -> &Histogram {
+        &self.hist
+    }
+
+    /// Records the current state of `md` (call after every step).
+    pub fn observe(&mut self, md: &Md) {
+        let s = md.sample();
+        self.last_step = s.step;
+        if self.steady_from.is_none() {
+            if (s.strain - self.strain_start).abs() >= self.config.transient_strain {
+                self.steady_from = Some((s.step, s.strain));
+            } else {
+                return;
+            }
+        }
+        self.sigma.push(s.sigma());
+        self.sigma_el.push(s.sigma_el());
+        self.sigma_kin.push(s.sigma_kin());
+        self.sigma_diss.push(s.sigma_diss());
+        self.dissipation.push(s.dissipation);
+        self.dissipation_formula.push(s.dissipation_formula);
+        self.z.push(s.z());
+        self.energy.push(s.energy);
+        self.kinetic.push(s.kinetic);
+        let p = s.pressure();
+        self.p_xx.push(p[(0, 0)]);
+        self.p_yy.push(p[(1, 1)]);
+        let rate = s.rate;
+        if rate != 0.0 && s.step % self.config.every == 0 {
+            let nu = md.params().dissipation.nu();
+            let inv = 1.0 / rate;
+            let (mut sy2, mut spow, mut s2) = (0.0, 0.0, 0.0);
+            for c in md.peculiar_velocities() {
+                let d = c * inv;
+                self.hist.add(d.y);
+                sy2 += d.y * d.y;
+                let d2 = d.norm_squared();
+                s2 += d2;
+                // |Δ|^(1+ν) = (|Δ|²)^((1+ν)/2); no powf at ν = 1.
+                spow += if nu == 1.0 {
+                    d2
+                } else {
+                    d2.powf(0.5 * (1.0 + nu))
+                };
+            }
+            let n = s.n as f64;
+            self.delta_y2.push(sy2 / n);
+            self.delta_pow.push(spow / n);
+            self.delta2.push(s2 / n);
+        }
+    }
+
+    /// The steady-state summary for the run of `md`.
+    pub fn summary(&self, md: &Md) -> Summary {
+        let p = md.params();
+        let s = md.sample();
+        let nu = p.dissipation.nu();
+        let rate = p.rate;
+        let scale = rate.signum() * rate.abs().powf(nu);
+        let sigma = Estimate::from(&self.sigma);
+        let gamma = Estimate::from(&self.dissipation);
+        let led = md.ledger();
+        let (steady_step, steady_strain) = self.steady_from.unwrap_or((u64::MAX, f64::NAN));
+        Summary {
+            n: s.n,
+            phi: md.packing_fraction(),
+            rate,
+            dt: p.dt,
+            model: match p.dissipation {
+                Dissipation::None => "none",
+                Dissipation::Drag { .. } => "drag",
+                Dissipation::Lf { .. } => "lf",
+            }
+            .to_string(),
+            zeta: p.dissipation.zeta(),
+            nu,
+            steps: s.step,
+            strain: s.strain,
+            steady_from_step: (steady_step != u64::MAX).then_some(steady_step),
+            steady_from_strain: steady_strain,
+            steady_samples: self.sigma.count(),
+            eta: sigma.mean / scale,
+            eta_err: sigma.err / scale.abs(),
+            shear_stress: sigma.mean,
+            shear_stress_err: sigma.err,
+            shear_stress_el: (&self.sigma_el).into(),
+            shear_stress_kin: (&self.sigma_kin).into(),
+            shear_stress_diss: (&self.sigma_diss).into(),
+            dissipation: gamma.mean,
+            dissipation_err: gamma.err,
+            dissipation_formula: (&self.dissipation_formula).into(),
+            stress_power: sigma.mean * rate,
+            stress_power_err: sigma.err * rate.abs(),
+            z: self.z.mean(),
+            z_err: self.z.error(),
+            e_pot: (&self.energy).into(),
+            k_pec: (&self.kinetic).into(),
+            p_xx: (&self.p_xx).into(),
+            p_yy: (&self.p_yy).into(),
+            delta_y2: (&self.delta_y2).into(),
+            delta_pow: (&self.delta_pow).into(),
+            delta2: (&self.delta2).into(),
+            histogram_outliers: self.hist.under + self.hist.over,
+            list_builds: md.list_builds(),
+            ledger: LedgerSummary {
+                from_step: led.from_step(),
+                work: led.work(),
+                dissipated: led.dissipated(),
+                delta_energy: led.delta_energy(),
+                residual: led.residual(),
+                relative_residual: led.residual() / led.work().abs(),
+                dissipated_formula: led.dissipated_formula(),
+                residual_formula: led.residual_formula(),
+            },
+        }
+    }
+}
+
+/// The energy ledger in a summary (see [`crate::dynamics::Ledger`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LedgerSummary {
+    /// First step of the ledger (`None` before it is anchored).
+    pub from_step: Option<u64>,
+    /// `W_shear = ∫ γ̇ A σ dt` (trapezoid).
+    pub work: f64,
+    /// `D = ∫ A Γ dt` (trapezoid, applied power).
+    pub dissipated: f64,
+    /// `Δ(K_pec + U)`.
+    pub delta_energy: f64,
+    /// `W − D − Δ(K_pec + U)`.
+    pub residual: f64,
+    /// `residual/|W|`.
+    pub relative_residual: f64,
+    /// `D` with the formula Γ (first order in dt; diagnostic).
+    pub dissipated_formula: f64,
+    /// The residual with the formula Γ.
+    pub residual_formula: f64,
+}
+
+/// Steady-state summary of a run (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub n: usize,
+    pub phi: f64,
+    pub rate: f64,
+    pub dt: f64,
+    pub model: String,
+    pub zeta: f64,
+    pub nu: f64,
+    pub steps: u64,
+    pub strain: f64,
+    pub steady_from_step: Option<u64>,
+    pub steady_from_strain: f64,
+    pub steady_samples: u64,
+    /// `η = ⟨σ⟩/γ̇^ν`.
+    pub eta: f64,
+    pub eta_err: f64,
+    /// `⟨σ⟩` (total: elastic + kinetic).
+    pub shear_stress: f64,
+    pub shear_stress_err: f64,
+    pub shear_stress_el: Estimate,
+    pub shear_stress_kin: Estimate,
+    /// LF dissipative part of the elastic stress.
+    pub shear_stress_diss: Estimate,
+    /// `⟨Γ⟩` (applied power per area).
+    pub dissipation: f64,
+    pub dissipation_err: f64,
+    pub dissipation_formula: Estimate,
+    /// `⟨σ⟩ γ̇` (equals `⟨Γ⟩` in steady state).
+    pub stress_power: f64,
+    pub stress_power_err: f64,
+    pub z: f64,
+    pub z_err: f64,
+    pub e_pot: Estimate,
+    pub k_pec: Estimate,
+    pub p_xx: Estimate,
+    pub p_yy: Estimate,
+    /// `⟨Δ_y²⟩` (per particle).
+    pub delta_y2: Estimate,
+    /// `⟨|Δ|^(1+ν)⟩` (2D Δ, per particle).
+    pub delta_pow: Estimate,
+    /// `⟨|Δ|²⟩` (2D, per particle).
+    pub delta2: Estimate,
+    pub histogram_outliers: u64,
+    pub list_builds: u64,
+    pub ledger: LedgerSummary,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn block_average_of_white_noise_matches_the_naive_error() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut b = BlockAverage::new();
+        let n = 1 << 14;
+        for _ in 0..n {
+            b.push(rng.random::<f64>() - 0.5);
+        }
+        let naive = (1.0f64 / 12.0).sqrt() / (n as f64).sqrt();
+        assert!(b.mean().abs() < 4.0 * naive);
+        let e = b.error();
+        assert!(e > 0.7 * naive && e < 1.4 * naive, "{e} vs {naive}");
+    }
+
+    #[test]
+    fn block_average_sees_correlations() {
+        // AR(1) with τ ≈ 50: the error must exceed the naive one by ≈ √(2τ) ≈ 10.
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let a: f64 = 0.98;
+        let mut x = 0.0;
+        let mut b = BlockAverage::new();
+        let n = 1 << 17;
+        for _ in 0..n {
+            x = a * x + (rng.random::<f64>() - 0.5);
+            b.push(x);
+        }
+        let var = (1.0 / 12.0) / (1.0 - a * a);
+        let naive = (var / n as f64).sqrt();
+        let want = naive * ((1.0 + a) / (1.0 - a)).sqrt();
+        let e = b.error();
+        assert!(e > 0.6 * want && e < 1.6 * want, "{e} vs {want}");
+    }
+
+    #[test]
+    fn histogram_bins_and_outliers() {
+        let mut h = Histogram::new(HistogramSpec {
+            lo: -1.0,
+            hi: 1.0,
+            bins: 4,
+        })
+        .unwrap();
+        for x in [-1.0, -0.51, -0.5, 0.0, 0.49, 0.999, 1.0, -3.0, f64::NAN] {
+            h.add(x);
+        }
+        assert_eq!(h.counts, vec![2, 1, 2, 1]);
+        assert_eq!((h.under, h.over), (2, 1));
+        let integral: f64 = h.rows().iter().map(|r| r.2 * h.width()).sum();
+        assert!((integral - 6.0 / 9.0).abs() < 1e-15);
+        assert!(Histogram::new(HistogramSpec {
+            lo: 1.0,
+            hi: 1.0,
+            bins: 3
+        })
+        .is_err());
+    }
+}
