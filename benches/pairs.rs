@@ -32,7 +32,8 @@ fn benches(c: &mut Criterion) {
         if n > 100_000 {
             group.sample_size(10);
         }
-        let mut list = NeighborList::new(&sys, Method::Verlet { skin: 0.3 }).expect("box large enough");
+        let mut list =
+            NeighborList::new(&sys, Method::Verlet { skin: 0.3 }).expect("box large enough");
         group.bench_with_input(BenchmarkId::new("forces", n), &sys, |b, sys| {
             b.iter(|| black_box(evaluate(sys, list.pairs(), Harmonic::default(), false)))
         });

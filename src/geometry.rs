@@ -65,6 +65,22 @@ pub fn round_nearest(x: f64) -> f64 {
     }
 }
 
+/// Minimum image of `d = r_i − r_j` for two *wrapped* points `r_i, r_j ∈ [0, L)²`
+/// and a folded tilt `|t| ≤ L/2`, with comparisons instead of rounding (the MD hot
+/// loop; its AVX2 lane version in `dynamics::kernel` mirrors it and is tested bit
+/// for bit): `n_y = [d_y > L/2] − [d_y < −L/2]`, then `n_x` likewise on
+/// `d_x − n_y t`. Returns `(d'_x, d'_y, n_y)`; the same image as
+/// [`ShearBox::reduce`] for every pair closer than `L/2` (they differ only at
+/// exact half-box ties).
+#[inline(always)]
+pub fn min_image_in_box(dx: f64, dy: f64, l: f64, half: f64, tilt: f64) -> (f64, f64, f64) {
+    let ny = (dy > half) as i32 as f64 - (dy < -half) as i32 as f64;
+    let dy = dy - ny * l;
+    let dx = dx - ny * tilt;
+    let nx = (dx > half) as i32 as f64 - (dx < -half) as i32 as f64;
+    (dx - nx * l, dy, ny)
+}
+
 /// Wraps one coordinate into `[0, L)`, returning the number of periods removed.
 ///
 /// A value that would round to exactly `L` (a tiny negative input) is snapped to

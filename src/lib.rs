@@ -19,7 +19,9 @@ pub mod neighbors;
 pub mod observe;
 pub mod plot;
 pub mod potential;
+pub mod qs;
 pub mod quench;
+pub mod reproduce;
 pub mod system;
 
 pub use error::{Error, Result};

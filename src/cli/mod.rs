@@ -9,6 +9,8 @@ pub mod flowcurve;
 pub mod forces;
 pub mod init;
 pub mod md;
+pub mod qs;
+pub mod reproduce;
 
 /// jamflow: sheared soft disks close to jamming (Andreotti, Barrat, Heussinger 2012).
 #[derive(Debug, Parser)]
@@ -31,6 +33,10 @@ pub enum Command {
     Md(md::MdArgs),
     /// Sheared MD at several shear rates in parallel: one directory per rate and a combined CSV.
     Flowcurve(flowcurve::FlowcurveArgs),
+    /// Quasistatic shear: affine steps + CG/FIRE minimisation; per-step CSV, P(Δ_y), η_QS.
+    Qs(qs::QsArgs),
+    /// Reproduce the paper's figures and table (quick by default, full on demand).
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -42,5 +48,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::BenchForces(a) => bench::run(a),
         Command::Md(a) => md::run(a),
         Command::Flowcurve(a) => flowcurve::run(a),
+        Command::Qs(a) => qs::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     }
 }

@@ -16,13 +16,10 @@
 //! - Coincident centres (`r = 0`): `r̂ = +x̂` for the pair member with the smaller
 //!   id (the rule of [`crate::potential`], stated on ids so that it does not depend
 //!   on the slot order).
-//! - Minimum image: positions are in `[0, L)²`, so `|Δy| < L`, and the image is
-//!   `n_y = ±1` when `|Δy| > L/2`, then one `±L` in `x` ([`min_image_in_box`]). For
-//!   every pair closer than `L/2` this is the image of
-//!   [`crate::ShearBox::reduce`] (tested); it differs from it only at exact
-//!   half-box ties, which never interact. It is an inlined special case of the
-//!   box's rule, kept here because `reduce`'s `round` is a library call on the
-//!   baseline x86-64 target and this loop is the hot spot of the program.
+//! - Minimum image: positions are in `[0, L)²`, so the comparison rule of
+//!   [`crate::geometry::min_image_in_box`] applies (the one place that defines it;
+//!   the AVX2 lanes below compute the same operations vectorised, tested bit for
+//!   bit against the scalar path).
 //! - Evaluation order (what makes the result reproducible bit for bit): pairs are
 //!   taken in chunks of four "lanes"; a chunk without any overlapping pair adds
 //!   nothing; otherwise every lane of it is evaluated branch-free with a 0/1
@@ -33,7 +30,7 @@
 //!   lane. Both paths use only correctly rounded IEEE operations (no fused
 //!   multiply–add) in the same order and give identical bits (tested).
 
-use crate::geometry::{ShearBox, Vec2};
+use crate::geometry::{min_image_in_box, ShearBox, Vec2};
 use crate::potential::Harmonic;
 
 /// Sums returned by one pass (virial not divided by the area).
@@ -70,17 +67,6 @@ pub(crate) struct PairInput<'a> {
     pub pot: Harmonic,
     pub rate: f64,
     pub zeta: f64,
-}
-
-/// Minimum image of `d = r_i − r_j` for `r_i, r_j ∈ [0, L)²` and folded tilt
-/// `|t| ≤ L/2`: returns `(d'_x, d'_y, n_y)`.
-#[inline(always)]
-pub(crate) fn min_image_in_box(dx: f64, dy: f64, l: f64, half: f64, tilt: f64) -> (f64, f64, f64) {
-    let ny = (dy > half) as i32 as f64 - (dy < -half) as i32 as f64;
-    let dy = dy - ny * l;
-    let dx = dx - ny * tilt;
-    let nx = (dx > half) as i32 as f64 - (dx < -half) as i32 as f64;
-    (dx - nx * l, dy, ny)
 }
 
 /// Constants of one pass.

@@ -47,6 +47,8 @@ pub struct Series {
     pub errors: Option<Vec<f64>>,
     /// Drawing style.
     pub style: Style,
+    /// Palette index (default: the series' position), so a fit can share its data's colour.
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -61,6 +63,7 @@ impl Series {
             points,
             errors,
             style: Style::Points,
+            color: None,
         }
     }
 
@@ -71,7 +74,14 @@ impl Series {
             points,
             errors: None,
             style,
+            color: None,
         }
+    }
+
+    /// The same series drawn in palette colour `k`.
+    pub fn colored(mut self, k: usize) -> Self {
+        self.color = Some(k);
+        self
     }
 }
 
@@ -90,6 +100,21 @@ pub struct Figure {
     pub log_y: bool,
     /// The series, drawn in order.
     pub series: Vec<Series>,
+}
+
+/// Tick label: `1e-4`-style on log axes, shortest decimal otherwise.
+fn tick(v: f64, log: bool) -> String {
+    if log {
+        let e = format!("{v:.0e}");
+        if (e.parse::<f64>().unwrap_or(f64::NAN) - v).abs() <= 1e-9 * v.abs() {
+            e
+        } else {
+            format!("{v:.1e}")
+        }
+    } else {
+        let s = format!("{v:.6}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
 }
 
 const PALETTE: [RGBColor; 8] = [
@@ -161,15 +186,20 @@ impl Figure {
         macro_rules! body {
             ($chart:expr) => {{
                 let mut chart = $chart;
+                let (lx, ly) = (self.log_x, self.log_y);
+                let fx = move |v: &f64| tick(*v, lx);
+                let fy = move |v: &f64| tick(*v, ly);
                 chart
                     .configure_mesh()
+                    .x_label_formatter(&fx)
+                    .y_label_formatter(&fy)
                     .x_desc(self.x_label.as_str())
                     .y_desc(self.y_label.as_str())
                     .label_style(("sans-serif", 14))
                     .draw()
                     .map_err(|e| fail(&e))?;
                 for (k, s) in self.series.iter().enumerate() {
-                    let color = PALETTE[k % PALETTE.len()];
+                    let color = PALETTE[s.color.unwrap_or(k) % PALETTE.len()];
                     let pts: Vec<(f64, f64)> = s
                         .points
                         .iter()
@@ -255,18 +285,24 @@ impl Figure {
         out
     }
 
-    /// Writes `<stem>.png`, `<stem>.svg` and `<stem>.csv` (each atomically: the
+    /// Writes `<stem>.png`, `<stem>.svg` and `<stem>.csv` (extensions appended, so a
+    /// stem may contain dots; each written atomically: the
     /// PNG is encoded into a temporary file in the same directory, then renamed).
     pub fn save(&self, stem: &Path) -> Result<()> {
         register_font();
         let (w, h) = (900u32, 620u32);
         let mut svg = String::new();
         self.draw(SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area())?;
-        write_atomic_with(&stem.with_extension("png"), |tmp| {
+        let with = |ext: &str| {
+            let mut p = stem.as_os_str().to_owned();
+            p.push(format!(".{ext}"));
+            std::path::PathBuf::from(p)
+        };
+        write_atomic_with(&with("png"), |tmp| {
             self.draw(BitMapBackend::new(tmp, (w, h)).into_drawing_area())
         })?;
-        write_atomic(&stem.with_extension("svg"), svg.as_bytes())?;
-        write_atomic(&stem.with_extension("csv"), self.csv().as_bytes())?;
+        write_atomic(&with("svg"), svg.as_bytes())?;
+        write_atomic(&with("csv"), self.csv().as_bytes())?;
         Ok(())
     }
 }

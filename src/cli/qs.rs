@@ -1,0 +1,341 @@
+//! `jamflow qs CONFIG.data --steps K [--gamma0 G] [--minimizer cg|fire] [--zeta Z]
+//! [--checkpoint-every K] [--resume] -o DIR`: a quasistatic shear run
+//! ([`crate::qs`]) with its observables ([`crate::qs::observe`]).
+//!
+//! Outputs in `DIR`, each written atomically ([`write_atomic`]):
+//! - `steps.csv`: one row per step ([`crate::qs::observe::CSV_HEADER`]);
+//! - `pdelta_y.csv`: the histogram `P(Δ_y)`;
+//! - `summary.json`: run parameters and [`crate::qs::observe::QsSummary`]
+//!   (`eta_qs` keyed by ν as `"0.6667"`, `"1"`, `"1.3333"`, each `{mean, err}`;
+//!   `eta_qs_lf`, `delta_y_rms`, `unconverged_steps`, `force_evaluations`, …);
+//! - `final.data`: the configuration after the last step;
+//! - `checkpoint.bin`: the complete run state (postcard, magic `JAMFLOWQ`, version);
+//! - `timing.json`: wall-clock seconds (the only output that is not reproducible).
+//!
+//! `--steps K` is the total number of steps. `--resume` continues the run in `DIR`
+//! from its checkpoint up to `K` steps; it refuses a checkpoint made from another
+//! configuration file (FNV-1a fingerprint of its bytes) or with other parameters.
+//! Steps depend only on the configuration (the neighbour list is rebuilt at every
+//! step), so "2n steps" and "n steps, resume, n more" give identical bytes in every
+//! output except `timing.json`. A step that does not converge is recorded and
+//! counted (`unconverged_steps`); the run goes on.
+
+use crate::error::Error;
+use crate::io::atomic::write_atomic;
+use crate::io::data::{read_data, write_data_string};
+use crate::qs::observe::{
+    csv_row, histogram_csv, QsObserveConfig, QsObserver, QsSummary, CSV_HEADER,
+};
+use crate::qs::{step, LfPairs, Minimizer, QsParams, StepRecord, DEFAULT_GAMMA0, DEFAULT_MARGIN};
+use crate::system::System;
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The minimiser of `--minimizer`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+pub enum MinimizerArg {
+    /// Polak–Ribière conjugate gradients (the paper's choice).
+    Cg,
+    /// FIRE 2.0.
+    Fire,
+}
+
+/// Arguments of `jamflow qs`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct QsArgs {
+    /// LAMMPS data file (atom_style sphere), e.g. from `jamflow init`.
+    pub config: PathBuf,
+    /// Total number of QS steps.
+    #[arg(long)]
+    pub steps: u64,
+    /// Strain step γ₀.
+    #[arg(long, default_value_t = DEFAULT_GAMMA0, allow_hyphen_values = true)]
+    pub gamma0: f64,
+    /// Minimiser.
+    #[arg(long, value_enum, default_value_t = MinimizerArg::Cg)]
+    pub minimizer: MinimizerArg,
+    /// Friction coefficient ζ of the η_QS predictions.
+    #[arg(long, default_value_t = 1.0)]
+    pub zeta: f64,
+    /// Write the checkpoint (and the outputs) every K steps (0: at the end only).
+    #[arg(long, default_value_t = 0)]
+    pub checkpoint_every: u64,
+    /// Continue the run in DIR from its checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Force tolerance on the 2-norm of the global force vector.
+    #[arg(long, default_value_t = 1e-12)]
+    pub ftol: f64,
+    /// Relative radius margin ε of the surrogate energy (0: true energy only).
+    #[arg(long, default_value_t = DEFAULT_MARGIN)]
+    pub margin: f64,
+    /// Evaluation limit per minimisation.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub max_evaluations: u64,
+    /// LF pair set: pairs within this gap h after the affine move (default:
+    /// overlapping pairs, h = 0).
+    #[arg(long)]
+    pub lf_gap: Option<f64>,
+    /// Drag exponents ν of η_QS(ν), comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [2.0 / 3.0, 1.0, 4.0 / 3.0])]
+    pub nu: Vec<f64>,
+    /// Output directory (created if missing).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Checkpoint magic and version.
+pub const MAGIC: [u8; 8] = *b"JAMFLOWQ";
+/// Checkpoint format version.
+pub const VERSION: u32 = 1;
+
+/// The complete state of a QS run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QsState {
+    /// FNV-1a 64 of the configuration file's bytes.
+    pub fingerprint: u64,
+    pub params: QsParams,
+    pub observe: QsObserveConfig,
+    pub system: System,
+    /// Steps done.
+    pub step: u64,
+    pub records: Vec<StepRecord>,
+    pub observer: QsObserver,
+}
+
+impl QsState {
+    /// Checkpoint bytes: magic, version (LE u32), postcard body.
+    pub fn to_bytes(&self) -> crate::Result<Vec<u8>> {
+        let body = postcard::to_stdvec(self)
+            .map_err(|e| Error::Blowup(format!("checkpoint serialisation failed: {e}")))?;
+        let mut out = Vec::with_capacity(12 + body.len());
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&body);
+        Ok(out)
+    }
+
+    /// Parses checkpoint bytes; `origin` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], origin: &Path) -> crate::Result<Self> {
+        let bad = |reason: String| Error::Parse {
+            file: origin.to_path_buf(),
+            line: 0,
+            field: "checkpoint".into(),
+            reason,
+        };
+        if bytes.len() < 12 || bytes[..8] != MAGIC {
+            return Err(bad("not a jamflow QS checkpoint (bad magic)".into()));
+        }
+        let v = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+        if v != VERSION {
+            return Err(bad(format!("version {v}, this jamflow reads {VERSION}")));
+        }
+        postcard::from_bytes(&bytes[12..]).map_err(|e| bad(format!("corrupt body: {e}")))
+    }
+}
+
+/// FNV-1a, 64 bit.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The parameters the arguments stand for.
+pub fn params(a: &QsArgs) -> anyhow::Result<(QsParams, QsObserveConfig)> {
+    let minimizer = match a.minimizer {
+        MinimizerArg::Cg => {
+            let mut m = Minimizer::cg();
+            if let Minimizer::Cg(c) = &mut m {
+                c.criteria.ftol = a.ftol;
+                c.criteria.max_evaluations = a.max_evaluations;
+            }
+            m
+        }
+        MinimizerArg::Fire => {
+            let mut m = Minimizer::fire();
+            if let Minimizer::Fire(f) = &mut m {
+                f.ftol = a.ftol;
+                f.max_evaluations = a.max_evaluations;
+            }
+            m
+        }
+    };
+    let p = QsParams {
+        gamma0: a.gamma0,
+        minimizer,
+        margin: a.margin,
+        lf_pairs: match a.lf_gap {
+            None => LfPairs::Overlap,
+            Some(h) => LfPairs::Gap(h),
+        },
+        ..QsParams::default()
+    };
+    p.validate()?;
+    let o = QsObserveConfig {
+        zeta: a.zeta,
+        nus: a.nu.clone(),
+        ..QsObserveConfig::default()
+    };
+    Ok((p, o))
+}
+
+/// The `summary.json` document.
+#[derive(Debug, Serialize)]
+pub struct SummaryFile<'a> {
+    pub config: String,
+    pub phi: f64,
+    pub side: f64,
+    pub gamma0: f64,
+    pub strain: f64,
+    pub minimizer: &'static str,
+    pub params: &'a QsParams,
+    pub lf_pairs: String,
+    #[serde(flatten)]
+    pub summary: QsSummary,
+}
+
+fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
+    let dir = &a.output;
+    let n = st.system.len();
+    let mut csv = String::with_capacity(200 * (st.records.len() + 1));
+    csv.push_str(CSV_HEADER);
+    csv.push('\n');
+    for r in &st.records {
+        csv.push_str(&csv_row(r, n));
+        csv.push('\n');
+    }
+    write_atomic(&dir.join("steps.csv"), csv.as_bytes())?;
+    write_atomic(
+        &dir.join("pdelta_y.csv"),
+        histogram_csv(st.observer.histogram()).as_bytes(),
+    )?;
+    let doc = SummaryFile {
+        config: a.config.display().to_string(),
+        phi: st.system.packing_fraction(),
+        side: st.system.cell.side(),
+        gamma0: st.params.gamma0,
+        strain: st.system.cell.strain(),
+        minimizer: st.params.minimizer.name(),
+        params: &st.params,
+        lf_pairs: match st.params.lf_pairs {
+            LfPairs::Overlap => "overlap after the affine move".into(),
+            LfPairs::Gap(h) => format!("gap < {h} after the affine move"),
+        },
+        summary: st.observer.summary(),
+    };
+    let mut json = serde_json::to_string_pretty(&doc)?;
+    json.push('\n');
+    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
+    let title = format!(
+        "LAMMPS data file (jamflow {} qs: {} steps of gamma0 = {} from {})",
+        env!("CARGO_PKG_VERSION"),
+        st.step,
+        st.params.gamma0,
+        a.config.display()
+    );
+    write_atomic(
+        &dir.join("final.data"),
+        write_data_string(&st.system, &title).as_bytes(),
+    )?;
+    write_atomic(&dir.join("checkpoint.bin"), &st.to_bytes()?)?;
+    Ok(())
+}
+
+/// Runs `jamflow qs`.
+pub fn run(a: &QsArgs) -> anyhow::Result<()> {
+    let (params, observe) = params(a)?;
+    let bytes = std::fs::read(&a.config).map_err(|e| Error::io(&a.config, e))?;
+    let fingerprint = fnv1a(&bytes);
+    std::fs::create_dir_all(&a.output).map_err(|e| Error::io(&a.output, e))?;
+    let ckpt = a.output.join("checkpoint.bin");
+    let mut st = if a.resume {
+        let raw = std::fs::read(&ckpt).map_err(|e| Error::io(&ckpt, e))?;
+        let st = QsState::from_bytes(&raw, &ckpt)?;
+        if st.fingerprint != fingerprint {
+            anyhow::bail!(
+                "{}: the checkpoint was made from another configuration file than {}",
+                ckpt.display(),
+                a.config.display()
+            );
+        }
+        if st.params != params || st.observe != observe {
+            anyhow::bail!(
+                "{}: the checkpoint has other parameters ({:?}, {:?}) than the command line ({:?}, {:?})",
+                ckpt.display(),
+                st.params,
+                st.observe,
+                params,
+                observe
+            );
+        }
+        if st.step > a.steps {
+            anyhow::bail!(
+                "the checkpoint has {} steps, more than --steps {}",
+                st.step,
+                a.steps
+            );
+        }
+        st
+    } else {
+        let (system, _) =
+            read_data(&a.config).with_context(|| format!("reading {}", a.config.display()))?;
+        let observer = QsObserver::new(observe.clone(), system.len(), system.cell.area())?;
+        QsState {
+            fingerprint,
+            params,
+            observe,
+            system,
+            step: 0,
+            records: Vec::new(),
+            observer,
+        }
+    };
+    let start_step = st.step;
+    let t0 = Instant::now();
+    while st.step < a.steps {
+        let k = st.step + 1;
+        let r = step(&mut st.system, &st.params, k).with_context(|| format!("QS step {k}"))?;
+        st.observer.observe(&r);
+        st.records.push(r.record);
+        st.step = k;
+        if !r.record.stop.converged() {
+            eprintln!(
+                "jamflow qs: step {k} did not converge: {} after {} evaluations (E = {:e})",
+                r.record.stop, r.record.evaluations, r.record.energy
+            );
+        }
+        if a.checkpoint_every > 0 && k % a.checkpoint_every == 0 && k < a.steps {
+            write_outputs(a, &st)?;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    write_outputs(a, &st)?;
+    let done = st.step - start_step;
+    let timing = serde_json::json!({
+        "steps_run": done,
+        "wall_seconds": wall,
+        "seconds_per_step": if done > 0 { wall / done as f64 } else { f64::NAN },
+    });
+    write_atomic(
+        &a.output.join("timing.json"),
+        format!("{}\n", serde_json::to_string_pretty(&timing)?).as_bytes(),
+    )?;
+    let s = st.observer.summary();
+    eprintln!(
+        "jamflow qs: {} steps ({} this run, {:.4} s/step), {} unconverged, {:.0} force evaluations/step, ⟨Δ_y²⟩^½ = {:.4}, wrote {}",
+        st.step,
+        done,
+        if done > 0 { wall / done as f64 } else { 0.0 },
+        s.unconverged_steps,
+        s.force_evaluations_per_step,
+        s.delta_y_rms.mean,
+        a.output.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,42 @@
+//! `jamflow reproduce [--preset tiny|quick|full] [-o DIR] [--jobs J] [--seed S]`:
+//! the paper's figures and table ([`crate::reproduce`]). Reruns skip finished jobs.
+
+use crate::reproduce::{run_study, Plan, Preset};
+use std::path::PathBuf;
+
+/// Arguments of `jamflow reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct ReproduceArgs {
+    /// Study size: quick (default, ≲ 15 min on 2 cores), full (paper scale), tiny (seconds).
+    #[arg(long, value_enum, default_value_t = Preset::Quick)]
+    pub preset: Preset,
+    /// Output directory.
+    #[arg(short, long, default_value = "reproduce-out")]
+    pub output: PathBuf,
+    /// Worker threads (results do not depend on it).
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    pub jobs: usize,
+    /// Seed of the starting configurations.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Runs `jamflow reproduce`.
+pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
+    let plan = Plan::new(a.preset);
+    eprintln!(
+        "jamflow reproduce: preset {:?}, {} jobs, N = {}, into {} with {} worker(s)",
+        a.preset,
+        plan.jobs().len(),
+        plan.n,
+        a.output.display(),
+        a.jobs
+    );
+    let rep = run_study(a.preset, &a.output, a.jobs, a.seed)?;
+    println!("{}", crate::reproduce::report::table_markdown(&rep));
+    eprintln!(
+        "jamflow reproduce: report in {}",
+        a.output.join("report.md").display()
+    );
+    Ok(())
+}

@@ -1,0 +1,453 @@
+//! The harmonic-disk energy as an [`Objective`] on the flat coordinates
+//! `x = (x_1, y_1, x_2, y_2, …)`, in two interchangeable implementations.
+//!
+//! Contract:
+//! - Both evaluate `E = Σ ε(1 − r_ij/σ_ij)²` and `F = −∇E` exactly (DESIGN §1) at the
+//!   positions *as given*: `x` is never wrapped (the minimum image, the cell binning
+//!   in fractional coordinates and the Verlet displacement check are exact for
+//!   unwrapped positions). The box does not change during a minimisation.
+//! - [`DiskObjective::reference`]: copies `x` into the system, keeps the
+//!   [`NeighborList`] valid and calls [`crate::potential::evaluate_into`]. This is
+//!   what the particle-wise [`super::Fire::minimize`] uses (bit-identical to
+//!   jamflow's original FIRE).
+//! - [`DiskObjective::new`] (the fast path, used by CG and the QS protocol): at
+//!   construction, and again whenever a particle has moved by half the skin since,
+//!   it takes the pairs `(i, j)` within `σ_ij + skin` from a fresh
+//!   [`CellList`] and freezes the lattice
+//!   image of each, `s_ij = (r_i − r_j) − d_ij` with `d_ij` the minimum image of
+//!   [`crate::ShearBox::separation`]; then `d_ij = x_i − x_j − s_ij` needs no
+//!   rounding. Exact for the same reason as the Verlet list (no pair outside
+//!   `σ + skin` can enter `σ` before a rebuild). Boxes too small for a cell list
+//!   (brute force over all images) use the reference path.
+//!   The two paths agree to rounding (tested).
+//! - [`Objective::curvature`] is the exact second directional derivative at the
+//!   last evaluated point, over the pairs that overlap there:
+//!   `hᵀ∇²E h = Σ_contacts [a (r̂·u)² + b |u|²]`, `u = h_i − h_j`,
+//!   `a = E''(r) − E'(r)/r`, `b = E'(r)/r`, `E'(r) = −(2ε/σ)(1 − r/σ)`,
+//!   `E''(r) = 2ε/σ²` (at `r = 0`: `a = 0`, `b = 2ε/σ²`, the limit along `u`).
+//!   It ignores pairs that would come into contact along `h`; the line search
+//!   checks with real evaluations.
+//! - A neighbour-list failure (impossible while the box is fixed) makes the energy
+//!   NaN (the minimiser stops on [`super::Stop::Diverged`]) and is returned by
+//!   [`DiskObjective::finish`].
+
+use super::Objective;
+use crate::error::{Error, Result};
+use crate::geometry::Vec2;
+use crate::neighbors::{CellList, Method, NeighborList};
+use crate::potential::{evaluate_into, Evaluation, Harmonic};
+use crate::system::System;
+use nalgebra::Matrix2;
+
+/// Pairs with frozen images (the fast path).
+#[derive(Default)]
+struct Frozen {
+    skin: f64,
+    /// Relative radius inflation ε of the surrogate (0: the true energy).
+    margin: f64,
+    ij: Vec<[u32; 2]>,
+    /// `(s_x, s_y, σ', 1/σ', σ, 1/σ)` per pair, `σ' = (1 + ε)σ`.
+    geo: Vec<[f64; 6]>,
+    /// True energy `Σ (1 − r/σ)²` at the last evaluation.
+    true_energy: f64,
+    /// Positions at the last freeze.
+    x_ref: Vec<f64>,
+    /// Per pair at the last evaluation: `(a, b, r̂_x, r̂_y)` (zero out of contact).
+    cur: Vec<[f64; 4]>,
+    rebuilds: u64,
+}
+
+/// The reference path's neighbour list: the caller's, or one of our own.
+enum ListSlot<'a> {
+    None,
+    Borrowed(&'a mut NeighborList),
+    Owned(NeighborList),
+}
+
+impl ListSlot<'_> {
+    fn get(&mut self) -> Option<&mut NeighborList> {
+        match self {
+            ListSlot::None => None,
+            ListSlot::Borrowed(l) => Some(l),
+            ListSlot::Owned(l) => Some(l),
+        }
+    }
+}
+
+/// The disk energy of a system (module doc).
+pub struct DiskObjective<'a> {
+    sys: &'a mut System,
+    list: ListSlot<'a>,
+    pot: Harmonic,
+    ev: Evaluation,
+    fast: Option<Frozen>,
+    /// Reference path with a margin: the true radii (the system's are inflated
+    /// while the surrogate is active, and restored by `drop_surrogate` or `Drop`).
+    true_radius: Option<Vec<f64>>,
+    /// Reference path with a margin: true energy at the last evaluation.
+    ref_true_energy: f64,
+    error: Option<Error>,
+}
+
+impl Drop for DiskObjective<'_> {
+    fn drop(&mut self) {
+        if let Some(r) = self.true_radius.take() {
+            self.sys.radius = r;
+        }
+    }
+}
+
+impl<'a> DiskObjective<'a> {
+    /// The fast path with Verlet skin `skin` (module doc), starting at `sys.pos`.
+    /// In a box too small for a cell list it falls back to the reference path with
+    /// an all-images list of its own.
+    pub fn new(sys: &'a mut System, pot: Harmonic, skin: f64) -> Result<Self> {
+        if !(skin.is_finite() && skin > 0.0) {
+            return Err(Error::param("skin", skin, "must be finite and positive"));
+        }
+        let reach = 2.0 * sys.max_radius() + skin;
+        if CellList::grid(sys.cell.side(), reach).is_err() {
+            let list = NeighborList::new(sys, Method::Brute)?;
+            return Ok(Self::with_list(sys, ListSlot::Owned(list), pot));
+        }
+        let mut o = Self::with_list(sys, ListSlot::None, pot);
+        let x = Self::flatten(o.sys);
+        let mut fr = Frozen {
+            skin,
+            ..Frozen::default()
+        };
+        o.freeze(&mut fr, &x)?;
+        o.fast = Some(fr);
+        Ok(o)
+    }
+
+    /// The reference path (module doc) through the caller's neighbour list, which
+    /// must be valid for `sys`.
+    pub fn reference(sys: &'a mut System, list: &'a mut NeighborList, pot: Harmonic) -> Self {
+        Self::with_list(sys, ListSlot::Borrowed(list), pot)
+    }
+
+    fn with_list(sys: &'a mut System, list: ListSlot<'a>, pot: Harmonic) -> Self {
+        Self {
+            sys,
+            list,
+            pot,
+            ev: Evaluation {
+                energy: 0.0,
+                forces: Vec::new(),
+                virial: Matrix2::zeros(),
+                contacts: 0,
+                contact_list: None,
+                max_overlap: 0.0,
+            },
+            fast: None,
+            true_radius: None,
+            ref_true_energy: 0.0,
+            error: None,
+        }
+    }
+
+    /// The positions of `sys` as a flat vector.
+    pub fn flatten(sys: &System) -> Vec<f64> {
+        sys.pos.iter().flat_map(|r| [r.x, r.y]).collect()
+    }
+
+    /// Copies a flat vector into the positions of `sys` (no wrapping).
+    pub fn unflatten(x: &[f64], sys: &mut System) {
+        for (r, c) in sys.pos.iter_mut().zip(x.chunks_exact(2)) {
+            *r = Vec2::new(c[0], c[1]);
+        }
+    }
+
+    /// Whether the fast path is in use.
+    pub fn is_fast(&self) -> bool {
+        self.fast.is_some()
+    }
+
+    /// Rebuilds of the frozen pair list after the first one.
+    pub fn rebuilds(&self) -> u64 {
+        self.fast.as_ref().map_or(0, |f| f.rebuilds)
+    }
+
+    /// Ends the minimisation (restoring the true radii if a reference-path surrogate
+    /// was active): the neighbour-list error, if one occurred. The
+    /// system holds the last evaluated positions (unwrapped) on the reference path
+    /// and the positions of the last freeze on the fast path: callers copy the
+    /// minimiser's `x` back themselves.
+    pub fn finish(mut self) -> Result<()> {
+        match self.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Freezes the Verlet pairs and their images at `x`.
+    fn freeze(&mut self, fr: &mut Frozen, x: &[f64]) -> Result<()> {
+        Self::unflatten(x, self.sys);
+        let reach = 2.0 * self.sys.max_radius() + fr.skin;
+        let cells = CellList::build(self.sys, reach)?;
+        cells.pairs_into(self.sys, fr.skin, &mut fr.ij);
+        fr.geo.clear();
+        for &[i, j] in &fr.ij {
+            let (iu, ju) = (i as usize, j as usize);
+            let (ri, rj) = (self.sys.pos[iu], self.sys.pos[ju]);
+            let (d, _) = self.sys.cell.separation(ri, rj);
+            let s = (ri - rj) - d;
+            let sigma = self.sys.radius[iu] + self.sys.radius[ju];
+            let sp = sigma * (1.0 + fr.margin);
+            fr.geo.push([s.x, s.y, sp, 1.0 / sp, sigma, 1.0 / sigma]);
+        }
+        fr.x_ref.clear();
+        fr.x_ref.extend_from_slice(x);
+        Ok(())
+    }
+
+    fn evaluate_fast(&mut self, mut fr: Frozen, x: &[f64], force: &mut [f64]) -> (Frozen, f64) {
+        // Validity of the frozen list: 2·max_i |x_i − x_i,ref| < skin.
+        let mut max2: f64 = 0.0;
+        for (a, b) in x.chunks_exact(2).zip(fr.x_ref.chunks_exact(2)) {
+            let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+            max2 = max2.max(dx * dx + dy * dy);
+        }
+        if !(2.0 * max2.sqrt() < fr.skin) {
+            if let Err(e) = self.freeze(&mut fr, x) {
+                self.error.get_or_insert(e);
+                force.fill(f64::NAN);
+                return (fr, f64::NAN);
+            }
+            fr.rebuilds += 1;
+        }
+        force.fill(0.0);
+        fr.cur.resize(fr.ij.len(), [0.0; 4]);
+        let eps = self.pot.epsilon;
+        let mut energy = 0.0;
+        let mut true_energy = 0.0;
+        let surrogate = fr.margin > 0.0;
+        // Branch-free over the pairs (a pair out of contact has t = 0, hence zero
+        // force and zero curvature coefficients); only r = 0 takes a branch.
+        for ((&[i, j], g), cur) in fr.ij.iter().zip(&fr.geo).zip(fr.cur.iter_mut()) {
+            let (i, j) = (2 * i as usize, 2 * j as usize);
+            let dx = x[i] - x[j] - g[0];
+            let dy = x[i + 1] - x[j + 1] - g[1];
+            let r2 = dx * dx + dy * dy;
+            let inv_sigma = g[3];
+            let r = r2.sqrt();
+            let t = (1.0 - r * inv_sigma).max(0.0);
+            energy += eps * t * t;
+            if surrogate && r2 < g[4] * g[4] {
+                let tt = 1.0 - r * g[5];
+                true_energy += eps * tt * tt;
+            }
+            let e2 = 2.0 * eps * inv_sigma * inv_sigma;
+            let (fx, fy);
+            if r2 > 0.0 {
+                let inv_r = 1.0 / r;
+                // |f| = (2ε/σ) t; f = |f| d/r; E'(r)/r = −|f|/r.
+                let m = 2.0 * eps * inv_sigma * t * inv_r;
+                fx = m * dx;
+                fy = m * dy;
+                // a = E'' − E'/r in contact, 0 outside (m = 0 there); no branch.
+                let a = e2 * f64::from(u8::from(t > 0.0)) + m;
+                *cur = [a, -m, dx * inv_r, dy * inv_r];
+            } else {
+                let m = 2.0 * eps * inv_sigma;
+                fx = m;
+                fy = 0.0;
+                *cur = [0.0, e2, 1.0, 0.0];
+            }
+            force[i] += fx;
+            force[i + 1] += fy;
+            force[j] -= fx;
+            force[j + 1] -= fy;
+        }
+        fr.true_energy = if surrogate { true_energy } else { energy };
+        (fr, energy)
+    }
+
+    /// The surrogate with radii inflated by the relative margin `ε ≥ 0` (module doc
+    /// of [`crate::minimize`], criterion 2). On the reference path the system's radii
+    /// are inflated while the surrogate is active and restored afterwards.
+    pub fn with_margin(mut self, margin: f64) -> Result<Self> {
+        if !(margin.is_finite() && (0.0..1e-3).contains(&margin)) {
+            return Err(Error::param("margin", margin, "must lie in [0, 1e-3)"));
+        }
+        if margin == 0.0 {
+            return Ok(self);
+        }
+        if let Some(mut fr) = self.fast.take() {
+            fr.margin = margin;
+            let x = fr.x_ref.clone();
+            self.freeze(&mut fr, &x)?;
+            self.fast = Some(fr);
+        } else if self.true_radius.is_none() {
+            let r = self.sys.radius.clone();
+            for x in &mut self.sys.radius {
+                *x *= 1.0 + margin;
+            }
+            self.true_radius = Some(r);
+            if let Some(list) = self.list.get() {
+                list.rebuild(self.sys)?;
+            }
+        }
+        Ok(self)
+    }
+}
+
+impl Objective for DiskObjective<'_> {
+    fn target_energy(&self, energy: f64) -> f64 {
+        match &self.fast {
+            Some(fr) if fr.margin > 0.0 => fr.true_energy,
+            _ if self.true_radius.is_some() => self.ref_true_energy,
+            _ => energy,
+        }
+    }
+
+    fn drop_surrogate(&mut self) -> bool {
+        if let Some(r) = self.true_radius.take() {
+            self.sys.radius = r;
+            if let Some(list) = self.list.get() {
+                if let Err(e) = list.rebuild(self.sys) {
+                    self.error.get_or_insert(e);
+                }
+            }
+            return true;
+        }
+        let Some(mut fr) = self.fast.take() else {
+            return false;
+        };
+        let had = fr.margin > 0.0;
+        if had {
+            fr.margin = 0.0;
+            for g in &mut fr.geo {
+                g[2] = g[4];
+                g[3] = g[5];
+            }
+        }
+        self.fast = Some(fr);
+        had
+    }
+
+    fn evaluate(&mut self, x: &[f64], force: &mut [f64]) -> f64 {
+        if let Some(fr) = self.fast.take() {
+            let (fr, e) = self.evaluate_fast(fr, x, force);
+            self.fast = Some(fr);
+            return e;
+        }
+        Self::unflatten(x, self.sys);
+        let Some(list) = self.list.get() else {
+            unreachable!("a DiskObjective has either a frozen list or a neighbour list")
+        };
+        if let Err(e) = list.update(self.sys) {
+            self.error.get_or_insert(e);
+            force.fill(f64::NAN);
+            return f64::NAN;
+        }
+        evaluate_into(self.sys, list.pairs(), self.pot, true, &mut self.ev);
+        for (c, f) in force.chunks_exact_mut(2).zip(&self.ev.forces) {
+            c[0] = f.x;
+            c[1] = f.y;
+        }
+        if let Some(r) = &self.true_radius {
+            // True energy over the (inflated) contacts, a superset of the true ones.
+            let mut e = 0.0;
+            for c in self.ev.contact_list.as_deref().unwrap_or(&[]) {
+                let sigma = r[c.i as usize] + r[c.j as usize];
+                let r2 = c.d.norm_squared();
+                if r2 < sigma * sigma {
+                    let t = 1.0 - r2.sqrt() / sigma;
+                    e += self.pot.epsilon * t * t;
+                }
+            }
+            self.ref_true_energy = e;
+        }
+        self.ev.energy
+    }
+
+    fn curvature(&mut self, h: &[f64]) -> Option<f64> {
+        let eps = self.pot.epsilon;
+        let mut k = 0.0;
+        if let Some(fr) = &self.fast {
+            for (&[i, j], &[a, b, ux, uy]) in fr.ij.iter().zip(&fr.cur) {
+                let (i, j) = (2 * i as usize, 2 * j as usize);
+                let (wx, wy) = (h[i] - h[j], h[i + 1] - h[j + 1]);
+                let ru = ux * wx + uy * wy;
+                k += a * ru * ru + b * (wx * wx + wy * wy);
+            }
+            return Some(k);
+        }
+        let contacts = self.ev.contact_list.as_ref()?;
+        for c in contacts {
+            let (i, j) = (c.i as usize, c.j as usize);
+            if i == j {
+                continue;
+            }
+            let u = Vec2::new(h[2 * i] - h[2 * j], h[2 * i + 1] - h[2 * j + 1]);
+            let sigma = self.sys.radius[i] + self.sys.radius[j];
+            let r = c.d.norm();
+            let u2 = u.norm_squared();
+            let e2 = 2.0 * eps / (sigma * sigma);
+            if r > 0.0 {
+                let ru = c.d.dot(&u) / r;
+                let b = -(2.0 * eps / sigma) * (1.0 - r / sigma) / r;
+                k += (e2 - b) * ru * ru + b * u2;
+            } else {
+                k += e2 * u2;
+            }
+        }
+        Some(k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> System {
+        let mut sys = System::bidisperse(256, 0.9, 3).unwrap();
+        sys.shear_affinely(0.37);
+        sys
+    }
+
+    #[test]
+    fn fast_and_reference_paths_agree_and_curvature_matches_fd() {
+        let sys0 = sample();
+        let x0 = DiskObjective::flatten(&sys0);
+        let n = x0.len();
+        // A displacement that moves particles across the box edges and forces a
+        // rebuild of the frozen list (|move| up to 0.4 > skin/2).
+        let h: Vec<f64> = (0..n)
+            .map(|k| ((k * 7919) % 13) as f64 / 13.0 - 0.5)
+            .collect();
+        let (mut s1, mut s2) = (sys0.clone(), sys0.clone());
+        let mut l2 = NeighborList::new(&s2, Method::Verlet { skin: 0.3 }).unwrap();
+        let mut fast = DiskObjective::new(&mut s1, Harmonic::default(), 0.3).unwrap();
+        let mut refr = DiskObjective::reference(&mut s2, &mut l2, Harmonic::default());
+        assert!(fast.is_fast());
+        for &a in &[0.0, 1e-3, 0.05, 0.8] {
+            let x: Vec<f64> = x0.iter().zip(&h).map(|(x, h)| x + a * h).collect();
+            let (mut f1, mut f2) = (vec![0.0; n], vec![0.0; n]);
+            let e1 = fast.evaluate(&x, &mut f1);
+            let e2 = refr.evaluate(&x, &mut f2);
+            assert!((e1 - e2).abs() <= 1e-12 * e2.abs(), "α {a}: {e1} vs {e2}");
+            for (p, q) in f1.iter().zip(&f2) {
+                assert!((p - q).abs() <= 1e-11, "α {a}: force {p} vs {q}");
+            }
+            let (k1, k2) = (fast.curvature(&h).unwrap(), refr.curvature(&h).unwrap());
+            assert!((k1 - k2).abs() <= 1e-10 * k2.abs(), "α {a}: {k1} vs {k2}");
+        }
+        assert!(fast.rebuilds() >= 1);
+        // Curvature by central differences of the directional derivative at x0.
+        let mut f = vec![0.0; n];
+        fast.evaluate(&x0, &mut f);
+        let k = fast.curvature(&h).unwrap();
+        let step = 1e-7;
+        let mut slope = |a: f64| {
+            let x: Vec<f64> = x0.iter().zip(&h).map(|(x, h)| x + a * h).collect();
+            let mut g = vec![0.0; n];
+            fast.evaluate(&x, &mut g);
+            -g.iter().zip(&h).map(|(g, h)| g * h).sum::<f64>()
+        };
+        let fd = (slope(step) - slope(-step)) / (2.0 * step);
+        assert!((fd - k).abs() < 1e-4 * k.abs().max(1.0), "fd {fd} vs {k}");
+    }
+}

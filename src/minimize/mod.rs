@@ -1,0 +1,318 @@
+//! Energy minimisation: FIRE 2.0 ([`Fire`]) and Polak–Ribière nonlinear conjugate
+//! gradients ([`Cg`]) with a safeguarded Newton–secant line search
+//! ([`linesearch`]), both generic over an [`Objective`] and run on the harmonic-disk
+//! energy through [`DiskObjective`].
+//!
+//! Contract shared by both minimisers:
+//! - An objective maps a flat coordinate vector `x ∈ ℝⁿ` to its value `E(x)` and
+//!   writes the *force* `F = −∇E(x)` (not the gradient) into its second argument.
+//!   A closure `FnMut(&[f64], &mut [f64]) -> f64` is an objective.
+//! - Stop criteria are explicit ([`Criteria`]) and checked after every accepted
+//!   move (for FIRE: every step; for CG: every line search), in this order:
+//!   1. a non-finite energy or force: [`Stop::Diverged`];
+//!   2. `E = 0` exactly ([`Criteria::zero_energy`], on by default): for the disk
+//!      energy, no overlapping pair is left — below jamming this is the minimum.
+//!      Judged on the target energy ([`Objective::target_energy`]): the QS
+//!      protocol minimises the disk energy with radii inflated by a relative margin
+//!      `ε` (default 10⁻⁹, [`DiskObjective::with_margin`]) and stops when the
+//!      *true* energy is exactly zero; a run that ends otherwise continues on the
+//!      true energy ([`Objective::drop_surrogate`]), so above jamming the result is
+//!      a force-balanced state of the true energy;
+//!   3. force tolerance `‖F‖ < ftol` in the norm [`Criteria::force_norm`]:
+//!      [`ForceNorm::Two`] is the 2-norm of the global 2N-vector (LAMMPS's default
+//!      `min_modify norm two`), [`ForceNorm::Max`] is `max_i |F_i|` over particles
+//!      (Euclidean length of each particle's 2-vector; jamflow's historical FIRE
+//!      criterion);
+//!   4. energy tolerance (CG only, LAMMPS's rule):
+//!      `|E_k − E_{k−1}| < etol · ½(|E_k| + |E_{k−1}| + 10⁻⁸)` between successive
+//!      iterations; `etol = 0` disables it;
+//!   5. evaluation limit: `evaluations ≥ max_evaluations`;
+//!   6. iteration limit: `iterations ≥ max_iterations`.
+//!
+//!   CG can additionally end on [`Stop::LineSearchFailed`] (no decrease along the
+//!   steepest-descent direction either). The reason is returned in [`Outcome`] and
+//!   never swallowed: callers record it or reject the result.
+//! - Converged means [`Stop::ZeroEnergy`], [`Stop::ForceTolerance`] or
+//!   [`Stop::EnergyTolerance`] (see [`Stop::converged`]).
+//!
+//! Differences from LAMMPS (read, not copied: `min_cg.cpp`, `min_linesearch.cpp`):
+//! LAMMPS normalises the energy per atom under `thermo_modify norm yes` (the `lj`
+//! default), which changes what its `etol`, `EMACH` and `ZERO_ENERGY` thresholds
+//! mean; jamflow always uses the total energy. LAMMPS counts `3N` degrees of freedom
+//! in 2D (z is zeroed by `fix enforce2d`); jamflow counts `2N`, which sets the CG
+//! restart period. LAMMPS has no `E = 0` criterion: at `E = 0` its line search ends
+//! on "forces are zero".
+
+pub mod cg;
+pub mod disk;
+pub mod fire;
+pub mod linesearch;
+
+pub use cg::Cg;
+pub use disk::DiskObjective;
+pub use fire::Fire;
+pub use linesearch::LineSearch;
+
+/// Why a minimisation stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Stop {
+    /// The energy is exactly zero (no overlaps).
+    ZeroEnergy,
+    /// `‖F‖ < ftol` in the chosen norm.
+    ForceTolerance,
+    /// The relative energy change of one CG iteration fell below `etol`.
+    EnergyTolerance,
+    /// The evaluation limit was reached without meeting a criterion.
+    MaxEvaluations,
+    /// The iteration limit was reached without meeting a criterion.
+    MaxIterations,
+    /// The CG line search found no lower energy, even along steepest descent.
+    LineSearchFailed,
+    /// A non-finite energy or force appeared.
+    Diverged,
+}
+
+impl Stop {
+    /// Whether the stop means the minimum was reached.
+    pub fn converged(self) -> bool {
+        matches!(
+            self,
+            Stop::ZeroEnergy | Stop::ForceTolerance | Stop::EnergyTolerance
+        )
+    }
+
+    /// A stable snake_case name (CSV and JSON output).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stop::ZeroEnergy => "zero_energy",
+            Stop::ForceTolerance => "force_tolerance",
+            Stop::EnergyTolerance => "energy_tolerance",
+            Stop::MaxEvaluations => "max_evaluations",
+            Stop::MaxIterations => "max_iterations",
+            Stop::LineSearchFailed => "line_search_failed",
+            Stop::Diverged => "diverged",
+        }
+    }
+
+    /// Every variant, in declaration order.
+    pub const ALL: [Stop; 7] = [
+        Stop::ZeroEnergy,
+        Stop::ForceTolerance,
+        Stop::EnergyTolerance,
+        Stop::MaxEvaluations,
+        Stop::MaxIterations,
+        Stop::LineSearchFailed,
+        Stop::Diverged,
+    ];
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The norm a force tolerance is measured in (module doc, criterion 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ForceNorm {
+    /// `‖F‖₂ = (Σ_k F_k²)^½` over all `2N` components (LAMMPS `norm two`).
+    Two,
+    /// `max_i |F_i|`, `|F_i|` the Euclidean length of particle `i`'s force.
+    Max,
+}
+
+/// Explicit stop criteria (module doc for their order and meaning).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Criteria {
+    /// Stop when `E = 0` exactly.
+    pub zero_energy: bool,
+    /// Force tolerance (`0` disables).
+    pub ftol: f64,
+    /// Norm of the force tolerance.
+    pub force_norm: ForceNorm,
+    /// Relative energy tolerance of CG (`0` disables; FIRE ignores it).
+    pub etol: f64,
+    /// Iteration limit.
+    pub max_iterations: u64,
+    /// Limit on objective evaluations.
+    pub max_evaluations: u64,
+}
+
+impl Criteria {
+    /// Validates the tolerances.
+    pub fn validate(&self) -> crate::Result<()> {
+        use crate::Error;
+        if !(self.ftol.is_finite() && self.ftol >= 0.0) {
+            return Err(Error::param("ftol", self.ftol, "must be finite and ≥ 0"));
+        }
+        if !(self.etol.is_finite() && self.etol >= 0.0) {
+            return Err(Error::param("etol", self.etol, "must be finite and ≥ 0"));
+        }
+        Ok(())
+    }
+
+    /// The force norm of `f` in [`Criteria::force_norm`].
+    pub fn norm(&self, f: &[f64]) -> f64 {
+        match self.force_norm {
+            ForceNorm::Two => dot2(f, f).sqrt(),
+            ForceNorm::Max => max_pair_norm(f),
+        }
+    }
+
+    /// Like [`Criteria::norm`], reusing `ff = F·F` for the 2-norm.
+    pub(crate) fn norm_with(&self, f: &[f64], ff: f64) -> f64 {
+        match self.force_norm {
+            ForceNorm::Two => ff.sqrt(),
+            ForceNorm::Max => max_pair_norm(f),
+        }
+    }
+}
+
+/// Outcome of a minimisation.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Outcome {
+    /// Why it stopped.
+    pub stop: Stop,
+    /// Iterations taken (FIRE: MD steps; CG: line searches).
+    pub iterations: u64,
+    /// Objective (energy + force) evaluations.
+    pub evaluations: u64,
+    /// Final energy.
+    pub energy: f64,
+    /// Final `max_i |F_i|` (per-particle Euclidean length) of the force the
+    /// minimiser saw last (a surrogate's, if it stopped on one).
+    pub max_force: f64,
+    /// Final `‖F‖₂` over all components (same force).
+    pub force_norm: f64,
+    /// Second directional derivatives requested by the line search (CG).
+    pub curvatures: u64,
+}
+
+/// Something to minimise: `E(x)` and the force `F = −∇E(x)`.
+pub trait Objective {
+    /// Evaluates `E(x)` and writes `F = −∇E(x)` into `force` (same length as `x`).
+    fn evaluate(&mut self, x: &[f64], force: &mut [f64]) -> f64;
+
+    /// Second directional derivative `hᵀ ∇²E h` at the point of the last
+    /// [`Objective::evaluate`] call, if the objective can supply it (the line search
+    /// then starts with a Newton step). Default: not available.
+    fn curvature(&mut self, _h: &[f64]) -> Option<f64> {
+        None
+    }
+
+    /// The *target* energy at the last evaluated point, given the value `energy`
+    /// that [`Objective::evaluate`] returned. They differ only for an objective that
+    /// minimises a surrogate (see [`Objective::drop_surrogate`]). Default: `energy`.
+    fn target_energy(&self, energy: f64) -> f64 {
+        energy
+    }
+
+    /// Switches a surrogate off, so that [`Objective::evaluate`] returns the target
+    /// itself from now on; returns whether there was one. Default: none.
+    ///
+    /// A minimiser first runs on the surrogate and stops there as soon as the
+    /// target energy is exactly zero; if the surrogate run ends any other way it
+    /// calls this and continues on the target (criterion 2 of the module doc is
+    /// always judged on the target energy).
+    fn drop_surrogate(&mut self) -> bool {
+        false
+    }
+}
+
+impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for F {
+    fn evaluate(&mut self, x: &[f64], force: &mut [f64]) -> f64 {
+        self(x, force)
+    }
+}
+
+/// `Σ_k a_k b_k`, summed per coordinate pair `(a_{2i} b_{2i} + a_{2i+1} b_{2i+1})`
+/// in particle order — the same rounding as `Σ_i a_i·b_i` over 2-vectors, which
+/// keeps the flat minimisers bit-identical to the particle-wise ones.
+#[inline]
+pub(crate) fn dot2(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut s = 0.0;
+    let mut ca = a.chunks_exact(2);
+    let mut cb = b.chunks_exact(2);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        s += x[0] * y[0] + x[1] * y[1];
+    }
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += x * y;
+    }
+    s
+}
+
+/// `Σ_k a_k b_k` with four partial sums (faster; rounding differs from [`dot2`]).
+#[inline]
+pub(crate) fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut s = [0.0; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        t += x * y;
+    }
+    t
+}
+
+/// `max_i (a_{2i}² + a_{2i+1}²)^½` (a trailing odd component counts alone).
+#[inline]
+pub(crate) fn max_pair_norm(a: &[f64]) -> f64 {
+    let mut m: f64 = 0.0;
+    let mut c = a.chunks_exact(2);
+    for x in &mut c {
+        m = m.max(x[0] * x[0] + x[1] * x[1]);
+    }
+    for x in c.remainder() {
+        m = m.max(x * x);
+    }
+    m.sqrt()
+}
+
+/// `max_k |a_k|`.
+#[inline]
+pub(crate) fn max_abs(a: &[f64]) -> f64 {
+    a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// Whether every component is finite.
+#[inline]
+pub(crate) fn all_finite(a: &[f64]) -> bool {
+    a.iter().all(|x| x.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pairwise_dot_matches_vec2_rounding() {
+        use crate::geometry::Vec2;
+        let a: Vec<f64> = (0..10).map(|k| (k as f64 * 0.37).sin() * 1e3).collect();
+        let b: Vec<f64> = (0..10).map(|k| (k as f64 * 1.1).cos() * 1e-3).collect();
+        let va: Vec<Vec2> = a.chunks(2).map(|c| Vec2::new(c[0], c[1])).collect();
+        let vb: Vec<Vec2> = b.chunks(2).map(|c| Vec2::new(c[0], c[1])).collect();
+        let s: f64 = va.iter().zip(&vb).map(|(x, y)| x.dot(y)).sum();
+        assert_eq!(dot2(&a, &b).to_bits(), s.to_bits());
+        let m = va
+            .iter()
+            .map(|x| x.norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt();
+        assert_eq!(max_pair_norm(&a), m);
+    }
+
+    #[test]
+    fn stop_names_are_distinct() {
+        let names: std::collections::HashSet<_> = Stop::ALL.iter().map(|s| s.as_str()).collect();
+        assert_eq!(names.len(), Stop::ALL.len());
+        assert!(Stop::ZeroEnergy.converged() && !Stop::MaxIterations.converged());
+    }
+}

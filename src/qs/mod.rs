@@ -1,0 +1,413 @@
+//! Quasistatic shear (DESIGN §1 "Quasistatic"): affine strain steps, each followed
+//! by an energy minimisation, with the per-step record and the non-affine
+//! displacements `Δ_i` that the QS observables ([`observe`]) are built from.
+//!
+//! Contract:
+//! - One step ([`step`]): `System::shear_affinely(γ₀)` (tilt `+= γ₀L`, folded;
+//!   `x_i += γ₀ y_i`, wrapped), then minimise with [`Minimizer`] (CG by default, as
+//!   in the paper; FIRE 2.0 as an option). The neighbour list is built afresh at the
+//!   start of every step, so a step depends on the configuration only (which makes
+//!   checkpoint/resume bit-for-bit).
+//! - Below jamming the minimum is `E = 0` exactly. The minimiser works on the disk
+//!   energy with radii inflated by `1 + ε` ([`QsParams::margin`], default 10⁻⁹)
+//!   and stops as soon as the *true* energy is exactly zero — a strictly tighter
+//!   end point than any force tolerance. If that does not happen (above jamming) it
+//!   continues on the true energy to force balance. The margin moves the end point
+//!   by `O(εσ)`, i.e. `Δ` by `O(εσ/γ₀) ≲ 3·10⁻⁵` (and halves the cost of a step
+//!   at φ = 0.836 compared with `ε = 0` and `‖F‖₂ < 10⁻¹²`).
+//! - The energy, force norms, contacts and largest overlap after the step are
+//!   those of an independent evaluation ([`crate::potential::evaluate_into`]) of
+//!   the final, wrapped configuration, not the minimiser's own numbers.
+//! - The minimiser runs on *unwrapped* flat coordinates starting from the wrapped
+//!   affine positions `x⁰`; its displacement `x − x⁰` is therefore the exact
+//!   displacement during minimisation. Since the affine move is `γ₀ y_i,before x̂`,
+//!   `Δ_i = (r_i,after − r_i,before)/γ₀ − y_i,before x̂ = (x_i − x⁰_i)/γ₀` exactly.
+//!   The positions are wrapped into the box afterwards.
+//! - Per-step record ([`StepRecord`]): energies after the affine move and after the
+//!   minimisation, iterations, force evaluations, curvature requests, the stop
+//!   reason, final force norms, the largest overlap and the contacts after the affine
+//!   move and after the minimisation, and the per-step `Δ` statistics.
+//! - A step whose minimisation did not converge is recorded with its [`Stop`] and
+//!   counted ([`observe::QsSummary::unconverged_steps`]); it is never dropped.
+//!   Only a diverged minimisation (non-finite energy) is an error.
+
+pub mod observe;
+
+use crate::error::{Error, Result};
+use crate::geometry::Vec2;
+use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Outcome, Stop};
+use crate::neighbors::{Method, NeighborList};
+use crate::potential::{evaluate_into, for_each_image_pair, Evaluation, Harmonic, Pairs};
+use crate::system::System;
+use nalgebra::Matrix2;
+use serde::{Deserialize, Serialize};
+
+/// Default strain step of the paper, `γ₀ = 5·10⁻⁵`.
+pub const DEFAULT_GAMMA0: f64 = 5e-5;
+
+/// Default surrogate margin ε (relative radius inflation during minimisation).
+pub const DEFAULT_MARGIN: f64 = 1e-9;
+
+/// The minimiser of a QS step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Minimizer {
+    /// Polak–Ribière CG with the Newton–secant line search.
+    Cg(Cg),
+    /// FIRE 2.0.
+    Fire(Fire),
+}
+
+impl Minimizer {
+    /// CG with the QS defaults ([`Cg::default`]: `E = 0` or `‖F‖₂ < 10⁻¹²`).
+    pub fn cg() -> Self {
+        Minimizer::Cg(Cg::default())
+    }
+
+    /// FIRE 2.0 with the same criterion as [`Minimizer::cg`] (`E = 0` or
+    /// `‖F‖₂ < 10⁻¹²`, 10⁶ evaluations at most).
+    pub fn fire() -> Self {
+        Minimizer::Fire(Fire {
+            ftol: 1e-12,
+            force_norm: ForceNorm::Two,
+            max_evaluations: 1_000_000,
+            max_iterations: 1_000_000,
+            ..Fire::default()
+        })
+    }
+
+    /// `"cg"` or `"fire"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Minimizer::Cg(_) => "cg",
+            Minimizer::Fire(_) => "fire",
+        }
+    }
+
+    /// Minimises `obj` from `x`.
+    pub fn minimize<O: Objective>(&self, obj: &mut O, x: &mut [f64]) -> Result<Outcome> {
+        match self {
+            Minimizer::Cg(cg) => cg.minimize_objective(obj, x),
+            Minimizer::Fire(fire) => fire.minimize_objective(obj, x),
+        }
+    }
+}
+
+/// Which pairs enter the LF prediction `η_QS,LF` (DESIGN §2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum LfPairs {
+    /// Pairs overlapping after the affine move, `r_ij < σ_ij` (the default).
+    Overlap,
+    /// Pairs with `r_ij < σ_ij + h` after the affine move (`h ≥ 0`; `Gap(0)` is
+    /// [`LfPairs::Overlap`]).
+    Gap(f64),
+}
+
+impl LfPairs {
+    /// The gap `h` (0 for [`LfPairs::Overlap`]).
+    pub fn gap(&self) -> f64 {
+        match *self {
+            LfPairs::Overlap => 0.0,
+            LfPairs::Gap(h) => h,
+        }
+    }
+}
+
+/// Parameters of a QS run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QsParams {
+    /// Strain step γ₀.
+    pub gamma0: f64,
+    /// Minimiser and its stop criteria.
+    pub minimizer: Minimizer,
+    /// Skin of the minimiser's frozen pair list (rebuilt when a particle has moved
+    /// by half of it; QS displacements per step are `≲ 10⁻²`).
+    pub skin: f64,
+    /// Pair set of the LF prediction.
+    pub lf_pairs: LfPairs,
+    /// Relative radius margin ε of the minimiser's surrogate energy: the
+    /// minimisation stops as soon as the *true* energy is exactly zero, and
+    /// continues on the true energy if that does not happen
+    /// ([`crate::minimize`], criterion 2). 0 minimises the true energy throughout.
+    pub margin: f64,
+}
+
+impl Default for QsParams {
+    fn default() -> Self {
+        Self {
+            gamma0: DEFAULT_GAMMA0,
+            minimizer: Minimizer::cg(),
+            skin: 0.05,
+            lf_pairs: LfPairs::Overlap,
+            margin: DEFAULT_MARGIN,
+        }
+    }
+}
+
+impl QsParams {
+    /// Validates the parameters.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.gamma0.is_finite() && self.gamma0 != 0.0) {
+            return Err(Error::param(
+                "gamma0",
+                self.gamma0,
+                "must be finite and non-zero",
+            ));
+        }
+        if !(self.skin.is_finite() && self.skin > 0.0) {
+            return Err(Error::param("skin", self.skin, "must be finite and > 0"));
+        }
+        if !(self.margin.is_finite() && (0.0..1e-3).contains(&self.margin)) {
+            return Err(Error::param("margin", self.margin, "must lie in [0, 1e-3)"));
+        }
+        let h = self.lf_pairs.gap();
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(Error::param("LF gap", h, "must be finite and ≥ 0"));
+        }
+        match &self.minimizer {
+            Minimizer::Cg(c) => c.validate(),
+            Minimizer::Fire(f) => f.validate(),
+        }
+    }
+}
+
+/// What one QS step did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Step number (1-based).
+    pub step: u64,
+    /// Accumulated strain after the step.
+    pub strain: f64,
+    /// Energy after the affine move.
+    pub energy_affine: f64,
+    /// Energy after the minimisation (independent evaluation, module doc).
+    pub energy: f64,
+    /// Minimiser iterations.
+    pub iterations: u64,
+    /// Force (energy + force) evaluations of the minimiser.
+    pub evaluations: u64,
+    /// Curvature requests of the CG line search.
+    pub curvatures: u64,
+    /// Why the minimisation stopped.
+    pub stop: Stop,
+    /// Final `‖F‖₂`.
+    pub force_norm: f64,
+    /// Final `max_i |F_i|`.
+    pub max_force: f64,
+    /// Largest overlap `1 − r/σ` after the affine move.
+    pub max_overlap_affine: f64,
+    /// Largest overlap after the minimisation.
+    pub max_overlap: f64,
+    /// Overlapping pairs after the affine move.
+    pub contacts_affine: u64,
+    /// Overlapping pairs after the minimisation.
+    pub contacts: u64,
+    /// `(1/N) Σ_i Δ_{i,y}²`.
+    pub delta_y2: f64,
+    /// `(1/N) Σ_i |Δ_i|²`.
+    pub delta2: f64,
+    /// `max_i |Δ_i|`.
+    pub delta_max: f64,
+    /// Pairs in the LF set `S`.
+    pub lf_pairs: u64,
+    /// `Σ_{pairs in S} (r̂_ij·(Δ_i − Δ_j + y_ij x̂))²`.
+    pub lf_sum: f64,
+}
+
+/// A pair of the LF set: indices and the affine-configuration separation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LfPair {
+    pub i: u32,
+    pub j: u32,
+    /// `r_i − r_j` (minimum image) after the affine move.
+    pub d: Vec2,
+}
+
+/// A step's record and its non-affine displacements.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepResult {
+    pub record: StepRecord,
+    /// `Δ_i` per particle.
+    pub delta: Vec<Vec2>,
+    /// The LF pair set of the step.
+    pub lf: Vec<LfPair>,
+}
+
+fn new_evaluation() -> Evaluation {
+    Evaluation {
+        energy: 0.0,
+        forces: Vec::new(),
+        virial: Matrix2::zeros(),
+        contacts: 0,
+        contact_list: None,
+        max_overlap: 0.0,
+    }
+}
+
+/// The LF pair set `S` at the current configuration (module doc of [`LfPairs`]).
+pub fn lf_pair_set(sys: &System, sel: LfPairs) -> Result<Vec<LfPair>> {
+    let h = sel.gap();
+    let mut out = Vec::new();
+    let list = NeighborList::new(sys, Method::Auto { skin: h })?;
+    match list.pairs() {
+        Pairs::MinImage(pairs) => {
+            let cell = sys.cell;
+            for &[i, j] in pairs {
+                let (iu, ju) = (i as usize, j as usize);
+                let d = cell.minimum_image(sys.pos[iu] - sys.pos[ju]);
+                let cut = sys.radius[iu] + sys.radius[ju] + h;
+                if d.norm_squared() < cut * cut {
+                    out.push(LfPair { i, j, d });
+                }
+            }
+        }
+        Pairs::AllImages => for_each_image_pair(sys, h, |i, j, d| {
+            let cut = sys.radius[i] + sys.radius[j] + h;
+            if i != j && d.norm_squared() < cut * cut {
+                out.push(LfPair {
+                    i: i as u32,
+                    j: j as u32,
+                    d,
+                });
+            }
+        }),
+    }
+    Ok(out)
+}
+
+/// `Σ_{pairs} (r̂_ij·(Δ_i − Δ_j + y_ij x̂))²`; `r̂ = +x̂` at `r = 0` (the potential's
+/// convention).
+pub fn lf_sum(pairs: &[LfPair], delta: &[Vec2]) -> f64 {
+    let mut s = 0.0;
+    for p in pairs {
+        let r = p.d.norm();
+        let rhat = if r > 0.0 {
+            p.d / r
+        } else {
+            Vec2::new(1.0, 0.0)
+        };
+        let w = delta[p.i as usize] - delta[p.j as usize] + Vec2::new(p.d.y, 0.0);
+        let c = rhat.dot(&w);
+        s += c * c;
+    }
+    s
+}
+
+/// One QS step on `sys` (module doc); `index` is the step number to record.
+pub fn step(sys: &mut System, params: &QsParams, index: u64) -> Result<StepResult> {
+    let pot = Harmonic::default();
+    let gamma0 = params.gamma0;
+    sys.shear_affinely(gamma0);
+    let mut list = NeighborList::new(sys, Method::Auto { skin: params.skin })?;
+    let mut ev = new_evaluation();
+    evaluate_into(sys, list.pairs(), pot, false, &mut ev);
+    let (energy_affine, contacts_affine, max_overlap_affine) =
+        (ev.energy, ev.contacts as u64, ev.max_overlap);
+    let lf = lf_pair_set(sys, params.lf_pairs)?;
+
+    let x0 = DiskObjective::flatten(sys);
+    let mut x = x0.clone();
+    let out = {
+        let mut obj = DiskObjective::new(sys, pot, params.skin)?.with_margin(params.margin)?;
+        let out = params.minimizer.minimize(&mut obj, &mut x)?;
+        obj.finish()?;
+        out
+    };
+    if out.stop == Stop::Diverged {
+        return Err(Error::Blowup(format!(
+            "QS step {index}: the minimisation diverged (E = {:e})",
+            out.energy
+        )));
+    }
+    let inv = 1.0 / gamma0;
+    let delta: Vec<Vec2> = x
+        .chunks_exact(2)
+        .zip(x0.chunks_exact(2))
+        .map(|(a, b)| Vec2::new((a[0] - b[0]) * inv, (a[1] - b[1]) * inv))
+        .collect();
+    DiskObjective::unflatten(&x, sys);
+    for r in &mut sys.pos {
+        sys.cell.wrap_position(r);
+    }
+    list.rebuild(sys)?;
+    evaluate_into(sys, list.pairs(), pot, false, &mut ev);
+    let (mut f2, mut fmax2) = (0.0, 0.0f64);
+    for f in &ev.forces {
+        let a = f.norm_squared();
+        f2 += a;
+        fmax2 = fmax2.max(a);
+    }
+
+    let n = sys.len() as f64;
+    let (mut sy2, mut s2, mut dmax) = (0.0, 0.0, 0.0f64);
+    for d in &delta {
+        sy2 += d.y * d.y;
+        let d2 = d.norm_squared();
+        s2 += d2;
+        dmax = dmax.max(d2);
+    }
+    let record = StepRecord {
+        step: index,
+        strain: sys.cell.strain(),
+        energy_affine,
+        energy: ev.energy,
+        iterations: out.iterations,
+        evaluations: out.evaluations,
+        curvatures: out.curvatures,
+        stop: out.stop,
+        force_norm: f2.sqrt(),
+        max_force: fmax2.sqrt(),
+        max_overlap_affine,
+        max_overlap: ev.max_overlap,
+        contacts_affine,
+        contacts: ev.contacts as u64,
+        delta_y2: sy2 / n,
+        delta2: s2 / n,
+        delta_max: dmax.sqrt(),
+        lf_pairs: lf.len() as u64,
+        lf_sum: lf_sum(&lf, &delta),
+    };
+    Ok(StepResult { record, delta, lf })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delta_is_zero_for_a_dilute_system_and_lf_counts_the_affine_term() {
+        // Two far-apart disks: no overlap, no motion, Δ = 0.
+        let cell = crate::ShearBox::new(20.0, 0.0).unwrap();
+        let mut sys = System::new(
+            cell,
+            vec![Vec2::new(2.0, 3.0), Vec2::new(10.0, 12.0)],
+            vec![Vec2::zeros(); 2],
+            vec![0.5, 0.7],
+            vec![1, 2],
+        )
+        .unwrap();
+        let p = QsParams::default();
+        let r = step(&mut sys, &p, 1).unwrap();
+        assert_eq!(r.record.stop, Stop::ZeroEnergy);
+        assert!(r.delta.iter().all(|d| *d == Vec2::zeros()));
+        assert_eq!(r.record.lf_pairs, 0);
+        // The affine term alone: a pair at d = (0, 1) contributes (r̂·(y x̂))² = 0,
+        // at d = (1, 1)/√2·1 it contributes (d_x d_y / r)².
+        let pairs = [LfPair {
+            i: 0,
+            j: 1,
+            d: Vec2::new(0.6, 0.8),
+        }];
+        let s = lf_sum(&pairs, &[Vec2::zeros(), Vec2::zeros()]);
+        assert!((s - (0.6f64 * 0.8).powi(2)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let mut p = QsParams::default();
+        p.gamma0 = 0.0;
+        assert!(p.validate().is_err());
+        let mut p = QsParams::default();
+        p.lf_pairs = LfPairs::Gap(-0.1);
+        assert!(p.validate().is_err());
+    }
+}

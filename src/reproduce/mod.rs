@@ -1,0 +1,517 @@
+//! `jamflow reproduce`: the paper's study as a list of independent jobs.
+//!
+//! Contract:
+//! - A [`Preset`] fixes sizes, packing fractions, rates and run lengths
+//!   ([`Plan`]). Every job is one `jamflow md` or `jamflow qs` run, described by
+//!   its exact command-line arguments ([`Job::args`]), so any point of any figure
+//!   can be rerun by hand. Starting configurations are `jamflow init` states, one
+//!   per φ, seeded by `--seed`.
+//! - Layout of the output directory: `configs/phi_<φ>.data`, `jobs/<name>/` (the
+//!   job's own outputs, `summary.json` last), then the figures, `table.md`,
+//!   `table.csv` and `report.md` ([`report`]).
+//! - A job whose `summary.json` exists is finished and skipped when the study is
+//!   rerun; an interrupted job resumes from its checkpoint. Jobs are independent
+//!   and deterministic, so the results do not depend on `--jobs` (bitwise).
+//! - Nothing is tuned to the paper: the same analysis runs on whatever the jobs
+//!   produce, and the report prints the paper's numbers beside jamflow's.
+
+pub mod report;
+
+use crate::cli::md::MdArgs;
+use crate::cli::qs::QsArgs;
+use crate::io::data::write_data;
+use crate::minimize::Fire;
+use crate::quench::quench;
+use crate::system::System;
+use anyhow::{bail, Context};
+use clap::Parser;
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Pair set `S` of the QS-LF prediction: "neighbouring" pairs (the paper's word),
+/// taken as surface gap `r − σ_ij < 0.1` after the affine move. Minimised states
+/// below jamming have no overlaps, so the overlap-only set would be nearly empty;
+/// the ratio η_QS,LF/η_MD,LF depends on this choice, which the report states.
+pub const LF_GAP: f64 = 0.1;
+
+/// Study sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// Seconds: structure only (used by the tests).
+    Tiny,
+    /// The default: every figure and the table in ≲ 15 minutes on 2 cores.
+    Quick,
+    /// The paper's scale (γ̇ = 10⁻⁶ for Fig. 1): days of CPU time.
+    Full,
+}
+
+/// Dissipation model of an MD job.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Model {
+    /// Drag `−ζ c |c|^(ν−1)`.
+    Drag(f64),
+    /// Lubrication-like pair damping.
+    Lf,
+}
+
+impl Model {
+    /// Short label (`nu1`, `nu0.667`, `lf`).
+    pub fn tag(&self) -> String {
+        match self {
+            Model::Drag(nu) => format!("nu{}", short(*nu)),
+            Model::Lf => "lf".into(),
+        }
+    }
+
+    /// Legend label.
+    pub fn label(&self) -> String {
+        match self {
+            Model::Drag(nu) if (*nu - 1.0).abs() < 1e-12 => "ν = 1".into(),
+            Model::Drag(nu) if (*nu - 2.0 / 3.0).abs() < 1e-12 => "ν = 2/3".into(),
+            Model::Drag(nu) if (*nu - 4.0 / 3.0).abs() < 1e-12 => "ν = 4/3".into(),
+            Model::Drag(nu) => format!("ν = {}", short(*nu)),
+            Model::Lf => "LF".into(),
+        }
+    }
+
+    /// Exponent ν (1 for LF, whose stress is linear in γ̇).
+    pub fn nu(&self) -> f64 {
+        match self {
+            Model::Drag(nu) => *nu,
+            Model::Lf => 1.0,
+        }
+    }
+}
+
+fn short(x: f64) -> String {
+    let s = format!("{x:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
+/// What a job runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Kind {
+    /// Sheared MD.
+    Md {
+        phi: f64,
+        model: Model,
+        zeta: f64,
+        rate: f64,
+    },
+    /// Quasistatic shear.
+    Qs { phi: f64 },
+}
+
+/// One run of the study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Job {
+    /// Directory name under `jobs/`.
+    pub name: String,
+    /// What it runs.
+    pub kind: Kind,
+}
+
+/// Sizes and parameters of a preset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub preset: Preset,
+    /// Particles.
+    pub n: usize,
+    /// ζ of Fig. 1 and of the ζ = 0.1 curves.
+    pub zeta: f64,
+    /// The small ζ of Fig. 2a/2c.
+    pub zeta_small: f64,
+    /// φ of Fig. 1 (η vs φ).
+    pub phis: Vec<f64>,
+    /// γ̇ of Fig. 1 and Fig. 3.
+    pub rate: f64,
+    /// A smaller γ̇ run at the largest φ of Fig. 1 to show the plateau.
+    pub plateau_rate: f64,
+    /// φ of the flow curves and of Fig. 2b–c.
+    pub flow_phi: f64,
+    /// γ̇ of the flow curves.
+    pub flow_rates: Vec<f64>,
+    /// φ of Fig. 3.
+    pub fig3_phis: Vec<f64>,
+    /// MD strain (total) and discarded transient.
+    pub md_strain: f64,
+    pub md_transient: f64,
+    /// Time step.
+    pub dt: f64,
+    /// QS steps and strain step.
+    pub qs_steps: u64,
+    pub qs_gamma0: f64,
+}
+
+impl Plan {
+    /// The plan of a preset.
+    pub fn new(preset: Preset) -> Self {
+        match preset {
+            Preset::Tiny => Self {
+                preset,
+                n: 64,
+                zeta: 0.1,
+                zeta_small: 1e-3,
+                phis: vec![0.78, 0.80, 0.82],
+                rate: 1e-2,
+                plateau_rate: 5e-3,
+                flow_phi: 0.82,
+                flow_rates: vec![1e-2, 1e-1],
+                fig3_phis: vec![0.80, 0.82],
+                md_strain: 0.4,
+                md_transient: 0.1,
+                dt: 0.05,
+                qs_steps: 60,
+                qs_gamma0: 5e-4,
+            },
+            Preset::Quick => Self {
+                preset,
+                n: 256,
+                zeta: 0.1,
+                zeta_small: 1e-3,
+                phis: vec![0.78, 0.80, 0.81, 0.82, 0.83],
+                rate: 1e-4,
+                plateau_rate: 3e-5,
+                flow_phi: 0.836,
+                flow_rates: vec![1e-4, 1e-3, 1e-2, 1e-1],
+                fig3_phis: vec![0.80, 0.82, 0.836],
+                md_strain: 2.0,
+                md_transient: 0.5,
+                dt: 0.05,
+                qs_steps: 4000,
+                qs_gamma0: 5e-5,
+            },
+            Preset::Full => Self {
+                preset,
+                n: 1024,
+                zeta: 0.1,
+                zeta_small: 1e-3,
+                phis: vec![0.78, 0.79, 0.80, 0.81, 0.82, 0.825, 0.83, 0.835],
+                rate: 1e-6,
+                plateau_rate: 3e-7,
+                flow_phi: 0.836,
+                flow_rates: vec![1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1],
+                fig3_phis: vec![0.80, 0.82, 0.836],
+                md_strain: 5.0,
+                md_transient: 1.0,
+                dt: 0.05,
+                qs_steps: 100_000,
+                qs_gamma0: 5e-5,
+            },
+        }
+    }
+
+    /// Every job of the study, without duplicates, in a fixed order.
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut jobs: Vec<Job> = Vec::new();
+        let mut add = |kind: Kind| {
+            let name = match &kind {
+                Kind::Md {
+                    phi,
+                    model,
+                    zeta,
+                    rate,
+                } => {
+                    format!(
+                        "md_{}_phi{:.4}_zeta{}_rate{:e}",
+                        model.tag(),
+                        phi,
+                        short(*zeta),
+                        rate
+                    )
+                }
+                Kind::Qs { phi } => format!("qs_phi{phi:.4}"),
+            };
+            if !jobs.iter().any(|j| j.name == name) {
+                jobs.push(Job { name, kind });
+            }
+        };
+        let zeta = self.zeta;
+        // Fig. 1: η(φ), MD ν = 1 and LF, QS.
+        for &phi in &self.phis {
+            for model in [Model::Drag(1.0), Model::Lf] {
+                add(Kind::Md {
+                    phi,
+                    model,
+                    zeta,
+                    rate: self.rate,
+                });
+            }
+            add(Kind::Qs { phi });
+        }
+        let top = *self.phis.last().expect("a plan has packing fractions");
+        for model in [Model::Drag(1.0), Model::Lf] {
+            add(Kind::Md {
+                phi: top,
+                model,
+                zeta,
+                rate: self.plateau_rate,
+            });
+        }
+        // Fig. 2: flow curves and P(Δ_y) at flow_phi.
+        for &rate in &self.flow_rates {
+            for nu in [2.0 / 3.0, 1.0, 4.0 / 3.0] {
+                add(Kind::Md {
+                    phi: self.flow_phi,
+                    model: Model::Drag(nu),
+                    zeta,
+                    rate,
+                });
+            }
+            add(Kind::Md {
+                phi: self.flow_phi,
+                model: Model::Drag(1.0),
+                zeta: self.zeta_small,
+                rate,
+            });
+        }
+        add(Kind::Qs { phi: self.flow_phi });
+        // Fig. 3: P(Δ_y) per model at several φ.
+        for &phi in &self.fig3_phis {
+            for model in [
+                Model::Drag(2.0 / 3.0),
+                Model::Drag(1.0),
+                Model::Drag(4.0 / 3.0),
+                Model::Lf,
+            ] {
+                add(Kind::Md {
+                    phi,
+                    model,
+                    zeta,
+                    rate: self.rate,
+                });
+            }
+            add(Kind::Qs { phi });
+        }
+        jobs
+    }
+
+    /// Every φ that needs a starting configuration.
+    pub fn config_phis(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = self
+            .jobs()
+            .iter()
+            .map(|j| match j.kind {
+                Kind::Md { phi, .. } | Kind::Qs { phi } => phi,
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    }
+}
+
+/// Path of the starting configuration at `phi`.
+pub fn config_path(dir: &Path, phi: f64) -> PathBuf {
+    dir.join("configs").join(format!("phi_{phi:.4}.data"))
+}
+
+/// Path of a job's directory.
+pub fn job_dir(dir: &Path, job: &Job) -> PathBuf {
+    dir.join("jobs").join(&job.name)
+}
+
+impl Job {
+    /// The job's `jamflow` command line (without the program name).
+    pub fn args(&self, plan: &Plan, dir: &Path) -> Vec<String> {
+        let out = job_dir(dir, self).display().to_string();
+        match &self.kind {
+            Kind::Md {
+                phi,
+                model,
+                zeta,
+                rate,
+            } => {
+                let steps = (plan.md_strain / (rate * plan.dt)).ceil() as u64;
+                let mut a = vec![
+                    "md".to_string(),
+                    config_path(dir, *phi).display().to_string(),
+                    format!("--rate={rate:e}"),
+                    format!("--zeta={zeta:e}"),
+                    format!("--dt={}", plan.dt),
+                    format!("--strain={}", plan.md_strain),
+                    format!("--transient={}", plan.md_transient),
+                    format!("--checkpoint-every={}", (steps / 20).max(1000)),
+                    format!("--sample-every={}", (steps / 20_000).max(10)),
+                ];
+                match model {
+                    Model::Drag(nu) => a.push(format!("--nu={nu:?}")),
+                    Model::Lf => a.push("--lf".into()),
+                }
+                a.push(format!("--output={out}"));
+                a
+            }
+            Kind::Qs { phi } => vec![
+                "qs".to_string(),
+                config_path(dir, *phi).display().to_string(),
+                format!("--steps={}", plan.qs_steps),
+                format!("--gamma0={:e}", plan.qs_gamma0),
+                format!("--zeta={:e}", plan.zeta),
+                format!("--checkpoint-every={}", (plan.qs_steps / 10).max(100)),
+                format!("--lf-gap={LF_GAP}"),
+                format!("--output={out}"),
+            ],
+        }
+    }
+
+    /// Rough cost in particle-steps (for the progress bar's ETA).
+    pub fn cost(&self, plan: &Plan) -> u64 {
+        match &self.kind {
+            Kind::Md { rate, model, .. } => {
+                let steps = plan.md_strain / (rate * plan.dt);
+                let w = if matches!(model, Model::Drag(nu) if (*nu - 1.0).abs() > 1e-12) {
+                    2.0
+                } else {
+                    1.0
+                };
+                (steps * w) as u64 * plan.n as u64
+            }
+            // A QS step costs ≈ 300 force evaluations (measured, CG).
+            Kind::Qs { .. } => plan.qs_steps * 300 * plan.n as u64,
+        }
+    }
+}
+
+#[derive(Parser)]
+#[command(no_binary_name = true)]
+enum JobCli {
+    Md(MdArgs),
+    Qs(QsArgs),
+}
+
+/// Runs one job (skips a finished one; resumes an interrupted one).
+pub fn run_job(
+    job: &Job,
+    plan: &Plan,
+    dir: &Path,
+    bar: Option<&ProgressBar>,
+) -> anyhow::Result<()> {
+    let jd = job_dir(dir, job);
+    if jd.join("summary.json").exists() {
+        return Ok(());
+    }
+    let mut args = job.args(plan, dir);
+    if jd.join("checkpoint.bin").exists() {
+        args.push("--resume".into());
+    }
+    match JobCli::try_parse_from(&args)
+        .with_context(|| format!("job {} has invalid arguments {args:?}", job.name))?
+    {
+        JobCli::Md(a) => {
+            let cfg = crate::cli::md::RunConfig::from_args(&a)?;
+            crate::cli::md::execute(&cfg, a.resume, &a.output, bar)?;
+        }
+        JobCli::Qs(a) => crate::cli::qs::run(&a)?,
+    }
+    if !jd.join("summary.json").exists() {
+        bail!(
+            "job {} finished without writing {}",
+            job.name,
+            jd.join("summary.json").display()
+        );
+    }
+    Ok(())
+}
+
+/// Creates the starting configuration at `phi` unless it exists.
+pub fn make_config(dir: &Path, plan: &Plan, phi: f64, seed: u64) -> anyhow::Result<()> {
+    let path = config_path(dir, phi);
+    if path.exists() {
+        return Ok(());
+    }
+    let mut sys = System::bidisperse(plan.n, phi, seed)?;
+    let out = quench(&mut sys, &Fire::default())
+        .with_context(|| format!("quenching the φ = {phi} configuration"))?;
+    let title = format!(
+        "LAMMPS data file (jamflow {} reproduce: init --n {} --phi {phi} --seed {seed}; quench {:?})",
+        env!("CARGO_PKG_VERSION"),
+        plan.n,
+        out.stop
+    );
+    write_data(&path, &sys, &title)?;
+    Ok(())
+}
+
+fn bar_target() -> ProgressDrawTarget {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    }
+}
+
+/// Runs the whole study into `dir` with `jobs` worker threads, then the report.
+pub fn run_study(
+    preset: Preset,
+    dir: &Path,
+    jobs: usize,
+    seed: u64,
+) -> anyhow::Result<report::Report> {
+    if jobs == 0 {
+        bail!("--jobs must be ≥ 1");
+    }
+    let plan = Plan::new(preset);
+    std::fs::create_dir_all(dir.join("configs"))
+        .with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir.join("jobs"))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
+    let multi = MultiProgress::with_draw_target(bar_target());
+    let all = plan.jobs();
+    let total: u64 = all.iter().map(|j| j.cost(&plan)).sum();
+    let study = multi.add(ProgressBar::new(total));
+    if let Ok(s) = ProgressStyle::with_template(
+        "study {prefix} [{elapsed_precise}] {wide_bar} {percent}% (eta {eta})",
+    ) {
+        study.set_style(s);
+    }
+    study.set_prefix(format!("{} jobs", all.len()));
+    let t0 = std::time::Instant::now();
+    pool.install(|| -> anyhow::Result<()> {
+        plan.config_phis()
+            .par_iter()
+            .try_for_each(|&phi| make_config(dir, &plan, phi, seed))?;
+        all.par_iter().try_for_each(|job| -> anyhow::Result<()> {
+            let bar = multi.add(ProgressBar::no_length());
+            if let Ok(s) = ProgressStyle::with_template(
+                "{prefix:>44} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})",
+            ) {
+                bar.set_style(s);
+            }
+            bar.set_prefix(job.name.clone());
+            let r = run_job(job, &plan, dir, Some(&bar));
+            bar.finish_and_clear();
+            multi.remove(&bar);
+            study.inc(job.cost(&plan));
+            r.with_context(|| format!("job {}", job.name))
+        })
+    })?;
+    study.finish_and_clear();
+    let seconds = t0.elapsed().as_secs_f64();
+    let rep = report::build(&plan, dir)?;
+    report::write(&rep, &plan, dir, seconds)?;
+    Ok(rep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_have_unique_jobs_and_valid_arguments() {
+        for preset in [Preset::Tiny, Preset::Quick, Preset::Full] {
+            let plan = Plan::new(preset);
+            let jobs = plan.jobs();
+            let mut names: Vec<_> = jobs.iter().map(|j| j.name.clone()).collect();
+            names.sort();
+            names.dedup();
+            assert_eq!(names.len(), jobs.len());
+            for j in &jobs {
+                let args = j.args(&plan, Path::new("/tmp/x"));
+                assert!(JobCli::try_parse_from(&args).is_ok(), "{args:?}");
+            }
+        }
+    }
+}

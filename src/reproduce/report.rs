@@ -1,0 +1,788 @@
+//! The study's report: figures (PNG, SVG, CSV), the comparison table (markdown
+//! and CSV) and `report.md`, computed only from the jobs' outputs.
+//!
+//! Definitions used (stated again in `report.md`):
+//! - η/ζ per model: MD `eta/ζ`; QS `eta_qs["1"]/ζ` and `eta_qs_lf/ζ` (the QS jobs
+//!   run with the same ζ).
+//! - Fits: [`crate::fit`], weights from the jobs' block-average errors; α from
+//!   η/ζ, β from `√⟨Δ_y²⟩`; φ_c fixed at 0.843, or free.
+//! - Shoulder of P(Δ_y): the histogram folded to `|Δ_y|`, re-binned to width 0.5,
+//!   `ln P` differentiated twice (central differences); the shoulder is the `|Δ_y|`
+//!   of the most negative second derivative (the sharpest concave bend, where the
+//!   decay of `P` steepens most: the edge of a shoulder) between 1 and the 99th
+//!   percentile of `|Δ_y|`.
+//! - Z: the MD run's mean over the steady state; QS: after minimisation.
+
+use super::{job_dir, Kind, Model, Plan};
+use crate::fit::{fit_fixed, fit_free, PowerLaw};
+use crate::io::atomic::write_atomic;
+use crate::plot::{Figure, Series, Style};
+use anyhow::{anyhow, Context};
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The paper's φ_c.
+pub const PHI_C: f64 = 0.843;
+
+/// A value with its standard error.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Est {
+    pub value: f64,
+    pub err: f64,
+}
+
+/// One row of the comparison table.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Row {
+    pub quantity: String,
+    pub jamflow: Option<Est>,
+    pub paper: String,
+    pub deviation: String,
+}
+
+/// Everything the report shows.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Report {
+    pub rows: Vec<Row>,
+    pub figures: Vec<String>,
+}
+
+fn read_json(path: &Path) -> anyhow::Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+/// `v[key]` as an estimate: either `{mean, err}` or a number with `key_err` beside it.
+fn est(v: &Value, key: &str) -> Option<Est> {
+    let x = v.get(key)?;
+    if let Some(m) = x.get("mean").and_then(Value::as_f64) {
+        let e = x.get("err").and_then(Value::as_f64).unwrap_or(f64::NAN);
+        return Some(Est { value: m, err: e });
+    }
+    let m = x.as_f64()?;
+    let e = v
+        .get(format!("{key}_err"))
+        .and_then(Value::as_f64)
+        .unwrap_or(f64::NAN);
+    Some(Est { value: m, err: e })
+}
+
+/// A job's summary.
+fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Value> {
+    let job = plan
+        .jobs()
+        .into_iter()
+        .find(|j| &j.kind == kind)
+        .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))?;
+    read_json(&job_dir(dir, &job).join("summary.json"))
+}
+
+/// P(Δ_y) of a job as `(Δ_y centre, density, count)`.
+fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let job = plan
+        .jobs()
+        .into_iter()
+        .find(|j| &j.kind == kind)
+        .ok_or_else(|| anyhow!("no job {kind:?}"))?;
+    let jd = job_dir(dir, &job);
+    let path = ["p_delta_y.csv", "pdelta_y.csv"]
+        .iter()
+        .map(|f| jd.join(f))
+        .find(|p| p.exists())
+        .ok_or_else(|| anyhow!("no P(Δ_y) file in {}", jd.display()))?;
+    let text = std::fs::read_to_string(&path)?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n);
+    let (c_count, c_dens) = (
+        col("count").ok_or_else(|| anyhow!("{}: no count column", path.display()))?,
+        col("density").ok_or_else(|| anyhow!("{}: no density column", path.display()))?,
+    );
+    let mut out = Vec::new();
+    for l in lines {
+        let f: Vec<f64> = l
+            .split(',')
+            .map(|x| x.trim().parse::<f64>().unwrap_or(f64::NAN))
+            .collect();
+        let x = match (col("delta_y"), col("delta_y_lo"), col("delta_y_hi")) {
+            (Some(c), _, _) => f[c],
+            (None, Some(a), Some(b)) => 0.5 * (f[a] + f[b]),
+            _ => return Err(anyhow!("{}: no Δ_y column", path.display())),
+        };
+        out.push((x, f[c_dens], f[c_count]));
+    }
+    Ok(out)
+}
+
+/// Shoulder of P(Δ_y) (see the module doc), or `None` with too little data.
+pub fn shoulder(h: &[(f64, f64, f64)]) -> Option<f64> {
+    let width = 0.5;
+    let total: f64 = h.iter().map(|p| p.2).sum();
+    if total <= 0.0 {
+        return None;
+    }
+    let nb = 200;
+    let mut folded = vec![0.0; nb];
+    for &(x, _, c) in h {
+        let k = (x.abs() / width) as usize;
+        if k < nb {
+            folded[k] += c;
+        }
+    }
+    let mut acc = 0.0;
+    let mut q99 = nb;
+    for (k, c) in folded.iter().enumerate() {
+        acc += c;
+        if acc >= 0.99 * total {
+            q99 = k;
+            break;
+        }
+    }
+    let lnp: Vec<f64> = folded
+        .iter()
+        .map(|&c| if c > 0.0 { c.ln() } else { f64::NAN })
+        .collect();
+    let mut best: Option<(f64, f64)> = None;
+    for k in 1..q99.min(nb - 1) {
+        let x = (k as f64 + 0.5) * width;
+        if x < 1.0 {
+            continue;
+        }
+        let d2 = lnp[k + 1] - 2.0 * lnp[k] + lnp[k - 1];
+        if d2.is_finite() && best.is_none_or(|b| d2 < b.1) {
+            best = Some((x, d2));
+        }
+    }
+    best.map(|b| b.0)
+}
+
+fn ratio(a: Est, b: Est) -> Est {
+    let v = a.value / b.value;
+    Est {
+        value: v,
+        err: v.abs() * ((a.err / a.value).powi(2) + (b.err / b.value).powi(2)).sqrt(),
+    }
+}
+
+fn fmt(e: Option<Est>) -> String {
+    match e {
+        Some(e) if e.err.is_finite() => format!("{:.4} ± {:.2}", e.value, e.err),
+        Some(e) => format!("{:.4}", e.value),
+        None => "—".into(),
+    }
+}
+
+fn deviation(e: Option<Est>, paper: Option<f64>) -> String {
+    match (e, paper) {
+        (Some(e), Some(p)) => {
+            let rel = (e.value - p) / p * 100.0;
+            if e.err.is_finite() && e.err > 0.0 {
+                format!("{:+.0} % ({:+.1} σ)", rel, (e.value - p) / e.err)
+            } else {
+                format!("{rel:+.0} %")
+            }
+        }
+        _ => "—".into(),
+    }
+}
+
+fn row(quantity: &str, e: Option<Est>, paper: &str, paper_value: Option<f64>) -> Row {
+    Row {
+        quantity: quantity.into(),
+        jamflow: e,
+        paper: paper.into(),
+        deviation: deviation(e, paper_value),
+    }
+}
+
+fn fit_row(
+    rows: &mut Vec<Row>,
+    what: &str,
+    phis: &[f64],
+    ys: &[Est],
+    paper: &str,
+    pv: Option<f64>,
+) -> Option<(PowerLaw, PowerLaw)> {
+    let y: Vec<f64> = ys.iter().map(|e| e.value).collect();
+    let s: Vec<f64> = ys
+        .iter()
+        .map(|e| {
+            if e.err.is_finite() && e.err > 0.0 {
+                e.err
+            } else {
+                0.05 * e.value.abs()
+            }
+        })
+        .collect();
+    let fixed = fit_fixed(phis, &y, &s, PHI_C).ok();
+    let free = fit_free(phis, &y, &s).ok();
+    rows.push(row(
+        &format!("{what} (φ_c = {PHI_C} fixed)"),
+        fixed.map(|f| Est {
+            value: f.alpha,
+            err: f.alpha_err,
+        }),
+        paper,
+        pv,
+    ));
+    rows.push(row(
+        &format!(
+            "{what} (φ_c free: {})",
+            free.map_or("—".into(), |f| format!(
+                "{:.4} ± {:.4}",
+                f.phi_c, f.phi_c_err
+            ))
+        ),
+        free.map(|f| Est {
+            value: f.alpha,
+            err: f.alpha_err,
+        }),
+        paper,
+        pv,
+    ));
+    Some((fixed?, free?))
+}
+
+/// Builds the figures' data, fits and the table.
+pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
+    let zeta = plan.zeta;
+    let md = |phi: f64, model: Model, z: f64, rate: f64| {
+        summary(
+            dir,
+            plan,
+            &Kind::Md {
+                phi,
+                model,
+                zeta: z,
+                rate,
+            },
+        )
+    };
+    let qs = |phi: f64| summary(dir, plan, &Kind::Qs { phi });
+    let mut rows = Vec::new();
+    let mut figures = Vec::new();
+
+    // Fig. 1: η/ζ(φ).
+    let scale = |e: Est| Est {
+        value: e.value / zeta,
+        err: e.err / zeta,
+    };
+    let mut curves: Vec<(String, Vec<Est>)> = Vec::new();
+    for model in [Model::Drag(1.0), Model::Lf] {
+        let v: anyhow::Result<Vec<Est>> = plan
+            .phis
+            .iter()
+            .map(|&p| {
+                est(&md(p, model, zeta, plan.rate)?, "eta")
+                    .map(scale)
+                    .ok_or_else(|| anyhow!("no eta"))
+            })
+            .collect();
+        curves.push((format!("MD {}", model.label()), v?));
+    }
+    let qs_sums: Vec<Value> = plan
+        .phis
+        .iter()
+        .map(|&p| qs(p))
+        .collect::<anyhow::Result<_>>()?;
+    let qs_eta = |s: &Value| s.get("eta_qs").and_then(|m| est(m, "1")).map(scale);
+    curves.push((
+        "QS ν = 1".into(),
+        qs_sums
+            .iter()
+            .map(|s| qs_eta(s).ok_or_else(|| anyhow!("no eta_qs[1]")))
+            .collect::<anyhow::Result<_>>()?,
+    ));
+    curves.push((
+        "QS LF".into(),
+        qs_sums
+            .iter()
+            .map(|s| {
+                est(s, "eta_qs_lf")
+                    .map(scale)
+                    .ok_or_else(|| anyhow!("no eta_qs_lf"))
+            })
+            .collect::<anyhow::Result<_>>()?,
+    ));
+    let mut fig1 = Figure {
+        title: format!(
+            "Fig. 1: η/ζ vs φ (N = {}, ζ = {zeta}, MD γ̇ = {:e})",
+            plan.n, plan.rate
+        ),
+        x_label: "φ".into(),
+        y_label: "η/ζ".into(),
+        log_x: false,
+        log_y: true,
+        series: Vec::new(),
+    };
+    let mut fig1b = Figure {
+        title: format!("Fig. 1 (log–log): η/ζ vs φ_c − φ, φ_c = {PHI_C}"),
+        x_label: "φ_c − φ".into(),
+        y_label: "η/ζ".into(),
+        log_x: true,
+        log_y: true,
+        series: Vec::new(),
+    };
+    let paper_alpha = [
+        ("MD ν = 1", Some(2.2)),
+        ("MD LF", None),
+        ("QS ν = 1", Some(2.2)),
+        ("QS LF", None),
+    ];
+    for (ci, ((label, ys), (_, pv))) in curves.iter().zip(paper_alpha).enumerate() {
+        let pts: Vec<(f64, f64)> = plan
+            .phis
+            .iter()
+            .zip(ys)
+            .map(|(&p, e)| (p, e.value))
+            .collect();
+        let errs: Vec<f64> = ys.iter().map(|e| e.err).collect();
+        fig1.series
+            .push(Series::points(label.clone(), pts.clone(), Some(errs.clone())).colored(ci));
+        fig1b.series.push(
+            Series::points(
+                label.clone(),
+                pts.iter().map(|&(p, y)| (PHI_C - p, y)).collect(),
+                Some(errs),
+            )
+            .colored(ci),
+        );
+        let paper = if pv.is_some() {
+            "≈ 2.2"
+        } else {
+            "— (not quoted)"
+        };
+        if let Some((fixed, _)) =
+            fit_row(&mut rows, &format!("α, {label}"), &plan.phis, ys, paper, pv)
+        {
+            let grid: Vec<f64> = (0..50)
+                .map(|k| {
+                    plan.phis[0] + (plan.phis[plan.phis.len() - 1] - plan.phis[0]) * k as f64 / 49.0
+                })
+                .collect();
+            fig1.series.push(
+                Series::line(
+                    format!("{label} fit α = {:.2}", fixed.alpha),
+                    grid.iter().map(|&p| (p, fixed.eval(p))).collect(),
+                    Style::Dashed,
+                )
+                .colored(ci),
+            );
+            fig1b.series.push(
+                Series::line(
+                    format!("{label} fit α = {:.2}", fixed.alpha),
+                    grid.iter().map(|&p| (PHI_C - p, fixed.eval(p))).collect(),
+                    Style::Dashed,
+                )
+                .colored(ci),
+            );
+        }
+    }
+    // Plateau check at the largest φ.
+    let top = *plan.phis.last().expect("phis");
+    for model in [Model::Drag(1.0), Model::Lf] {
+        let a = est(&md(top, model, zeta, plan.rate)?, "eta");
+        let b = est(&md(top, model, zeta, plan.plateau_rate)?, "eta");
+        if let (Some(a), Some(b)) = (a, b) {
+            rows.push(row(
+                &format!(
+                    "plateau check, MD {}: η(γ̇ = {:e}) / η(γ̇ = {:e}) at φ = {top}",
+                    model.label(),
+                    plan.rate,
+                    plan.plateau_rate
+                ),
+                Some(ratio(a, b)),
+                "1 on the plateau",
+                Some(1.0),
+            ));
+        }
+    }
+
+    // β from √⟨Δ_y²⟩ (QS and MD ν = 1) and the relation α = β(1+ν).
+    let qs_rms: Vec<Est> = qs_sums
+        .iter()
+        .map(|s| est(s, "delta_y_rms").ok_or_else(|| anyhow!("no delta_y_rms")))
+        .collect::<anyhow::Result<_>>()?;
+    let beta_qs = fit_row(
+        &mut rows,
+        "β, QS √⟨Δ_y²⟩",
+        &plan.phis,
+        &qs_rms,
+        "≈ 1.1",
+        Some(1.1),
+    );
+    let md_rms: Vec<Est> = plan
+        .phis
+        .iter()
+        .map(|&p| {
+            let s = md(p, Model::Drag(1.0), zeta, plan.rate)?;
+            let e = est(&s, "delta_y2").ok_or_else(|| anyhow!("no delta_y2"))?;
+            let r = e.value.sqrt();
+            Ok(Est {
+                value: r,
+                err: 0.5 * e.err / r,
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let beta_md = fit_row(
+        &mut rows,
+        "β, MD ν = 1 √⟨Δ_y²⟩",
+        &plan.phis,
+        &md_rms,
+        "≈ 1.1",
+        Some(1.1),
+    );
+    let alpha_of = |rows: &[Row], label: &str| {
+        rows.iter()
+            .find(|r| r.quantity.starts_with(label) && r.quantity.contains("fixed"))
+            .and_then(|r| r.jamflow)
+    };
+    for (label, beta) in [("α, QS ν = 1", beta_qs), ("α, MD ν = 1", beta_md)] {
+        if let (Some(a), Some((b, _))) = (alpha_of(&rows, label), beta) {
+            rows.push(row(
+                &format!("{label} / (β (1+ν)), φ_c fixed"),
+                Some(ratio(
+                    a,
+                    Est {
+                        value: 2.0 * b.alpha,
+                        err: 2.0 * b.alpha_err,
+                    },
+                )),
+                "1 (α = β(1+ν))",
+                Some(1.0),
+            ));
+        }
+    }
+
+    // QS-LF over MD-LF.
+    let lf_ratios: Vec<Est> = plan
+        .phis
+        .iter()
+        .zip(&curves[3].1)
+        .zip(&curves[1].1)
+        .map(|((_, q), m)| ratio(*q, *m))
+        .collect();
+    let mean = lf_ratios.iter().map(|e| e.value).sum::<f64>() / lf_ratios.len() as f64;
+    let err =
+        (lf_ratios.iter().map(|e| e.err * e.err).sum::<f64>()).sqrt() / lf_ratios.len() as f64;
+    rows.push(row(
+        "η_QS,LF / η_MD,LF (mean over φ of Fig. 1)",
+        Some(Est { value: mean, err }),
+        "≈ 1.5",
+        Some(1.5),
+    ));
+
+    // Fig. 2a: flow curves with the QS predictions.
+    let fphi = plan.flow_phi;
+    let qs_flow = qs(fphi)?;
+    let mut fig2a = Figure {
+        title: format!("Fig. 2a: flow curves at φ = {fphi} (lines: QS σ = η_QS(ν) γ̇^ν)"),
+        x_label: "γ̇".into(),
+        y_label: "σ".into(),
+        log_x: true,
+        log_y: true,
+        series: Vec::new(),
+    };
+    let flows = [
+        (Model::Drag(2.0 / 3.0), zeta),
+        (Model::Drag(1.0), zeta),
+        (Model::Drag(4.0 / 3.0), zeta),
+        (Model::Drag(1.0), plan.zeta_small),
+    ];
+    let (lo, hi) = (
+        plan.flow_rates[0],
+        plan.flow_rates[plan.flow_rates.len() - 1],
+    );
+    for (ci, (model, z)) in flows.into_iter().enumerate() {
+        let mut pts = Vec::new();
+        let mut errs = Vec::new();
+        for &r in &plan.flow_rates {
+            let s = md(fphi, model, z, r)?;
+            let e = est(&s, "shear_stress").ok_or_else(|| anyhow!("no shear_stress"))?;
+            pts.push((r, e.value));
+            errs.push(e.err);
+        }
+        let label = format!("MD {}, ζ = {z}", model.label());
+        fig2a
+            .series
+            .push(Series::points(label.clone(), pts, Some(errs)).colored(ci));
+        let key = match model {
+            Model::Drag(nu) if (nu - 1.0).abs() < 1e-12 => "1".to_string(),
+            Model::Drag(nu) => format!("{nu:.4}"),
+            Model::Lf => "1".into(),
+        };
+        if let Some(eq) = qs_flow.get("eta_qs").and_then(|m| est(m, &key)) {
+            let nu = model.nu();
+            let eta = eq.value * z / zeta;
+            let grid: Vec<(f64, f64)> = (0..30)
+                .map(|k| lo * (hi / lo).powf(k as f64 / 29.0))
+                .map(|r| (r, eta * r.powf(nu)))
+                .collect();
+            fig2a.series.push(
+                Series::line(
+                    format!("QS {}, ζ = {z}", model.label()),
+                    grid,
+                    Style::Dashed,
+                )
+                .colored(ci),
+            );
+        }
+    }
+
+    // Fig. 2b–c: P(Δ_y) at φ_flow for several rates, ζ = 0.1 and ζ small.
+    let mut fig2 = Vec::new();
+    for (tag, z) in [("b", zeta), ("c", plan.zeta_small)] {
+        let mut f = Figure {
+            title: format!("Fig. 2{tag}: P(Δ_y) at φ = {fphi}, ν = 1, ζ = {z}"),
+            x_label: "Δ_y = c_y/γ̇".into(),
+            y_label: "P(Δ_y)".into(),
+            log_x: false,
+            log_y: true,
+            series: Vec::new(),
+        };
+        for &r in &plan.flow_rates {
+            let h = histogram(
+                dir,
+                plan,
+                &Kind::Md {
+                    phi: fphi,
+                    model: Model::Drag(1.0),
+                    zeta: z,
+                    rate: r,
+                },
+            )?;
+            f.series.push(Series::line(
+                format!("γ̇ = {r:e}"),
+                positive(&h),
+                Style::Line,
+            ));
+        }
+        let h = histogram(dir, plan, &Kind::Qs { phi: fphi })?;
+        f.series
+            .push(Series::line("QS", positive(&h), Style::Dashed));
+        fig2.push(f);
+    }
+
+    // Fig. 3: P(Δ_y) per model at several φ.
+    let mut fig3 = Vec::new();
+    for &phi in &plan.fig3_phis {
+        let mut f = Figure {
+            title: format!(
+                "Fig. 3: P(Δ_y) at φ = {phi} (MD γ̇ = {:e}, ζ = {zeta})",
+                plan.rate
+            ),
+            x_label: "Δ_y".into(),
+            y_label: "P(Δ_y)".into(),
+            log_x: false,
+            log_y: true,
+            series: Vec::new(),
+        };
+        for model in [
+            Model::Drag(2.0 / 3.0),
+            Model::Drag(1.0),
+            Model::Drag(4.0 / 3.0),
+            Model::Lf,
+        ] {
+            let h = histogram(
+                dir,
+                plan,
+                &Kind::Md {
+                    phi,
+                    model,
+                    zeta,
+                    rate: plan.rate,
+                },
+            )?;
+            f.series.push(Series::line(
+                format!("MD {}", model.label()),
+                positive(&h),
+                Style::Line,
+            ));
+        }
+        let h = histogram(dir, plan, &Kind::Qs { phi })?;
+        f.series
+            .push(Series::line("QS", positive(&h), Style::Dashed));
+        fig3.push((phi, f));
+    }
+
+    // Shoulder of P(Δ_y) and Z at φ_flow.
+    let qs_h = histogram(dir, plan, &Kind::Qs { phi: fphi })?;
+    rows.push(row(
+        &format!("shoulder of P(Δ_y), QS, φ = {fphi}"),
+        shoulder(&qs_h).map(|v| Est {
+            value: v,
+            err: f64::NAN,
+        }),
+        "≈ 4",
+        Some(4.0),
+    ));
+    let md_h = histogram(
+        dir,
+        plan,
+        &Kind::Md {
+            phi: fphi,
+            model: Model::Drag(1.0),
+            zeta,
+            rate: plan.flow_rates[0],
+        },
+    )?;
+    rows.push(row(
+        &format!(
+            "shoulder of P(Δ_y), MD ν = 1, γ̇ = {:e}, φ = {fphi}",
+            plan.flow_rates[0]
+        ),
+        shoulder(&md_h).map(|v| Est {
+            value: v,
+            err: f64::NAN,
+        }),
+        "≈ 4",
+        Some(4.0),
+    ));
+    for model in [
+        Model::Drag(2.0 / 3.0),
+        Model::Drag(1.0),
+        Model::Drag(4.0 / 3.0),
+        Model::Lf,
+    ] {
+        let s = md(fphi, model, zeta, plan.rate)?;
+        rows.push(row(
+            &format!("Z, MD {}, φ = {fphi}, γ̇ = {:e}", model.label(), plan.rate),
+            est(&s, "z"),
+            "≲ 4 … < 1 (model-dependent)",
+            None,
+        ));
+    }
+    rows.push(row(
+        &format!("Z, QS (after minimisation), φ = {fphi}"),
+        est(&qs_flow, "z"),
+        "differs from MD",
+        None,
+    ));
+
+    let stems: Vec<(String, Figure)> = [
+        ("fig1_eta_phi".to_string(), fig1),
+        ("fig1_eta_loglog".into(), fig1b),
+        ("fig2a_flow_curves".into(), fig2a),
+    ]
+    .into_iter()
+    .chain(
+        fig2.into_iter()
+            .zip(["fig2b_pdelta_zeta_large", "fig2c_pdelta_zeta_small"])
+            .map(|(f, s)| (s.to_string(), f)),
+    )
+    .chain(
+        fig3.into_iter()
+            .map(|(phi, f)| (format!("fig3_pdelta_phi{:04.0}", phi * 1000.0), f)),
+    )
+    .collect();
+    for (stem, f) in &stems {
+        f.save(&dir.join(stem))?;
+        figures.push(stem.clone());
+    }
+    Ok(Report { rows, figures })
+}
+
+/// Histogram points with positive density (for a log axis).
+fn positive(h: &[(f64, f64, f64)]) -> Vec<(f64, f64)> {
+    h.iter().filter(|p| p.1 > 0.0).map(|p| (p.0, p.1)).collect()
+}
+
+/// The table as markdown.
+pub fn table_markdown(rep: &Report) -> String {
+    let mut s = String::from("| quantity | jamflow | paper | deviation |\n|---|---|---|---|\n");
+    for r in &rep.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            r.quantity,
+            fmt(r.jamflow),
+            r.paper,
+            r.deviation
+        );
+    }
+    s
+}
+
+/// The table as CSV.
+pub fn table_csv(rep: &Report) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let _ = w.write_record(["quantity", "value", "error", "paper", "deviation"]);
+    for r in &rep.rows {
+        let (v, e) = r.jamflow.map_or((String::new(), String::new()), |e| {
+            (format!("{:?}", e.value), format!("{:?}", e.err))
+        });
+        let _ = w.write_record([r.quantity.as_str(), &v, &e, &r.paper, &r.deviation]);
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+}
+
+/// Writes `table.md`, `table.csv` and `report.md`.
+pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Result<()> {
+    let table = table_markdown(rep);
+    write_atomic(&dir.join("table.md"), table.as_bytes())?;
+    write_atomic(&dir.join("table.csv"), table_csv(rep).as_bytes())?;
+    let mut md = String::new();
+    let _ = writeln!(md, "# jamflow reproduce — preset {:?}\n", plan.preset);
+    let _ = writeln!(
+        md,
+        "N = {}, ζ = {}, MD dt = {}, MD strain {} (first {} discarded), QS {} steps of γ₀ = {:e}. \
+         Wall time of this invocation: {:.0} s (jobs already finished are not rerun).\n",
+        plan.n,
+        plan.zeta,
+        plan.dt,
+        plan.md_strain,
+        plan.md_transient,
+        plan.qs_steps,
+        plan.qs_gamma0,
+        seconds
+    );
+    let _ = writeln!(md, "## Table\n\n{table}");
+    let _ = writeln!(
+        md,
+        "Deviations are (jamflow − paper)/paper and, where jamflow has an error bar, in units of it. \
+         Nothing is tuned to the paper; see `reproduce/report.rs` for the definitions (fits weighted by \
+         block-average errors; shoulder = sharpest concave bend of ln P(|Δ_y|)).\n"
+    );
+    let _ = writeln!(md, "## Figures\n");
+    for f in &rep.figures {
+        let _ = writeln!(
+            md,
+            "![{f}]({f}.png)\n\n[{f}.svg]({f}.svg) · data: [{f}.csv]({f}.csv)\n"
+        );
+    }
+    let _ = writeln!(
+        md,
+        "## Jobs\n\nEach job is one command (rerun any by hand):\n\n```"
+    );
+    for j in plan.jobs() {
+        let _ = writeln!(md, "jamflow {}", j.args(plan, dir).join(" "));
+    }
+    let _ = writeln!(md, "```");
+    write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shoulder_finds_a_kink() {
+        // Flat core up to |Δ| = 4, then a steep exponential: kink at 4.
+        let h: Vec<(f64, f64, f64)> = (-200..200)
+            .map(|k| {
+                let x = (k as f64 + 0.5) * 0.1;
+                let c = if x.abs() < 4.0 {
+                    1000.0
+                } else {
+                    1000.0 * (-(x.abs() - 4.0) * 3.0).exp()
+                };
+                (x, c, c.round())
+            })
+            .collect();
+        let s = shoulder(&h).unwrap();
+        assert!((s - 4.25).abs() <= 0.5, "{s}");
+    }
+}

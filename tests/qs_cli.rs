@@ -1,0 +1,133 @@
+//! `jamflow qs` end to end: outputs, summary keys, and checkpoint/resume bit for bit
+//! ("2n steps" == "n steps, resume, n more" in every output but `timing.json`).
+
+use jamflow::io::data::write_data;
+use jamflow::minimize::Fire;
+use jamflow::quench::quench;
+use jamflow::system::System;
+use std::path::Path;
+use std::process::Command;
+
+fn config(dir: &Path, n: usize, phi: f64, seed: u64) -> std::path::PathBuf {
+    let mut s = System::bidisperse(n, phi, seed).unwrap();
+    quench(&mut s, &Fire::default()).unwrap();
+    let p = dir.join(format!("n{n}_phi{phi}.data"));
+    write_data(&p, &s, "qs_cli test").unwrap();
+    p
+}
+
+fn qs(args: &[&str]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .arg("qs")
+        .args(args)
+        .output()
+        .expect("run jamflow");
+    out
+}
+
+const OUTPUTS: [&str; 5] = [
+    "steps.csv",
+    "pdelta_y.csv",
+    "summary.json",
+    "final.data",
+    "checkpoint.bin",
+];
+
+#[test]
+fn resume_is_bitwise_and_summary_has_the_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config(tmp.path(), 64, 0.82, 3);
+    let cfg = cfg.to_str().unwrap();
+    for minimizer in ["cg", "fire"] {
+        let a = tmp.path().join(format!("a_{minimizer}"));
+        let b = tmp.path().join(format!("b_{minimizer}"));
+        let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+        let common = [
+            "--minimizer",
+            minimizer,
+            "--zeta",
+            "0.1",
+            "--gamma0",
+            "5e-4",
+        ];
+        let o = qs(&[&[cfg, "--steps", "24", "-o", a][..], &common].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = qs(&[
+            &[cfg, "--steps", "12", "--checkpoint-every", "5", "-o", b][..],
+            &common,
+        ]
+        .concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = qs(&[&[cfg, "--steps", "24", "--resume", "-o", b][..], &common].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in OUTPUTS {
+            let (x, y) = (
+                std::fs::read(Path::new(a).join(f)).unwrap(),
+                std::fs::read(Path::new(b).join(f)).unwrap(),
+            );
+            assert!(
+                x == y,
+                "{minimizer}: {f} differs between a straight and a resumed run"
+            );
+        }
+        let csv = std::fs::read_to_string(Path::new(a).join("steps.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 25);
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(Path::new(a).join("summary.json")).unwrap())
+                .unwrap();
+        for nu in ["0.6667", "1", "1.3333"] {
+            let e = &s["eta_qs"][nu];
+            assert!(
+                e["mean"].as_f64().unwrap() > 0.0 && e["err"].as_f64().unwrap() >= 0.0,
+                "{s}"
+            );
+        }
+        for k in ["eta_qs_lf", "delta_y_rms"] {
+            assert!(s[k]["mean"].as_f64().unwrap() > 0.0, "{k}: {s}");
+        }
+        assert_eq!(s["unconverged_steps"].as_u64(), Some(0), "{s}");
+        assert_eq!(s["steps"].as_u64(), Some(24));
+        assert!(s["force_evaluations"].as_u64().unwrap() >= 24);
+        assert!(
+            s["stop_reasons"]["zero_energy"].as_u64().unwrap() > 0,
+            "{s}"
+        );
+        // η_QS(1) = ζ (N/A) ⟨|Δ|²⟩ exactly.
+        let (n, area) = (s["n"].as_f64().unwrap(), s["area"].as_f64().unwrap());
+        let eta1 = s["eta_qs"]["1"]["mean"].as_f64().unwrap();
+        let d2 = s["delta2"]["mean"].as_f64().unwrap();
+        assert!((eta1 - 0.1 * n / area * d2).abs() <= 1e-12 * eta1);
+        // P(Δ_y) is normalised.
+        let h = std::fs::read_to_string(Path::new(a).join("pdelta_y.csv")).unwrap();
+        let (mut norm, mut w) = (0.0, 0.0);
+        for line in h.lines().skip(1).filter(|l| !l.starts_with('#')) {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            w = v[1] - v[0];
+            norm += v[3] * w;
+        }
+        assert!(w > 0.0 && (norm - 1.0).abs() < 1e-9, "∫P = {norm}");
+    }
+}
+
+#[test]
+fn resume_refuses_other_parameters_or_configuration() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config(tmp.path(), 32, 0.80, 4);
+    let other = config(tmp.path(), 32, 0.81, 5);
+    let (cfg, other) = (cfg.to_str().unwrap(), other.to_str().unwrap());
+    let d = tmp.path().join("run");
+    let d = d.to_str().unwrap();
+    assert!(qs(&[cfg, "--steps", "3", "-o", d]).status.success());
+    let o = qs(&[cfg, "--steps", "6", "--resume", "--gamma0", "1e-4", "-o", d]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("other parameters"));
+    let o = qs(&[other, "--steps", "6", "--resume", "-o", d]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another configuration"));
+    let o = qs(&[cfg, "--steps", "3", "--gamma0", "0", "-o", d]);
+    assert!(!o.status.success());
+    std::fs::write(Path::new(d).join("checkpoint.bin"), b"garbage").unwrap();
+    let o = qs(&[cfg, "--steps", "6", "--resume", "-o", d]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("magic"));
+}

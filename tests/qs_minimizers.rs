@@ -1,0 +1,306 @@
+//! Minimisers (issue "quasistatic shear", part 1): CG and FIRE 2.0 on the disk
+//! energy below and above jamming, and CG on strictly convex quadratics.
+//!
+//! - Below jamming (φ = 0.80) both reach `E = 0` *exactly* from the same random
+//!   start with the force tolerance switched off (`ftol = 0`), so only the
+//!   zero-energy criterion (or a limit) can stop them; the all-images oracle agrees.
+//! - Above jamming (φ = 0.86, 0.90) both reach force balance `‖F‖₂ < 10⁻¹¹` (on the
+//!   all-images oracle too) at a positive energy; they may find different minima,
+//!   so each is checked to be one (a 10⁻⁷ kick relaxes back to the same energy).
+//! - CG minimises `E = c + ½(x − x*)ᵀA(x − x*)`, `A` SPD with condition number 4
+//!   (n = 2 … 40), in ≤ n iterations to machine precision (`‖F‖₂ < 10⁻¹²`,
+//!   `|x − x*| < 10⁻¹¹`) with the Newton step (the objective supplies `hᵀAh`), and
+//!   in ≤ 2n to `‖F‖₂ < 10⁻⁹` with the pure secant search (no curvature,
+//!   `grad_tol = 10⁻⁶`; its slopes carry the rounding of `E(x)` near the minimum).
+
+use jamflow::minimize::{
+    Cg, Criteria, DiskObjective, Fire, ForceNorm, LineSearch, Objective, Stop,
+};
+use jamflow::neighbors::{Method, NeighborList};
+use jamflow::potential::{evaluate, Harmonic};
+use jamflow::system::System;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn list(sys: &System) -> NeighborList {
+    NeighborList::new(sys, Method::Auto { skin: 0.3 }).unwrap()
+}
+
+fn cg(ftol: f64) -> Cg {
+    let mut c = Cg::default();
+    c.criteria.ftol = ftol;
+    c
+}
+
+fn fire(ftol: f64) -> Fire {
+    Fire {
+        ftol,
+        force_norm: ForceNorm::Two,
+        max_evaluations: 2_000_000,
+        max_iterations: 2_000_000,
+        ..Fire::default()
+    }
+}
+
+/// Exact energy and force 2-norm of `sys` by the all-images oracle.
+fn oracle(sys: &System) -> (f64, f64) {
+    let ev = evaluate(
+        sys,
+        jamflow::potential::Pairs::AllImages,
+        Harmonic::default(),
+        false,
+    );
+    let f2: f64 = ev.forces.iter().map(|f| f.norm_squared()).sum();
+    (ev.energy, f2.sqrt())
+}
+
+#[test]
+fn cg_and_fire_reach_zero_energy_below_jamming() {
+    // The QS objective: the disk energy with radii inflated by 1 + 1e−9 while
+    // searching; the run stops when the TRUE energy is exactly zero. No force
+    // tolerance, so nothing but E = 0 (or a limit) can stop them.
+    for (n, seed) in [(64usize, 11u64), (256, 12)] {
+        let start = System::bidisperse(n, 0.80, seed).unwrap();
+        let mut results = Vec::new();
+        for name in ["CG", "FIRE"] {
+            let mut s = start.clone();
+            let mut x = DiskObjective::flatten(&s);
+            let out = {
+                let mut obj = DiskObjective::new(&mut s, Harmonic::default(), 0.3)
+                    .unwrap()
+                    .with_margin(1e-9)
+                    .unwrap();
+                match name {
+                    "CG" => cg(0.0).minimize_objective(&mut obj, &mut x),
+                    _ => fire(0.0).minimize_objective(&mut obj, &mut x),
+                }
+                .unwrap()
+            };
+            DiskObjective::unflatten(&x, &mut s);
+            s.wrap_all(0.0);
+            eprintln!("N = {n}: {name} {out:?}");
+            assert_eq!(out.stop, Stop::ZeroEnergy, "{name}, N = {n}: {out:?}");
+            assert_eq!(out.energy, 0.0);
+            assert_eq!(
+                oracle(&s),
+                (0.0, 0.0),
+                "{name}: all-images oracle on the wrapped state"
+            );
+            results.push(out);
+        }
+    }
+    // FIRE through the particle-wise API (true energy, no margin) can also end on
+    // E = 0 exactly: its inertia carries it into the overlap-free region.
+    let mut s = System::bidisperse(64, 0.80, 11).unwrap();
+    let mut l = list(&s);
+    let out = fire(0.0)
+        .minimize(&mut s, &mut l, Harmonic::default())
+        .unwrap();
+    assert_eq!(out.stop, Stop::ZeroEnergy, "{out:?}");
+    assert_eq!(oracle(&s), (0.0, 0.0));
+}
+
+#[test]
+fn cg_and_fire_reach_force_balance_above_jamming() {
+    for (phi, seed) in [(0.86, 21u64), (0.90, 22)] {
+        let start = System::bidisperse(128, phi, seed).unwrap();
+        for name in ["CG", "FIRE"] {
+            let mut s = start.clone();
+            let mut l = list(&s);
+            let o = match name {
+                "CG" => cg(1e-11).minimize(&mut s, &mut l, Harmonic::default()),
+                _ => fire(1e-11).minimize(&mut s, &mut l, Harmonic::default()),
+            }
+            .unwrap();
+            eprintln!("φ = {phi}: {name} {o:?}");
+            assert_eq!(o.stop, Stop::ForceTolerance, "{name} φ = {phi}: {o:?}");
+            let (e, f) = oracle(&s);
+            assert!(e > 1e-6, "{name} φ = {phi}: jammed state has E = {e}");
+            assert!(f < 1e-11, "{name} φ = {phi}: oracle ‖F‖₂ = {f}");
+            // A minimum: a small kick relaxes back to an energy that is not lower
+            // than the minimum by more than rounding-level amounts.
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let mut k = s.clone();
+            for r in &mut k.pos {
+                r.x += 1e-7 * (rng.random::<f64>() - 0.5);
+                r.y += 1e-7 * (rng.random::<f64>() - 0.5);
+            }
+            let mut lk = list(&k);
+            let o2 = cg(1e-11)
+                .minimize(&mut k, &mut lk, Harmonic::default())
+                .unwrap();
+            assert!(o2.stop.converged());
+            assert!(
+                (o2.energy - e).abs() <= 1e-9 * e,
+                "{name}: {e} → {}",
+                o2.energy
+            );
+        }
+    }
+}
+
+/// `E = c + ½ (x − x*)ᵀ A (x − x*)`, `A` symmetric positive definite.
+struct Quadratic {
+    a: Vec<Vec<f64>>,
+    xs: Vec<f64>,
+    c: f64,
+    newton: bool,
+}
+
+impl Quadratic {
+    /// `A = Qᵀ diag(λ) Q`, `Q` a random orthogonal matrix (Gram–Schmidt),
+    /// eigenvalues `λ` spread over `[1, 4]` (condition number 4).
+    fn new(n: usize, seed: u64, newton: bool) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut q: Vec<Vec<f64>> = Vec::new();
+        while q.len() < n {
+            let mut v: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+            for u in &q {
+                let p: f64 = u.iter().zip(&v).map(|(a, b)| a * b).sum();
+                v.iter_mut().zip(u).for_each(|(a, b)| *a -= p * b);
+            }
+            let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            if norm > 1e-3 {
+                q.push(v.into_iter().map(|a| a / norm).collect());
+            }
+        }
+        let lam: Vec<f64> = (0..n)
+            .map(|k| 1.0 + 3.0 * k as f64 / (n.max(2) - 1) as f64)
+            .collect();
+        let mut a = vec![vec![0.0; n]; n];
+        for i in 0..n {
+            for j in 0..n {
+                a[i][j] = (0..n).map(|k| q[k][i] * lam[k] * q[k][j]).sum();
+            }
+        }
+        let xs = (0..n).map(|_| 4.0 * rng.random::<f64>() - 2.0).collect();
+        Self {
+            a,
+            xs,
+            c: 3.0,
+            newton,
+        }
+    }
+    fn apply(&self, v: &[f64], out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(&self.a) {
+            *o = row.iter().zip(v).map(|(a, b)| a * b).sum();
+        }
+    }
+}
+
+impl Objective for Quadratic {
+    fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
+        let d: Vec<f64> = x.iter().zip(&self.xs).map(|(a, b)| a - b).collect();
+        self.apply(&d, f);
+        let e = 0.5 * d.iter().zip(f.iter()).map(|(a, b)| a * b).sum::<f64>();
+        f.iter_mut().for_each(|v| *v = -*v);
+        self.c + e
+    }
+    fn curvature(&mut self, h: &[f64]) -> Option<f64> {
+        if !self.newton {
+            return None;
+        }
+        let mut ah = vec![0.0; h.len()];
+        self.apply(h, &mut ah);
+        Some(h.iter().zip(&ah).map(|(a, b)| a * b).sum())
+    }
+}
+
+#[test]
+fn cg_minimises_a_convex_quadratic_in_at_most_n_iterations() {
+    for n in [2usize, 5, 10, 20, 40] {
+        for newton in [true, false] {
+            let mut q = Quadratic::new(n, 100 + n as u64, newton);
+            let xs = q.xs.clone();
+            let mut cg = Cg {
+                criteria: Criteria {
+                    zero_energy: false,
+                    ftol: if newton { 1e-12 } else { 1e-9 },
+                    ..Cg::default().criteria
+                },
+                line: LineSearch {
+                    dmax: 100.0,
+                    // The Newton step is exact on a quadratic; the secant needs a
+                    // tight tolerance to be near-exact.
+                    grad_tol: if newton { 0.1 } else { 1e-6 },
+                    ..LineSearch::default()
+                },
+            };
+            // Exact line searches: finite termination in n iterations. The secant
+            // search is exact only to its tolerance: allow 2n.
+            let limit = if newton { n } else { 2 * n } as u64;
+            cg.criteria.max_iterations = limit;
+            let mut x = vec![0.0; n];
+            let out = cg.minimize_objective(&mut q, &mut x).unwrap();
+            let err = x
+                .iter()
+                .zip(&xs)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            eprintln!("n = {n}, newton = {newton}: {out:?}, max |x − x*| = {err:e}");
+            assert_eq!(out.stop, Stop::ForceTolerance, "n = {n}: {out:?}");
+            assert!(out.iterations <= limit);
+            assert!(
+                err < if newton { 1e-11 } else { 1e-8 },
+                "n = {n}: |x − x*| = {err}"
+            );
+            assert!((out.energy - 3.0).abs() < 1e-14 * 3.0, "E = {}", out.energy);
+        }
+    }
+}
+
+#[test]
+fn closures_are_objectives_and_limits_are_reported() {
+    // Rosenbrock as a closure: CG converges; with a tiny evaluation budget it
+    // stops on MaxEvaluations, which is not "converged".
+    let mut rosen = |x: &[f64], f: &mut [f64]| {
+        let (a, b) = (x[0], x[1]);
+        f[0] = -(-2.0 * (1.0 - a) - 400.0 * a * (b - a * a));
+        f[1] = -(200.0 * (b - a * a));
+        (1.0 - a).powi(2) + 100.0 * (b - a * a).powi(2)
+    };
+    let mut c = Cg::default();
+    c.criteria.ftol = 1e-10;
+    c.line.dmax = 1.0;
+    let mut x = vec![-1.2, 1.0];
+    let out = c.minimize_objective(&mut rosen, &mut x).unwrap();
+    assert!(out.stop.converged(), "{out:?}");
+    assert!(
+        (x[0] - 1.0).abs() < 1e-8 && (x[1] - 1.0).abs() < 1e-8,
+        "{x:?}"
+    );
+    c.criteria.max_evaluations = 5;
+    let mut x = vec![-1.2, 1.0];
+    let out = c.minimize_objective(&mut rosen, &mut x).unwrap();
+    assert_eq!(out.stop, Stop::MaxEvaluations, "{out:?}");
+    assert!(!out.stop.converged());
+    c.criteria.max_evaluations = 1_000_000;
+    c.criteria.max_iterations = 3;
+    let mut x = vec![-1.2, 1.0];
+    assert_eq!(
+        c.minimize_objective(&mut rosen, &mut x).unwrap().stop,
+        Stop::MaxIterations
+    );
+}
+
+#[test]
+fn energy_tolerance_follows_lammps_rule() {
+    // A slowly converging quartic: with etol the run ends on EnergyTolerance with
+    // |ΔE| < etol·½(|E| + |E_prev| + 1e−8).
+    let mut quartic = |x: &[f64], f: &mut [f64]| {
+        let mut e = 0.0;
+        for (k, (xk, fk)) in x.iter().zip(f.iter_mut()).enumerate() {
+            let w = 1.0 + k as f64;
+            e += w * xk.powi(4);
+            *fk = -4.0 * w * xk.powi(3);
+        }
+        e
+    };
+    let mut c = Cg::default();
+    c.criteria.ftol = 0.0;
+    c.criteria.etol = 1e-6;
+    let mut x = vec![1.0, -0.5, 0.25];
+    let out = c.minimize_objective(&mut quartic, &mut x).unwrap();
+    assert_eq!(out.stop, Stop::EnergyTolerance, "{out:?}");
+    assert!(out.stop.converged());
+}

@@ -1,0 +1,87 @@
+//! `jamflow reproduce --preset tiny` end to end (seconds): every figure as PNG,
+//! SVG and CSV, the table in markdown and CSV, `report.md`; finite values; η/ζ
+//! rising with φ; results bitwise independent of the number of worker threads;
+//! a rerun skips finished jobs; an insta snapshot of the table guards the numbers.
+
+use jamflow::reproduce::{run_study, Plan, Preset};
+use std::path::Path;
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn tiny_study_is_complete_deterministic_and_resumable() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let rep = run_study(Preset::Tiny, a.path(), 1, 1).unwrap();
+    run_study(Preset::Tiny, b.path(), 2, 1).unwrap();
+
+    // Files and columns.
+    assert!(rep.figures.len() >= 7, "{:?}", rep.figures);
+    for stem in &rep.figures {
+        for ext in ["png", "svg", "csv"] {
+            let p = a.path().join(format!("{stem}.{ext}"));
+            assert!(
+                p.metadata().map(|m| m.len() > 100).unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
+        }
+        let csv = read(&a.path().join(format!("{stem}.csv")));
+        assert_eq!(csv.lines().next(), Some("series,x,y,err"));
+        assert!(csv.lines().count() > 2, "{stem}.csv has data");
+    }
+    for f in ["table.md", "table.csv", "report.md"] {
+        assert!(a.path().join(f).exists(), "{f}");
+    }
+    let table_csv = read(&a.path().join("table.csv"));
+    assert!(table_csv.starts_with("quantity,value,error,paper,deviation"));
+
+    // Finite values everywhere in the table rows that have a value.
+    for r in &rep.rows {
+        if let Some(e) = r.jamflow {
+            assert!(e.value.is_finite(), "{}: {}", r.quantity, e.value);
+        }
+    }
+    // η/ζ rises with φ (MD ν = 1 and QS ν = 1).
+    let fig1 = read(&a.path().join("fig1_eta_phi.csv"));
+    for series in ["\"MD ν = 1\"", "\"QS ν = 1\""] {
+        let ys: Vec<f64> = fig1
+            .lines()
+            .filter(|l| l.starts_with(&format!("{series},")))
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(ys.len(), Plan::new(Preset::Tiny).phis.len());
+        assert!(ys.windows(2).all(|w| w[1] > w[0]), "{series}: {ys:?}");
+    }
+
+    // Bitwise independent of --jobs.
+    for f in [
+        "table.md",
+        "table.csv",
+        "fig1_eta_phi.csv",
+        "fig2a_flow_curves.csv",
+        "fig3_pdelta_phi0820.csv",
+    ] {
+        assert_eq!(
+            read(&a.path().join(f)),
+            read(&b.path().join(f)),
+            "{f} differs between 1 and 2 workers"
+        );
+    }
+
+    // A rerun skips every finished job and gives the same table.
+    let before = std::fs::metadata(a.path().join("jobs/qs_phi0.7800/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    let after = std::fs::metadata(a.path().join("jobs/qs_phi0.7800/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(before, after, "finished job was rerun");
+
+    insta::assert_snapshot!("tiny_table", read(&a.path().join("table.md")));
+}
