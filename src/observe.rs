@@ -293,6 +293,28 @@ impl Histogram {
         self.counts.iter().sum::<u64>() + self.under + self.over
     }
 
+    /// The P(Δ_y) file format shared by every jamflow run (`p_delta_y.csv`):
+    /// `delta_y_lo,delta_y_hi,delta_y,count,density` per bin (`delta_y` is the
+    /// centre, density `count/(total·width)` with `total` including outliers),
+    /// then `# underflow U overflow O total T`.
+    pub fn to_csv(&self) -> String {
+        use std::fmt::Write as _;
+        let w = self.width();
+        let mut s = String::from("delta_y_lo,delta_y_hi,delta_y,count,density\n");
+        for (k, (x, c, p)) in self.rows().into_iter().enumerate() {
+            let lo = self.spec.lo + k as f64 * w;
+            let _ = writeln!(s, "{lo:?},{:?},{x:?},{c},{p:?}", lo + w);
+        }
+        let _ = writeln!(
+            s,
+            "# underflow {} overflow {} total {}",
+            self.under,
+            self.over,
+            self.total()
+        );
+        s
+    }
+
     /// `(bin centre, count, density)` rows; density `count/(total·width)`.
     pub fn rows(&self) -> Vec<(f64, u64, f64)> {
         let w = self.width();
@@ -418,7 +440,19 @@ impl Observer {
 
     /// Records the current state of `md` (call after every step).
     pub fn observe(&mut self, md: &Md) {
-        let s = md.sample();
+        let nu = md.params().dissipation.nu();
+        self.observe_state(md.sample(), nu, md.peculiar_velocities());
+    }
+
+    /// Records one state given by its [`Sample`], the drag exponent `nu` and the
+    /// peculiar velocities `c_i` (the part of [`Observer::observe`] that needs no
+    /// integrator; `jamflow analyze` feeds it states read from dumps).
+    pub fn observe_state(
+        &mut self,
+        s: &Sample,
+        nu: f64,
+        peculiar: impl IntoIterator<Item = crate::geometry::Vec2>,
+    ) {
         self.last_step = s.step;
         if self.steady_from.is_none() {
             if (s.strain - self.strain_start).abs() >= self.config.transient_strain {
@@ -441,10 +475,9 @@ impl Observer {
         self.p_yy.push(p[(1, 1)]);
         let rate = s.rate;
         if rate != 0.0 && s.step % self.config.every == 0 {
-            let nu = md.params().dissipation.nu();
             let inv = 1.0 / rate;
             let (mut sy2, mut spow, mut s2) = (0.0, 0.0, 0.0);
-            for c in md.peculiar_velocities() {
+            for c in peculiar {
                 let d = c * inv;
                 self.hist.add(d.y);
                 sy2 += d.y * d.y;
@@ -468,28 +501,54 @@ impl Observer {
     pub fn summary(&self, md: &Md) -> Summary {
         let p = md.params();
         let s = md.sample();
-        let nu = p.dissipation.nu();
-        let rate = p.rate;
+        let led = md.ledger();
+        self.summary_of(&RunFacts {
+            n: s.n,
+            phi: md.packing_fraction(),
+            rate: p.rate,
+            dt: p.dt,
+            dissipation: p.dissipation,
+            steps: s.step,
+            strain: s.strain,
+            list_builds: md.list_builds(),
+            ledger: LedgerSummary {
+                from_step: led.from_step(),
+                work: led.work(),
+                dissipated: led.dissipated(),
+                delta_energy: led.delta_energy(),
+                residual: led.residual(),
+                relative_residual: led.residual() / led.work().abs(),
+                dissipated_formula: led.dissipated_formula(),
+                residual_formula: led.residual_formula(),
+            },
+        })
+    }
+
+    /// The steady-state summary from the averages and the run-level `facts`
+    /// ([`Observer::summary`] takes them from an [`Md`]; `jamflow analyze` from
+    /// dump frames).
+    pub fn summary_of(&self, facts: &RunFacts) -> Summary {
+        let nu = facts.dissipation.nu();
+        let rate = facts.rate;
         let scale = rate.signum() * rate.abs().powf(nu);
         let sigma = Estimate::from(&self.sigma);
         let gamma = Estimate::from(&self.dissipation);
-        let led = md.ledger();
         let (steady_step, steady_strain) = self.steady_from.unwrap_or((u64::MAX, f64::NAN));
         Summary {
-            n: s.n,
-            phi: md.packing_fraction(),
+            n: facts.n,
+            phi: facts.phi,
             rate,
-            dt: p.dt,
-            model: match p.dissipation {
+            dt: facts.dt,
+            model: match facts.dissipation {
                 Dissipation::None => "none",
                 Dissipation::Drag { .. } => "drag",
                 Dissipation::Lf { .. } => "lf",
             }
             .to_string(),
-            zeta: p.dissipation.zeta(),
+            zeta: facts.dissipation.zeta(),
             nu,
-            steps: s.step,
-            strain: s.strain,
+            steps: facts.steps,
+            strain: facts.strain,
             steady_from_step: (steady_step != u64::MAX).then_some(steady_step),
             steady_from_strain: steady_strain,
             steady_samples: self.sigma.count(),
@@ -515,19 +574,25 @@ impl Observer {
             delta_pow: (&self.delta_pow).into(),
             delta2: (&self.delta2).into(),
             histogram_outliers: self.hist.under + self.hist.over,
-            list_builds: md.list_builds(),
-            ledger: LedgerSummary {
-                from_step: led.from_step(),
-                work: led.work(),
-                dissipated: led.dissipated(),
-                delta_energy: led.delta_energy(),
-                residual: led.residual(),
-                relative_residual: led.residual() / led.work().abs(),
-                dissipated_formula: led.dissipated_formula(),
-                residual_formula: led.residual_formula(),
-            },
+            list_builds: facts.list_builds,
+            ledger: facts.ledger.clone(),
         }
     }
+}
+
+/// Run-level facts of a [`Summary`] that do not come from the averages (what
+/// [`Observer::summary`] reads from an [`Md`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunFacts {
+    pub n: usize,
+    pub phi: f64,
+    pub rate: f64,
+    pub dt: f64,
+    pub dissipation: Dissipation,
+    pub steps: u64,
+    pub strain: f64,
+    pub list_builds: u64,
+    pub ledger: LedgerSummary,
 }
 
 /// The energy ledger in a summary (see [`crate::dynamics::Ledger`]).

@@ -27,7 +27,7 @@ fn qs(args: &[&str]) -> std::process::Output {
 
 const OUTPUTS: [&str; 5] = [
     "steps.csv",
-    "pdelta_y.csv",
+    "p_delta_y.csv",
     "summary.json",
     "final.data",
     "checkpoint.bin",
@@ -98,12 +98,12 @@ fn resume_is_bitwise_and_summary_has_the_keys() {
         let d2 = s["delta2"]["mean"].as_f64().unwrap();
         assert!((eta1 - 0.1 * n / area * d2).abs() <= 1e-12 * eta1);
         // P(Δ_y) is normalised.
-        let h = std::fs::read_to_string(Path::new(a).join("pdelta_y.csv")).unwrap();
+        let h = std::fs::read_to_string(Path::new(a).join("p_delta_y.csv")).unwrap();
         let (mut norm, mut w) = (0.0, 0.0);
         for line in h.lines().skip(1).filter(|l| !l.starts_with('#')) {
             let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
             w = v[1] - v[0];
-            norm += v[3] * w;
+            norm += v[4] * w; // columns: lo, hi, centre, count, density
         }
         assert!(w > 0.0 && (norm - 1.0).abs() < 1e-9, "∫P = {norm}");
     }

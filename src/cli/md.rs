@@ -7,7 +7,7 @@
 //!   the strain has grown by `S` (`⌈S/(|γ̇| dt)⌉` steps), averaging after `S0`.
 //! - Writes into `DIR`, every file atomically (temporary file, fsync, rename):
 //!   `timeseries.csv` (one row every `--sample-every` steps, columns in
-//!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` (`delta_y,count,density`: the
+//!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`]: the
 //!   histogram of `Δ_y = c_y/γ̇`, see [`crate::observe`]), `summary.json`
 //!   ([`crate::observe::Summary`] plus the run configuration), `final.data` (the
 //!   last configuration), and `checkpoint.bin` every `K` steps and at the end.
@@ -204,16 +204,6 @@ fn existing_rows(path: &Path, last: u64) -> anyhow::Result<String> {
     Ok(out)
 }
 
-/// Writes the histogram CSV.
-fn histogram_csv(obs: &Observer) -> String {
-    let h = obs.histogram();
-    let mut s = String::from("delta_y,count,density\n");
-    for (x, c, p) in h.rows() {
-        let _ = writeln!(s, "{x:?},{c},{p:?}");
-    }
-    s
-}
-
 #[derive(Serialize)]
 struct SummaryFile<'a> {
     #[serde(flatten)]
@@ -235,7 +225,10 @@ fn write_outputs(
     })?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&dir.join("timeseries.csv"), series.as_bytes())?;
-    write_atomic(&dir.join("p_delta_y.csv"), histogram_csv(obs).as_bytes())?;
+    write_atomic(
+        &dir.join("p_delta_y.csv"),
+        obs.histogram().to_csv().as_bytes(),
+    )?;
     let title = format!(
         "jamflow md step {} strain = {:?}",
         md.step_count(),

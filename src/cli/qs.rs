@@ -4,7 +4,7 @@
 //!
 //! Outputs in `DIR`, each written atomically ([`write_atomic`]):
 //! - `steps.csv`: one row per step ([`crate::qs::observe::CSV_HEADER`]);
-//! - `pdelta_y.csv`: the histogram `P(Δ_y)`;
+//! - `p_delta_y.csv`: the histogram `P(Δ_y)` ([`crate::observe::Histogram::to_csv`]);
 //! - `summary.json`: run parameters and [`crate::qs::observe::QsSummary`]
 //!   (`eta_qs` keyed by ν as `"0.6667"`, `"1"`, `"1.3333"`, each `{mean, err}`;
 //!   `eta_qs_lf`, `delta_y_rms`, `unconverged_steps`, `force_evaluations`, …);
@@ -23,9 +23,7 @@
 use crate::error::Error;
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data_string};
-use crate::qs::observe::{
-    csv_row, histogram_csv, QsObserveConfig, QsObserver, QsSummary, CSV_HEADER,
-};
+use crate::qs::observe::{csv_row, QsObserveConfig, QsObserver, QsSummary, CSV_HEADER};
 use crate::qs::{step, LfPairs, Minimizer, QsParams, StepRecord, DEFAULT_GAMMA0, DEFAULT_MARGIN};
 use crate::system::System;
 use anyhow::Context;
@@ -212,8 +210,8 @@ fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
     }
     write_atomic(&dir.join("steps.csv"), csv.as_bytes())?;
     write_atomic(
-        &dir.join("pdelta_y.csv"),
-        histogram_csv(st.observer.histogram()).as_bytes(),
+        &dir.join("p_delta_y.csv"),
+        st.observer.histogram().to_csv().as_bytes(),
     )?;
     let doc = SummaryFile {
         config: a.config.display().to_string(),

@@ -298,26 +298,6 @@ pub fn csv_row(r: &StepRecord, n: usize) -> String {
     )
 }
 
-/// The `P(Δ_y)` CSV: `delta_lo,delta_hi,count,density` per bin, then the
-/// under/overflow counts as comment lines.
-pub fn histogram_csv(h: &Histogram) -> String {
-    use std::fmt::Write as _;
-    let w = h.width();
-    let mut s = String::from("delta_y_lo,delta_y_hi,count,density\n");
-    for (k, (_, count, density)) in h.rows().into_iter().enumerate() {
-        let lo = h.spec.lo + k as f64 * w;
-        let _ = writeln!(s, "{:?},{:?},{},{:?}", lo, lo + w, count, density);
-    }
-    let _ = writeln!(
-        s,
-        "# underflow {} overflow {} total {}",
-        h.under,
-        h.over,
-        h.total()
-    );
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

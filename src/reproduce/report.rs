@@ -87,12 +87,9 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f
         .find(|j| &j.kind == kind)
         .ok_or_else(|| anyhow!("no job {kind:?}"))?;
     let jd = job_dir(dir, &job);
-    let path = ["p_delta_y.csv", "pdelta_y.csv"]
-        .iter()
-        .map(|f| jd.join(f))
-        .find(|p| p.exists())
-        .ok_or_else(|| anyhow!("no P(Δ_y) file in {}", jd.display()))?;
-    let text = std::fs::read_to_string(&path)?;
+    let path = jd.join("p_delta_y.csv");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n);
@@ -106,11 +103,8 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f
             .split(',')
             .map(|x| x.trim().parse::<f64>().unwrap_or(f64::NAN))
             .collect();
-        let x = match (col("delta_y"), col("delta_y_lo"), col("delta_y_hi")) {
-            (Some(c), _, _) => f[c],
-            (None, Some(a), Some(b)) => 0.5 * (f[a] + f[b]),
-            _ => return Err(anyhow!("{}: no Δ_y column", path.display())),
-        };
+        let x =
+            f[col("delta_y").ok_or_else(|| anyhow!("{}: no delta_y column", path.display()))?];
         out.push((x, f[c_dens], f[c_count]));
     }
     Ok(out)
