@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod dynamics;
 pub mod error;
+pub mod export;
 pub mod fit;
 pub mod fuzzing;
 pub mod geometry;

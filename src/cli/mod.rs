@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod export;
 pub mod flowcurve;
 pub mod forces;
 pub mod init;
@@ -33,6 +34,8 @@ pub enum Command {
     Md(md::MdArgs),
     /// Sheared MD at several shear rates in parallel: one directory per rate and a combined CSV.
     Flowcurve(flowcurve::FlowcurveArgs),
+    /// Write a LAMMPS deck (MD or QS), the data file and a README into a directory.
+    ExportLammps(export::ExportArgs),
     /// Quasistatic shear: affine steps + CG/FIRE minimisation; per-step CSV, P(Δ_y), η_QS.
     Qs(qs::QsArgs),
     /// Reproduce the paper's figures and table (quick by default, full on demand).
@@ -48,6 +51,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::BenchForces(a) => bench::run(a),
         Command::Md(a) => md::run(a),
         Command::Flowcurve(a) => flowcurve::run(a),
+        Command::ExportLammps(a) => export::run(a),
         Command::Qs(a) => qs::run(a),
         Command::Reproduce(a) => reproduce::run(a),
     }

@@ -1,0 +1,416 @@
+//! LAMMPS input decks for jamflow's model: the single source of the decks that the
+//! differential tests run (`reference/md/regen_md.py`, `tests/live_md.rs`) and that
+//! `jamflow export-lammps` hands to users.
+//!
+//! # Mapping (DESIGN §4; LAMMPS 29 Sep 2021, read in its sources: `fix_deform.cpp`,
+//! `fix_addforce.cpp`, `pair_granular.cpp`, `domain.cpp`, `pair_table.cpp`)
+//!
+//! Common to every deck: `units lj`, `dimension 2`, `boundary p p p`,
+//! `atom_style sphere`, the triclinic box read from the data file jamflow writes
+//! (folded tilt `|xy| ≤ L/2`, so MD decks never need `box tilt large`; masses 1
+//! through the density column), `fix enforce2d` as the last
+//! force fix, neighbour skin 0.3 (`neighbor 0.3 bin`, jamflow's default skin)
+//! with `neigh_modify every 1 delay 0 check yes`: a rebuild is considered every
+//! step and happens as soon as an atom moved more than half the skin (LAMMPS
+//! subtracts the box-corner displacement of the deforming box), so no pair is
+//! ever missed and the forces do not depend on the list.
+//!
+//! MD ([`md_deck`]):
+//! - Conservative force, exact: `pair_style granular`,
+//!   `pair_coeff I J hooke k_n η_n tangential linear_nohistory 0 0 damping velocity`
+//!   with `k_n = 2ε/σ_IJ²` for every type pair (the 1–2 pair set explicitly):
+//!   `F_n = k_n(σ_IJ − r) = (2/σ)(1 − r/σ)`, no tabulation. Granular reports no
+//!   energy (`pe = 0`); the virial (`compute pressure NULL virial`) is exact.
+//! - Shear: `fix deform 1 xy erate γ̇ remap v flip yes units box` (tilt
+//!   `t₀ + γ̇L·t` at the end of every step; a flip when `|xy| > L/2`, applied on the
+//!   next step before the neighbour rebuild; atoms crossing `y = L` get
+//!   `v_x −= γ̇L` when wrapped), `fix nve` (velocity Verlet). LAMMPS behaviour:
+//!   the flip itself (`FixDeform::pre_exchange` → `Domain::remap`) also wraps
+//!   atoms that left the box since the last rebuild, *without* the velocity shift
+//!   (only `Domain::pbc` applies it): such an atom gets a spurious `±γ̇L` in `c_x`
+//!   (`golden/md/flip_remap_bug`, reference/md/README.md). No deck-level fix
+//!   exists; the README of every MD bundle states it.
+//! - Drag `F = −ζ c |c|^(ν−1)`, `c = v − γ̇ (y − y_lo) x̂`: `fix addforce v_fx v_fy 0`
+//!   with atom-style variables, evaluated in `post_force`, i.e. with `x(t+dt)` and
+//!   `v(t+dt/2)` (the engine's order). ν = 1 without `pow`:
+//!   `fx = −ζ c_x`; otherwise `p = (c² + [c² = 0])^((ν−1)/2)·[c² > 0]` (zero drag
+//!   at `c = 0` without `0^negative`; this LAMMPS has no `ternary()`) and
+//!   `fx = c_x·(−ζ p)`, in the same operation order as [`crate::dynamics`] (so
+//!   both codes round alike given equal inputs).
+//! - LF: the same granular pair with `η_n = ζ` and `damping velocity`:
+//!   `F_damp = −ζ (v_ij·n̂) n̂`, ghost velocities carrying the `γ̇L` shift
+//!   (`comm_modify vel yes` with `remap v`); the damping enters the virial. No drag.
+//! - Plain NVE: `η_n = 0`, no drag, no deform when `γ̇ = 0`.
+//! - Output: thermo every `thermo_every` steps with the virial pressure
+//!   `c_pv[1] c_pv[2] c_pv[4]` (pxx pyy pxy), the total pressure `c_pt[4]` with the
+//!   peculiar kinetic part (`compute temp/deform`), and `f_avg[k]`, their means over
+//!   the preceding `thermo_every` steps (`fix ave/time 1 K K`), `%.17g`;
+//!   `dump custom K ${out}.dump id type x y vx vy` with
+//!   `dump_modify sort id format float %.17g`. LAMMPS's `x y` are wrapped only at
+//!   neighbour rebuilds (between rebuilds an atom may sit slightly outside the box
+//!   with its velocity still unshifted): compare through the minimum image and with
+//!   peculiar velocities `v − γ̇ y x̂`, which are continuous.
+//!
+//! QS ([`qs_deck`], the protocol of `reference/qs/in.qs.lmp`): `pair_style table
+//! linear N` on the r²-spaced table of [`table`] (energies and forces approximate,
+//! bound in [`table`]), per step `change_box all xy delta (γ0·L) remap units box`,
+//! `run 0 post no`, `minimize` with `min_style cg` and `min_modify line … dmax 0.1`,
+//! printing `QSPRE s E` and `QSPOST s E fnorm` and dumping `id xu yu` before and
+//! after each minimisation. Unlike the hand-written deck the strain step is a
+//! 17-digit literal (not `${dxy}`, which LAMMPS prints with `%.15g`), and the tilt
+//! is flipped (`change_box all xy delta ∓L units box`, without `remap`: a change
+//! of lattice basis, atoms only re-imaged) right after a step took `|xy|` above
+//! `L/2` (`box tilt large` lets that intermediate box exist; without it
+//! `change_box` stops with "Triclinic box skew is too large", as the hand-written
+//! deck does once the accumulated strain reaches ½). With the same strain-step
+//! literal the two decks give bit-identical output.
+//!
+//! Every deck is a plain string; [`write_bundle`] writes it with the data file, the
+//! table (QS) and a README into a directory, each file atomically.
+
+mod md;
+mod qs;
+mod readme;
+pub mod table;
+
+pub use md::md_deck;
+pub use qs::qs_deck;
+pub use readme::readme_text;
+
+use crate::dynamics::MdParams;
+use crate::error::{Error, Result};
+use crate::io::atomic::write_atomic;
+use crate::io::data::write_data_string;
+use crate::system::System;
+use std::path::{Path, PathBuf};
+use table::TableSpec;
+
+/// File name of the deck in a bundle.
+pub const DECK_FILE: &str = "in.jamflow";
+/// File name of the configuration in a bundle.
+pub const DATA_FILE: &str = "config.data";
+/// File name of the README in a bundle.
+pub const README_FILE: &str = "README.md";
+/// File name of the pair table in a QS bundle.
+pub const TABLE_FILE: &str = "harmonic.table";
+
+/// An MD deck: the engine's parameters plus the run length and output cadence.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MdExport {
+    /// Time step, shear rate, dissipation, skin (the guard is jamflow-only).
+    pub params: MdParams,
+    /// Steps to run (≥ 1).
+    pub steps: u64,
+    /// Dump every this many steps (≥ 1; step 0 is dumped too).
+    pub dump_every: u64,
+    /// Thermo output (and the averaging window of `f_avg`) every this many steps.
+    pub thermo_every: u64,
+}
+
+impl MdExport {
+    /// Validates the parameters ([`MdParams::validate`]) and the cadences.
+    pub fn validate(&self) -> Result<()> {
+        self.params.validate()?;
+        if self.steps == 0 {
+            return Err(Error::param("steps", 0, "the run needs at least one step"));
+        }
+        if self.dump_every == 0 {
+            return Err(Error::param("dump_every", 0, "must be ≥ 1"));
+        }
+        if self.thermo_every == 0 {
+            return Err(Error::param("thermo_every", 0, "must be ≥ 1"));
+        }
+        Ok(())
+    }
+}
+
+/// LAMMPS's line search for `minimize` (`min_modify line`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum LineSearch {
+    /// LAMMPS's default; stalls near zero energy ("linesearch alpha is zero").
+    Quadratic,
+    /// Converges near zero energy (DESIGN §4).
+    Forcezero,
+}
+
+impl LineSearch {
+    /// The `min_modify line` keyword.
+    pub fn keyword(&self) -> &'static str {
+        match self {
+            LineSearch::Quadratic => "quadratic",
+            LineSearch::Forcezero => "forcezero",
+        }
+    }
+}
+
+/// A QS deck.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct QsExport {
+    /// Strain step γ0 (non-zero, |γ0| < ½).
+    pub gamma0: f64,
+    /// Number of QS steps (≥ 1).
+    pub steps: u64,
+    /// Line search.
+    pub line: LineSearch,
+    /// `minimize etol ftol maxiter maxeval` (jamflow's CG defaults: 0, 1e−12,
+    /// 100000, 1000000; ftol on the 2-norm of the force vector).
+    pub etol: f64,
+    pub ftol: f64,
+    pub maxiter: u64,
+    pub maxeval: u64,
+    /// `min_modify dmax` (LAMMPS default 0.1).
+    pub dmax: f64,
+    /// Pair table resolution.
+    pub table: TableSpec,
+}
+
+impl Default for QsExport {
+    fn default() -> Self {
+        Self {
+            gamma0: crate::qs::DEFAULT_GAMMA0,
+            steps: 1,
+            line: LineSearch::Forcezero,
+            etol: 0.0,
+            ftol: 1e-12,
+            maxiter: 100_000,
+            maxeval: 1_000_000,
+            dmax: 0.1,
+            table: TableSpec::default(),
+        }
+    }
+}
+
+impl QsExport {
+    /// Validates every parameter.
+    pub fn validate(&self) -> Result<()> {
+        crate::error::finite("gamma0", self.gamma0)?;
+        if self.gamma0 == 0.0 || self.gamma0.abs() >= 0.5 {
+            return Err(Error::param(
+                "gamma0",
+                self.gamma0,
+                "the strain step must be non-zero and smaller than ½ in magnitude",
+            ));
+        }
+        if self.steps == 0 {
+            return Err(Error::param(
+                "steps",
+                0,
+                "the run needs at least one QS step",
+            ));
+        }
+        for (name, x) in [("etol", self.etol), ("ftol", self.ftol)] {
+            crate::error::finite(name, x)?;
+            if x < 0.0 {
+                return Err(Error::param(name, x, "must be ≥ 0"));
+            }
+        }
+        if self.etol == 0.0 && self.ftol == 0.0 {
+            return Err(Error::param(
+                "ftol",
+                0.0,
+                "with etol = 0 too, minimize would never converge",
+            ));
+        }
+        if self.maxiter == 0 || self.maxeval == 0 {
+            return Err(Error::param(
+                "maxiter/maxeval",
+                format!("{}/{}", self.maxiter, self.maxeval),
+                "must be ≥ 1",
+            ));
+        }
+        if !(self.dmax > 0.0 && self.dmax.is_finite()) {
+            return Err(Error::param(
+                "dmax",
+                self.dmax,
+                "must be positive and finite",
+            ));
+        }
+        self.table.validate()
+    }
+}
+
+/// What to export.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Export {
+    Md(MdExport),
+    Qs(QsExport),
+}
+
+/// Radius of each atom type `1..=T` (`T` the largest type). Every type must have
+/// particles, all of one radius (the pair coefficients are per type pair).
+pub fn type_radii(sys: &System) -> Result<Vec<f64>> {
+    let ntypes = sys.kind.iter().copied().max().unwrap_or(0) as usize;
+    let mut radius: Vec<Option<f64>> = vec![None; ntypes];
+    for (i, (&t, &r)) in sys.kind.iter().zip(&sys.radius).enumerate() {
+        if t == 0 {
+            return Err(Error::param(
+                "atom type",
+                0,
+                format!("of particle id {}: LAMMPS types start at 1", i + 1),
+            ));
+        }
+        let slot = &mut radius[t as usize - 1];
+        match *slot {
+            None => *slot = Some(r),
+            Some(r0) if r0 == r => {}
+            Some(r0) => {
+                return Err(Error::param(
+                    "atom type",
+                    t,
+                    format!(
+                        "has radii {r0} and {r} (particle id {}): the per-type-pair coefficients need one radius per type",
+                        i + 1
+                    ),
+                ))
+            }
+        }
+    }
+    radius
+        .into_iter()
+        .enumerate()
+        .map(|(k, r)| {
+            r.ok_or_else(|| {
+                Error::param(
+                    "atom type",
+                    k + 1,
+                    format!("has no particles (types run 1..={ntypes}); its pair coefficients would be undefined"),
+                )
+            })
+        })
+        .collect()
+}
+
+/// `(I, J, σ_IJ = r_I + r_J)` for every type pair `I ≤ J`.
+pub fn type_pairs(sys: &System) -> Result<Vec<(u32, u32, f64)>> {
+    let r = type_radii(sys)?;
+    let mut out = Vec::new();
+    for i in 0..r.len() {
+        for j in i..r.len() {
+            out.push((i as u32 + 1, j as u32 + 1, r[i] + r[j]));
+        }
+    }
+    Ok(out)
+}
+
+/// The files of a bundle: deck, data, README and (QS) table, as `(name, text)`.
+pub fn bundle_files(
+    sys: &System,
+    source: &str,
+    export: &Export,
+) -> Result<Vec<(&'static str, String)>> {
+    let title = format!(
+        "LAMMPS data file (jamflow {} export-lammps of {source})",
+        env!("CARGO_PKG_VERSION")
+    );
+    let mut files = Vec::new();
+    match export {
+        Export::Md(e) => files.push((DECK_FILE, md_deck(sys, e, source)?)),
+        Export::Qs(e) => {
+            files.push((DECK_FILE, qs_deck(sys, e, source)?));
+            let pairs = type_pairs(sys)?;
+            files.push((
+                TABLE_FILE,
+                table::table_text(
+                    &pairs,
+                    &e.table,
+                    &format!("jamflow export-lammps of {source}"),
+                )?,
+            ));
+        }
+    }
+    files.push((DATA_FILE, write_data_string(sys, &title)));
+    files.push((README_FILE, readme_text(sys, export, source)?));
+    Ok(files)
+}
+
+/// Writes the bundle into `dir` (created if missing), every file atomically;
+/// returns the paths written. Nothing is written unless every file could be built.
+pub fn write_bundle(
+    dir: &Path,
+    sys: &System,
+    source: &str,
+    export: &Export,
+) -> Result<Vec<PathBuf>> {
+    let files = bundle_files(sys, source, export)?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut written = Vec::new();
+    for (name, text) in files {
+        let p = dir.join(name);
+        write_atomic(&p, text.as_bytes())?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// A float for a deck: shortest round-trip form (what LAMMPS parses back exactly).
+pub(crate) fn num(x: f64) -> String {
+    crate::io::exact(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::Dissipation;
+
+    #[test]
+    fn type_radii_need_one_radius_per_type() {
+        let mut s = System::bidisperse(8, 0.8, 1).unwrap();
+        assert_eq!(type_radii(&s).unwrap(), vec![0.5, 0.7]);
+        assert_eq!(
+            type_pairs(&s).unwrap(),
+            vec![(1, 1, 1.0), (1, 2, 1.2), (2, 2, 1.4)]
+        );
+        s.radius[0] = 0.55;
+        assert!(type_radii(&s).unwrap_err().to_string().contains("radii"));
+        let mut s = System::bidisperse(8, 0.8, 1).unwrap();
+        for k in s.kind.iter_mut() {
+            if *k == 2 {
+                *k = 3;
+            }
+        }
+        assert!(type_radii(&s)
+            .unwrap_err()
+            .to_string()
+            .contains("no particles"));
+    }
+
+    #[test]
+    fn validation_catches_bad_exports() {
+        let p = MdParams::new(0.05, 1e-3, Dissipation::Drag { zeta: 0.1, nu: 1.0 });
+        let ok = MdExport {
+            params: p,
+            steps: 10,
+            dump_every: 5,
+            thermo_every: 5,
+        };
+        ok.validate().unwrap();
+        assert!(MdExport { steps: 0, ..ok }.validate().is_err());
+        assert!(MdExport {
+            dump_every: 0,
+            ..ok
+        }
+        .validate()
+        .is_err());
+        let mut bad = ok;
+        bad.params.dt = -1.0;
+        assert!(bad.validate().is_err());
+        let q = QsExport::default();
+        q.validate().unwrap();
+        assert!(QsExport { gamma0: 0.0, ..q }.validate().is_err());
+        assert!(QsExport {
+            gamma0: f64::NAN,
+            ..q
+        }
+        .validate()
+        .is_err());
+        assert!(QsExport { steps: 0, ..q }.validate().is_err());
+        assert!(QsExport { ftol: -1.0, ..q }.validate().is_err());
+        assert!(QsExport {
+            etol: 0.0,
+            ftol: 0.0,
+            ..q
+        }
+        .validate()
+        .is_err());
+    }
+}

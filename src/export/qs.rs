@@ -1,0 +1,232 @@
+//! The QS deck (mapping in [`super`]): the protocol of `reference/qs/in.qs.lmp`
+//! (same commands, outputs and defaults of the table) with the strain step as an
+//! exact literal and a tilt flip that keeps `|xy| ≤ L/2`.
+
+use super::{num, table, type_pairs, QsExport};
+use crate::error::{Error, Result};
+use crate::potential::for_each_image_pair;
+use crate::system::System;
+use std::fmt::Write as _;
+
+/// The QS deck for `sys`. Deck variables (overridable with `-var`): `data`
+/// (default `config.data`), `table` (default `harmonic.table`), `out` (default
+/// `qs`: dumps `${out}.pre.S` and `${out}.post.S`, `id xu yu` sorted by id).
+///
+/// Errors when a pair of `sys` is closer than the table's inner end `r_lo`
+/// (LAMMPS would stop with "Pair distance < table inner cutoff").
+pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
+    e.validate()?;
+    let pairs = type_pairs(sys)?;
+    let mut closest = f64::INFINITY;
+    for_each_image_pair(sys, 0.0, |i, j, d| {
+        let sigma = sys.radius[i] + sys.radius[j];
+        closest = closest.min(d.norm() / sigma);
+    });
+    if closest <= e.table.rlo_frac {
+        return Err(Error::param(
+            "table rlo_frac",
+            e.table.rlo_frac,
+            format!(
+                "a pair of the configuration is at r = {closest:.4}σ, inside the table's inner end (LAMMPS stops there); lower rlo_frac"
+            ),
+        ));
+    }
+    let l = sys.cell.side();
+    let dxy = e.gamma0 * l;
+    let n = e.table.n;
+    let mut s = String::new();
+    let w = &mut s;
+    let _ = writeln!(
+        w,
+        "# jamflow {} export-lammps: quasistatic shear of harmonic soft disks",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(w, "# configuration: {}", source.replace(['\n', '\r'], " "));
+    let _ = writeln!(
+        w,
+        "# N = {}, L = {}, strain = {} (tilt {}), phi = {}",
+        sys.len(),
+        num(l),
+        num(sys.cell.strain()),
+        num(sys.cell.tilt()),
+        num(sys.packing_fraction())
+    );
+    let _ = writeln!(
+        w,
+        "# {} steps of gamma0 = {} (tilt += {}), min_style cg, line {}",
+        e.steps,
+        num(e.gamma0),
+        num(dxy),
+        e.line.keyword()
+    );
+    let _ = writeln!(w, "#");
+    let _ = writeln!(
+        w,
+        "# Each step: change_box ... remap (affine: x += gamma0 (y - ylo)), run 0, minimize."
+    );
+    let _ = writeln!(
+        w,
+        "# When the step took |xy| above L/2 the tilt is flipped at once (change_box xy delta -+L"
+    );
+    let _ = writeln!(
+        w,
+        "#   without remap: the same lattice, atoms only re-imaged; box tilt large lets the"
+    );
+    let _ = writeln!(
+        w,
+        "#   intermediate box exist, with a warning). After a flip the unwrapped xu of an atom"
+    );
+    let _ = writeln!(
+        w,
+        "#   with a non-zero y image jumps by a lattice vector (change_box keeps image flags):"
+    );
+    let _ = writeln!(w, "#   compare pre and post dumps of the same step only.");
+    let _ = writeln!(
+        w,
+        "# Pair: pair_style table linear {n}, nodes equally spaced in r^2 from {} sigma to",
+        num(e.table.rlo_frac)
+    );
+    let _ = writeln!(
+        w,
+        "#   sigma (exact values at the nodes, used unsplined: match = 1). Between nodes E and"
+    );
+    let _ = writeln!(
+        w,
+        "#   F/r are linear in r^2: per pair 0 <= E_table - E <= {:.2e}, |dF| <= {:.2e}",
+        max_bound(&pairs, |sg| e.table.energy_bound(sg)),
+        max_bound(&pairs, |sg| e.table.force_bound(sg))
+    );
+    let _ = writeln!(w, "#   (see README.md).");
+    let _ = writeln!(
+        w,
+        "# Output: QSPRE s E (after the affine step), QSPOST s E fnorm (after minimize), E total"
+    );
+    let _ = writeln!(
+        w,
+        "#   (not per atom), %.17g; dumps ${{out}}.pre.s and ${{out}}.post.s: id xu yu."
+    );
+    let _ = writeln!(
+        w,
+        "# Run: lmp -in in.jamflow   (or mpirun -np 4 lmp -in in.jamflow)"
+    );
+    let _ = writeln!(w);
+    let _ = writeln!(w, "variable        data index config.data");
+    let _ = writeln!(w, "variable        table index harmonic.table");
+    let _ = writeln!(w, "variable        out index qs");
+    let _ = writeln!(w, "units           lj");
+    let _ = writeln!(w, "dimension       2");
+    let _ = writeln!(w, "boundary        p p p");
+    let _ = writeln!(w, "atom_style      sphere");
+    let _ = writeln!(w, "atom_modify     map array");
+    // Needed: between the affine step and the flip the tilt exceeds L/2 for one
+    // command (LAMMPS then warns "Triclinic box skew is large" instead of stopping).
+    let _ = writeln!(w, "box             tilt large");
+    let _ = writeln!(w, "read_data       ${{data}}");
+    let _ = writeln!(w);
+    let _ = writeln!(w, "pair_style      table linear {n}");
+    for &(i, j, sigma) in &pairs {
+        let _ = writeln!(
+            w,
+            "pair_coeff      {i} {j} ${{table}} {} {}",
+            table::section_name(i, j),
+            num(sigma)
+        );
+    }
+    let _ = writeln!(w, "neighbor        0.3 bin");
+    let _ = writeln!(w, "neigh_modify    every 1 delay 0 check yes");
+    let _ = writeln!(w, "fix             e2d all enforce2d");
+    let _ = writeln!(w);
+    let _ = writeln!(w, "min_style       cg");
+    let _ = writeln!(
+        w,
+        "min_modify      line {} dmax {}",
+        e.line.keyword(),
+        num(e.dmax)
+    );
+    let _ = writeln!(w, "thermo_style    custom step pe fnorm");
+    let _ = writeln!(w, "thermo          1000000");
+    let _ = writeln!(
+        w,
+        "# Total (unnormalised) energy: the compute is extensive, the variable does not normalise."
+    );
+    let _ = writeln!(w, "variable        etot equal c_thermo_pe");
+    let _ = writeln!(w);
+    let _ = writeln!(w, "variable        s loop {}", e.steps);
+    let _ = writeln!(w, "label           qsloop");
+    let d = num(dxy);
+    let _ = writeln!(w, "  change_box    all xy delta {d} remap units box");
+    if dxy > 0.0 {
+        let _ = writeln!(
+            w,
+            "  if \"$(xy) > $(0.5*lx)\" then \"change_box all xy delta $(-lx) units box\""
+        );
+    } else {
+        let _ = writeln!(
+            w,
+            "  if \"$(xy) < $(-0.5*lx)\" then \"change_box all xy delta $(lx) units box\""
+        );
+    }
+    let _ = writeln!(w, "  run           0 post no");
+    let _ = writeln!(w, "  print         \"QSPRE ${{s}} $(v_etot:%.17g)\"");
+    let _ = writeln!(
+        w,
+        "  write_dump    all custom ${{out}}.pre.${{s}} id xu yu modify sort id format float %.17g"
+    );
+    let _ = writeln!(
+        w,
+        "  minimize      {} {} {} {}",
+        num(e.etol),
+        num(e.ftol),
+        e.maxiter,
+        e.maxeval
+    );
+    let _ = writeln!(
+        w,
+        "  print         \"QSPOST ${{s}} $(v_etot:%.17g) $(fnorm:%.17g)\""
+    );
+    let _ = writeln!(w, "  write_dump    all custom ${{out}}.post.${{s}} id xu yu modify sort id format float %.17g");
+    let _ = writeln!(w, "next            s");
+    let _ = writeln!(w, "jump            SELF qsloop");
+    Ok(s)
+}
+
+/// Largest of a per-σ bound over the type pairs.
+pub(super) fn max_bound(pairs: &[(u32, u32, f64)], f: impl Fn(f64) -> f64) -> f64 {
+    pairs.iter().map(|p| f(p.2)).fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn qs_deck_follows_the_hand_written_protocol() {
+        let mut s = System::bidisperse(16, 0.6, 3).unwrap();
+        crate::quench::quench(&mut s, &crate::minimize::Fire::default()).unwrap();
+        let e = QsExport {
+            steps: 3,
+            ..QsExport::default()
+        };
+        let d = qs_deck(&s, &e, "t").unwrap();
+        let dxy = num(5e-5 * s.cell.side());
+        for needle in [
+            "pair_style      table linear 131072".to_string(),
+            "pair_coeff      1 2 ${table} SIG12 1.2".to_string(),
+            format!("change_box    all xy delta {dxy} remap units box"),
+            "min_modify      line forcezero dmax 0.1".to_string(),
+            "minimize      0.0 1e-12 100000 1000000".to_string(),
+            "variable        s loop 3".to_string(),
+        ] {
+            assert!(d.contains(&needle), "missing `{needle}` in\n{d}");
+        }
+    }
+
+    #[test]
+    fn refuses_pairs_inside_the_table() {
+        let mut s = System::bidisperse(16, 0.9, 3).unwrap(); // random, unquenched: deep overlaps
+        s.pos[1] = s.pos[0] + crate::Vec2::new(0.3, 0.0);
+        let e = QsExport::default();
+        let msg = qs_deck(&s, &e, "t").unwrap_err().to_string();
+        assert!(msg.contains("inner end"), "{msg}");
+    }
+}
