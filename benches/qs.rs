@@ -19,7 +19,7 @@ fn qs_step(c: &mut Criterion) {
     }
     let mut g = c.benchmark_group("qs_step_n1024_phi0.836");
     g.sample_size(20);
-    for (name, m) in [("cg", Minimizer::cg())] {
+    for (name, m) in [("cg", Minimizer::cg()), ("fire", Minimizer::fire())] {
         let params = QsParams {
             minimizer: m,
             ..QsParams::default()

@@ -14,6 +14,7 @@
 //!   count consistent with it;
 //! - jamflow's Verlet-list sum (or its brute-force fallback in tiny boxes) and the
 //!   `jamflow forces --json` CLI equal to the brute force over all images.
+//!
 //! Per-case worst deviations are printed (`cargo test --test golden_static --
 //! --nocapture`).
 

@@ -403,11 +403,15 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let mut p = QsParams::default();
-        p.gamma0 = 0.0;
+        let p = QsParams {
+            gamma0: 0.0,
+            ..QsParams::default()
+        };
         assert!(p.validate().is_err());
-        let mut p = QsParams::default();
-        p.lf_pairs = LfPairs::Gap(-0.1);
+        let p = QsParams {
+            lf_pairs: LfPairs::Gap(-0.1),
+            ..QsParams::default()
+        };
         assert!(p.validate().is_err());
     }
 }

@@ -76,6 +76,7 @@ pub fn deviation(f: &Frame, sys: &System, rate: f64, image_box: &ShearBox) -> De
         },
         ..Deviation::default()
     };
+    #[allow(clippy::needless_range_loop)] // parallel per-row arrays of one frame
     for k in 0..n {
         let i = f.id[k] as usize - 1;
         let (rl, vl) = (f.pos[k] - f.origin, vel[k]);

@@ -374,6 +374,7 @@ fn max_pair_force(ev: &Evaluation, sys: &System) -> f64 {
 
 /// Compares two jamflow evaluations (brute force vs a list or the CLI): summation
 /// round-off only.
+#[allow(clippy::too_many_arguments)] // a test report: every input is named at the call site
 pub fn compare_evaluations(
     what: &str,
     sys: &System,
@@ -446,6 +447,7 @@ pub fn compare_evaluations(
 /// `perturb` adds a vector to jamflow's force on the first particle and
 /// `energy_perturb` to its energy before comparing (used by the self-test that
 /// shows a 1e−8 error is caught).
+#[allow(clippy::too_many_arguments)] // a test report: every input is named at the call site
 pub fn compare_case(
     name: &str,
     sys: &System,
@@ -554,6 +556,7 @@ pub fn compare_case(
         .iter()
         .map(|f| f.norm())
         .fold(max_pair_force(&ev, sys), f64::max);
+    #[allow(clippy::needless_range_loop)] // four parallel arrays indexed by particle
     for i in 0..n {
         let dev = (ev.forces[i] - g.force[i]).norm();
         let tol = REL * f_scale + floor_f[i];
