@@ -13,6 +13,8 @@ if ! command -v lmp >/dev/null 2>&1; then
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq lammps >/dev/null
 fi
 command -v lmp >/dev/null 2>&1 || { echo "setup: FAILED: lmp not found after apt-get install lammps" >&2; exit 1; }
+# Open MPI comes with Debian's lammps package (mpi-default-bin); the MPI test needs it.
+command -v mpirun >/dev/null 2>&1 || { echo "setup: FAILED: mpirun not found (Debian: apt-get install mpi-default-bin)" >&2; exit 1; }
 
 if [ ! -x "$repo/.venv/bin/python" ]; then
   echo "setup: creating $repo/.venv" >&2

@@ -6,6 +6,7 @@
 //! [`neighbors`] (cell and Verlet lists), [`minimize`] (FIRE 2.0, CG),
 //! [`quench`], [`io`] (LAMMPS data/dump, extended XYZ, atomic writes).
 
+pub mod analyze;
 pub mod checkpoint;
 pub mod cli;
 pub mod dynamics;

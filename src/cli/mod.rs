@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod analyze;
 pub mod bench;
 pub mod export;
 pub mod flowcurve;
@@ -38,6 +39,8 @@ pub enum Command {
     ExportLammps(export::ExportArgs),
     /// Quasistatic shear: affine steps + CG/FIRE minimisation; per-step CSV, P(Δ_y), η_QS.
     Qs(qs::QsArgs),
+    /// Observables of LAMMPS text dumps (MD or QS) through jamflow's own observer code.
+    Analyze(analyze::AnalyzeArgs),
     /// Reproduce the paper's figures and table (quick by default, full on demand).
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -53,6 +56,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Flowcurve(a) => flowcurve::run(a),
         Command::ExportLammps(a) => export::run(a),
         Command::Qs(a) => qs::run(a),
+        Command::Analyze(a) => analyze::run(a),
         Command::Reproduce(a) => reproduce::run(a),
     }
 }

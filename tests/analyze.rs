@@ -1,0 +1,723 @@
+//! `jamflow analyze` against jamflow's own observers on the same frames.
+//!
+//! - MD: an in-process `Md` run (the same code and parameters as `jamflow md`)
+//!   dumped every 10 steps with `write_frame`; analysed, the histogram and the
+//!   file `p_delta_y.csv` are byte-identical to the `jamflow md` binary's, and
+//!   `⟨Δ_y²⟩`, `⟨|Δ|^(1+ν)⟩`, `⟨|Δ|²⟩` agree to rounding (the sums run in id order
+//!   instead of the engine's slot order). The elastic stress, energy, Z and kinetic
+//!   terms agree to rounding with the engine's own `Sample` of the dumped steps
+//!   (forces in the box of the previous step). The shear rate is inferred through
+//!   tilt flips.
+//! - QS: `jamflow::qs::step` frames analysed agree with the `QsObserver` of the run
+//!   (Δ through the minimum image: relative 10⁻⁹, from positions rounded once and
+//!   divided by γ0), through a tilt flip.
+//! - Wrapped, wrapped with image flags and shuffled rows, and unwrapped `xu yu`
+//!   input agree; a trajectory split into two files (the second repeating the
+//!   boundary frame, as a restarted LAMMPS run writes) equals the single file.
+//! - A truncated dump, a malformed field and out-of-order files give errors naming
+//!   file, line and frame, a non-zero exit, and no outputs.
+
+use jamflow::analyze::{analyze, Mode, Options, Particles};
+use jamflow::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
+use jamflow::io::data::{read_data, write_data};
+use jamflow::io::dump::write_frame;
+use jamflow::minimize::Fire;
+use jamflow::observe::{BlockAverage, ObserveConfig, Observer};
+use jamflow::qs::observe::{QsObserveConfig, QsObserver};
+use jamflow::qs::{step, QsParams};
+use jamflow::quench::quench;
+use jamflow::system::System;
+use jamflow::Vec2;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const RATE: f64 = 1e-2;
+const ZETA: f64 = 0.5;
+const EVERY: u64 = 10;
+const STRAIN: f64 = 0.6;
+
+fn jamflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(args)
+        .output()
+        .expect("run jamflow")
+}
+
+fn ok(o: &std::process::Output) {
+    assert!(
+        o.status.success(),
+        "jamflow failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn quenched(n: usize, phi: f64, seed: u64) -> System {
+    let mut s = System::bidisperse(n, phi, seed).unwrap();
+    quench(&mut s, &Fire::default()).unwrap();
+    s
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        (a - b).abs() / a.abs().max(b.abs())
+    }
+}
+
+fn close(what: &str, a: f64, b: f64, tol: f64) {
+    assert!(rel(a, b) <= tol, "{what}: {a} vs {b} (rel {:e})", rel(a, b));
+}
+
+fn est(v: &Value, key: &str) -> (f64, f64) {
+    let e = &v[key];
+    (
+        e["mean"].as_f64().unwrap(),
+        e["err"].as_f64().unwrap_or(f64::NAN),
+    )
+}
+
+/// How a test writes a frame.
+#[derive(Clone, Copy, Debug)]
+struct Style {
+    /// `xu yu` shifted by random lattice vectors.
+    unwrapped: bool,
+    /// Extra `ix iy` columns (wrapped input).
+    image_flags: bool,
+    /// Rows in random order.
+    shuffle: bool,
+    /// Velocities and a `type` column.
+    velocities: bool,
+    /// A `radius` column.
+    radius: bool,
+}
+
+/// One frame with LAMMPS's triclinic bounding box, in a chosen style.
+fn custom_frame(out: &mut String, sys: &System, timestep: u64, st: Style, rng: &mut ChaCha8Rng) {
+    let l = sys.cell.side();
+    let t = sys.cell.tilt();
+    let (a, b) = sys.cell.lattice();
+    let n = sys.len();
+    let _ = writeln!(
+        out,
+        "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS xy xz yz pp pp pp"
+    );
+    let _ = writeln!(out, "{:?} {:?} {:?}", t.min(0.0), l + t.max(0.0), t);
+    let _ = writeln!(out, "0.0 {l:?} 0.0\n-0.5 0.5 0.0");
+    let mut cols = vec!["id"];
+    if st.velocities {
+        cols.push("type");
+    }
+    cols.extend(if st.unwrapped {
+        ["xu", "yu"]
+    } else {
+        ["x", "y"]
+    });
+    if st.image_flags {
+        cols.extend(["ix", "iy"]);
+    }
+    if st.velocities {
+        cols.extend(["vx", "vy"]);
+    }
+    if st.radius {
+        cols.push("radius");
+    }
+    let _ = writeln!(out, "ITEM: ATOMS {}", cols.join(" "));
+    let mut order: Vec<usize> = (0..n).collect();
+    if st.shuffle {
+        for k in (1..n).rev() {
+            order.swap(k, rng.random_range(0..=k));
+        }
+    }
+    for i in order {
+        let mut p = sys.pos[i];
+        let (ix, iy): (i32, i32) = (rng.random_range(-2..=2), rng.random_range(-2..=2));
+        if st.unwrapped {
+            p += a * ix as f64 + b * iy as f64;
+        }
+        let mut row = format!("{}", i + 1);
+        if st.velocities {
+            let _ = write!(row, " {}", sys.kind[i]);
+        }
+        let _ = write!(row, " {:?} {:?}", p.x, p.y);
+        if st.image_flags {
+            let _ = write!(row, " {ix} {iy}");
+        }
+        if st.velocities {
+            let _ = write!(row, " {:?} {:?}", sys.vel[i].x, sys.vel[i].y);
+        }
+        if st.radius {
+            let _ = write!(row, " {:?}", sys.radius[i]);
+        }
+        let _ = writeln!(out, "{row}");
+    }
+}
+
+/// Per-frame references from jamflow's own code, block-averaged like the observer.
+#[derive(Default)]
+struct FrameRefs {
+    sigma_el: BlockAverage,
+    sigma_kin: BlockAverage,
+    e_pot: BlockAverage,
+    k_pec: BlockAverage,
+    z: BlockAverage,
+}
+
+struct MdRun {
+    _tmp: tempfile::TempDir,
+    dir: PathBuf,
+    data: PathBuf,
+    frames: Vec<System>,
+    steps: Vec<u64>,
+    observer: Observer,
+    md: Md,
+    refs: FrameRefs,
+}
+
+/// The in-process twin of `jamflow md DATA --rate RATE --zeta ZETA --nu 1
+/// --strain STRAIN --sample-every EVERY`, keeping the frames at multiples of EVERY.
+fn md_run() -> MdRun {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().to_path_buf();
+    let data = dir.join("start.data");
+    write_data(&data, &quenched(64, 0.8, 11), "analyze test").unwrap();
+    let (mut sys, _) = read_data(&data).unwrap();
+    set_streaming_velocities(&mut sys, RATE, None);
+    let params = MdParams::new(
+        0.05,
+        RATE,
+        Dissipation::Drag {
+            zeta: ZETA,
+            nu: 1.0,
+        },
+    );
+    let mut md = Md::new(sys, params).unwrap();
+    let mut observer = Observer::new(
+        ObserveConfig {
+            transient_strain: 0.0,
+            every: EVERY,
+            ..Default::default()
+        },
+        md.strain(),
+    )
+    .unwrap();
+    let total = (STRAIN / (RATE * 0.05) - 1e-9).ceil() as u64;
+    let mut frames = vec![md.system()];
+    let mut steps = vec![0];
+    let mut refs = FrameRefs::default();
+    while md.step_count() < total {
+        md.step().unwrap();
+        observer.observe(&md);
+        if md.step_count() % EVERY == 0 {
+            // jamflow's own sample of this step (forces in the box of the previous
+            // step, velocities v(t+dt)).
+            let smp = md.sample();
+            refs.sigma_el.push(smp.sigma_el());
+            refs.sigma_kin.push(smp.sigma_kin());
+            refs.e_pot.push(smp.energy);
+            refs.k_pec.push(smp.kinetic);
+            refs.z.push(smp.z());
+            let s = md.system();
+            frames.push(s);
+            steps.push(md.step_count());
+        }
+    }
+    assert!(md.strain() > 0.5, "the run must flip the tilt");
+    MdRun {
+        _tmp: tmp,
+        dir,
+        data,
+        frames,
+        steps,
+        observer,
+        md,
+        refs,
+    }
+}
+
+fn write_dump(path: &Path, frames: &[System], steps: &[u64]) {
+    let mut s = String::new();
+    for (f, &k) in frames.iter().zip(steps) {
+        write_frame(&mut s, f, k);
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn md_options() -> Options {
+    let mut o = Options::new(Mode::Md);
+    o.zeta = ZETA;
+    o.transient_frames = 1;
+    o
+}
+
+fn read_json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn md_dumps_agree_with_jamflow_md_and_its_observer() {
+    let run = md_run();
+    let dir = &run.dir;
+    let dump = dir.join("traj.dump");
+    write_dump(&dump, &run.frames, &run.steps);
+
+    // The jamflow md binary on the same data file: the same trajectory.
+    let mdout = dir.join("md");
+    ok(&jamflow(&[
+        "md",
+        run.data.to_str().unwrap(),
+        "--rate",
+        &RATE.to_string(),
+        "--zeta",
+        &ZETA.to_string(),
+        "--nu",
+        "1",
+        "--strain",
+        &STRAIN.to_string(),
+        "--sample-every",
+        &EVERY.to_string(),
+        "-o",
+        mdout.to_str().unwrap(),
+    ]));
+    let md_summary = read_json(&mdout.join("summary.json"));
+
+    // analyze through the CLI, the rate inferred from the tilt (dt = 0.05).
+    let an = dir.join("an");
+    ok(&jamflow(&[
+        "analyze",
+        dump.to_str().unwrap(),
+        "--mode",
+        "md",
+        "--zeta",
+        &ZETA.to_string(),
+        "--transient-frames",
+        "1",
+        "-o",
+        an.to_str().unwrap(),
+    ]));
+    let a = read_json(&an.join("summary.json"));
+    assert_eq!(
+        std::fs::read_to_string(an.join("p_delta_y.csv")).unwrap(),
+        std::fs::read_to_string(mdout.join("p_delta_y.csv")).unwrap(),
+        "P(Δ_y) differs from jamflow md's"
+    );
+    assert_eq!(a["analyze"]["rate_source"], "inferred");
+    close("inferred rate", a["rate"].as_f64().unwrap(), RATE, 1e-9);
+    close(
+        "final strain",
+        a["strain"].as_f64().unwrap(),
+        run.md.strain(),
+        1e-9,
+    );
+    assert_eq!(
+        a["steady_samples"].as_u64().unwrap(),
+        run.steps.len() as u64 - 1
+    );
+    assert_eq!(a["analyze"]["radii"], "dump column radius");
+    for k in ["delta_y2", "delta_pow", "delta2"] {
+        let (m1, e1) = est(&a, k);
+        let (m2, e2) = est(&md_summary, k);
+        close(k, m1, m2, 1e-12);
+        close(&format!("{k} error"), e1, e2, 1e-9);
+    }
+    for k in ["n", "model", "zeta", "nu", "histogram_outliers"] {
+        assert_eq!(a[k], md_summary[k], "{k}");
+    }
+    close(
+        "phi",
+        a["phi"].as_f64().unwrap(),
+        md_summary["phi"].as_f64().unwrap(),
+        1e-14,
+    );
+    // The observer in process saw the same Δ.
+    let obs = run.observer.summary(&run.md);
+    close(
+        "observer <Δ_y²>",
+        est(&a, "delta_y2").0,
+        obs.delta_y2.mean,
+        1e-12,
+    );
+
+    // Per-frame quantities against jamflow's own samples at the dumped steps.
+    let r = &run.refs;
+    for (key, b) in [
+        ("shear_stress_el", &r.sigma_el),
+        ("shear_stress_kin", &r.sigma_kin),
+        ("e_pot", &r.e_pot),
+        ("k_pec", &r.k_pec),
+    ] {
+        let (m, e) = est(&a, key);
+        close(key, m, b.mean(), 1e-10);
+        close(&format!("{key} error"), e, b.error(), 1e-6);
+    }
+    close("z", a["z"].as_f64().unwrap(), r.z.mean(), 1e-12);
+    let sigma = r.sigma_el.mean() + r.sigma_kin.mean();
+    close("eta", a["eta"].as_f64().unwrap(), sigma / RATE, 1e-10);
+    // Γ = (ζ/A)Σ|c|² at the dumped velocities = 2ζK/A.
+    let area = run.frames[0].cell.area();
+    close(
+        "dissipation",
+        a["dissipation"].as_f64().unwrap(),
+        2.0 * ZETA * r.k_pec.mean() / area,
+        1e-10,
+    );
+    // η sampled every 10 steps vs every step: the same within errors.
+    let (e1, de1) = (a["eta"].as_f64().unwrap(), a["eta_err"].as_f64().unwrap());
+    let (e2, de2) = (obs.eta, obs.eta_err);
+    assert!(
+        (e1 - e2).abs() < 3.0 * (de1 * de1 + de2 * de2).sqrt(),
+        "eta {e1} ± {de1} vs every-step {e2} ± {de2}"
+    );
+    for k in ["ledger", "list_builds"] {
+        assert!(a.get(k).is_none(), "{k} cannot come from a dump");
+    }
+
+    // The library call gives the same document; --rate given gives the same Δ.
+    let mut o = md_options();
+    let lib = analyze(std::slice::from_ref(&dump), &o, None, &mut |_| {}).unwrap();
+    assert_eq!(lib.summary, a);
+    o.rate = Some(RATE);
+    let given = analyze(std::slice::from_ref(&dump), &o, None, &mut |_| {}).unwrap();
+    assert_eq!(given.histogram, lib.histogram);
+    close(
+        "<Δ_y²> with --rate",
+        est(&given.summary, "delta_y2").0,
+        est(&a, "delta_y2").0,
+        1e-9,
+    );
+
+    // Styles: image flags + shuffled rows; unwrapped xu yu; radii from a data file.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let parts = Particles::from_system(&read_data(&run.data).unwrap().0, &run.data);
+    for st in [
+        Style {
+            unwrapped: false,
+            image_flags: true,
+            shuffle: true,
+            velocities: true,
+            radius: false,
+        },
+        Style {
+            unwrapped: true,
+            image_flags: false,
+            shuffle: true,
+            velocities: true,
+            radius: true,
+        },
+    ] {
+        let mut s = String::new();
+        for (f, &k) in run.frames.iter().zip(&run.steps) {
+            custom_frame(&mut s, f, k, st, &mut rng);
+        }
+        let p = dir.join("styled.dump");
+        std::fs::write(&p, s).unwrap();
+        let pr = if st.radius { None } else { Some(&parts) };
+        let b = analyze(&[p], &md_options(), pr, &mut |_| {}).unwrap();
+        assert_eq!(b.histogram, lib.histogram, "{st:?}: P(Δ_y)");
+        for k in [
+            "delta_y2",
+            "delta_pow",
+            "delta2",
+            "shear_stress_el",
+            "shear_stress_kin",
+            "e_pot",
+            "k_pec",
+        ] {
+            close(
+                &format!("{st:?} {k}"),
+                est(&b.summary, k).0,
+                est(&lib.summary, k).0,
+                1e-9,
+            );
+        }
+        assert_eq!(b.summary["z"], lib.summary["z"], "{st:?}: Z");
+        close(
+            "strain",
+            b.summary["strain"].as_f64().unwrap(),
+            run.md.strain(),
+            1e-9,
+        );
+    }
+
+    // Two files, the second repeating the boundary frame.
+    let cut = run.frames.len() / 2;
+    let (p1, p2) = (dir.join("part1.dump"), dir.join("part2.dump"));
+    write_dump(&p1, &run.frames[..=cut], &run.steps[..=cut]);
+    write_dump(&p2, &run.frames[cut..], &run.steps[cut..]);
+    let two = analyze(&[p1.clone(), p2.clone()], &md_options(), None, &mut |_| {}).unwrap();
+    assert_eq!(two.provenance.repeated_frames_skipped, 1);
+    let strip = |v: &Value| {
+        let mut v = v.clone();
+        v.as_object_mut().unwrap().remove("analyze");
+        v
+    };
+    assert_eq!(strip(&two.summary), strip(&lib.summary));
+    // Out of order: the error names the file, line 1 and frame 1.
+    let e = analyze(&[p2.clone(), p1.clone()], &md_options(), None, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("{}:1:", p1.display())) && e.contains("frame 1") && e.contains("order"),
+        "{e}"
+    );
+    // Without radii: no Z, no stress, no η; Δ statistics all the same.
+    let mut s = String::new();
+    let st = Style {
+        unwrapped: false,
+        image_flags: false,
+        shuffle: false,
+        velocities: true,
+        radius: false,
+    };
+    for (f, &k) in run.frames.iter().zip(&run.steps) {
+        custom_frame(&mut s, f, k, st, &mut rng);
+    }
+    let p = dir.join("noradius.dump");
+    std::fs::write(&p, s).unwrap();
+    let b = analyze(&[p], &md_options(), None, &mut |_| {}).unwrap();
+    for k in ["z", "eta", "shear_stress_el", "e_pot"] {
+        assert!(b.summary.get(k).is_none(), "{k} needs radii");
+    }
+    assert_eq!(b.histogram, lib.histogram);
+}
+
+#[test]
+fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut sys = quenched(64, 0.84, 4);
+    sys.shear_affinely(0.49);
+    quench(&mut sys, &Fire::default()).unwrap();
+    let data = dir.join("start.data");
+    write_data(&data, &sys, "qs analyze test").unwrap();
+    let params = QsParams {
+        gamma0: 1e-3,
+        ..QsParams::default()
+    };
+    let cfg = QsObserveConfig {
+        zeta: 0.1,
+        ..QsObserveConfig::default()
+    };
+    let mut obs = QsObserver::new(cfg, sys.len(), sys.cell.area()).unwrap();
+    let mut frames = vec![sys.clone()];
+    let steps = 25u64;
+    for k in 1..=steps {
+        let r = step(&mut sys, &params, k).unwrap();
+        obs.observe(&r);
+        frames.push(sys.clone());
+    }
+    assert!(
+        frames[0].cell.flips() != sys.cell.flips(),
+        "the run must flip"
+    );
+    let want = serde_json::to_value(obs.summary()).unwrap();
+    assert!(est(&want, "eta_qs_lf").0 > 0.0 && est(&want, "z").0 > 3.0);
+    assert!(est(&want, "delta_y2").0 > 0.1);
+    // Timesteps as a LAMMPS minimisation leaves them (non-decreasing).
+    let ts: Vec<u64> = (0..=steps).map(|k| 7 * k).collect();
+
+    let dump = dir.join("qs.dump");
+    write_dump(&dump, &frames, &ts);
+    let out = dir.join("an");
+    ok(&jamflow(&[
+        "analyze",
+        dump.to_str().unwrap(),
+        "--mode",
+        "qs",
+        "--zeta",
+        "0.1",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let got = read_json(&out.join("summary.json"));
+    let check = |got: &Value, tol: f64| {
+        assert_eq!(got["steps"], want["steps"]);
+        for key in ["eta_qs", "eta_qs_y"] {
+            for nu in ["0.6667", "1", "1.3333"] {
+                let (a, b) = (&got[key][nu], &want[key][nu]);
+                close(
+                    &format!("{key}[{nu}]"),
+                    a["mean"].as_f64().unwrap(),
+                    b["mean"].as_f64().unwrap(),
+                    tol,
+                );
+                close(
+                    &format!("{key}[{nu}] err"),
+                    a["err"].as_f64().unwrap(),
+                    b["err"].as_f64().unwrap(),
+                    1e3 * tol,
+                );
+            }
+        }
+        for key in ["eta_qs_lf", "delta_y2", "delta2", "delta_y_rms"] {
+            close(key, est(got, key).0, est(&want, key).0, tol);
+        }
+        for key in ["z_affine", "z"] {
+            assert_eq!(got[key]["mean"], want[key]["mean"], "{key}");
+        }
+        close("energy", est(got, "energy").0, est(&want, "energy").0, 1e-9);
+        for key in ["n", "area", "zeta", "histogram_outliers"] {
+            assert_eq!(got[key], want[key], "{key}");
+        }
+        close("gamma0", got["gamma0"].as_f64().unwrap(), 1e-3, 1e-9);
+        close(
+            "strain",
+            got["strain"].as_f64().unwrap(),
+            sys.cell.strain(),
+            1e-9,
+        );
+        assert!(got.get("stop_reasons").is_none());
+    };
+    check(&got, 1e-9);
+    let hist_ref = obs.histogram();
+    let csv = std::fs::read_to_string(out.join("p_delta_y.csv")).unwrap();
+    assert_eq!(csv, hist_ref.to_csv(), "P(Δ_y) of the QS run");
+
+    // Unwrapped xu yu with random images, shuffled rows, radii from the data file.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut s = String::new();
+    let st = Style {
+        unwrapped: true,
+        image_flags: false,
+        shuffle: true,
+        velocities: false,
+        radius: false,
+    };
+    for (f, &k) in frames.iter().zip(&ts) {
+        custom_frame(&mut s, f, k, st, &mut rng);
+    }
+    let p = dir.join("qs_unwrapped.dump");
+    std::fs::write(&p, s).unwrap();
+    let parts = Particles::from_system(&read_data(&data).unwrap().0, &data);
+    let mut o = Options::new(Mode::Qs);
+    o.zeta = 0.1;
+    let u = analyze(std::slice::from_ref(&p), &o, Some(&parts), &mut |_| {}).unwrap();
+    check(&u.summary, 1e-9);
+    assert_eq!(u.summary["analyze"]["coordinates"], "xu yu");
+    // No radii: a clear error.
+    let e = analyze(&[p], &o, None, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("needs radii") && e.contains("frame 1"), "{e}");
+    // Transient frames: the first step used is between frames K+1 and K+2.
+    o.transient_frames = 5;
+    let t = analyze(&[dump], &o, None, &mut |_| {}).unwrap();
+    assert_eq!(t.summary["steps"].as_u64().unwrap(), steps - 5);
+}
+
+/// A small MD dump of 4 frames of 6 atoms (9 header + 6 rows = 15 lines each).
+fn small_dump() -> String {
+    let mut sys = System::bidisperse(6, 0.5, 3).unwrap();
+    for (k, v) in sys.vel.iter_mut().enumerate() {
+        *v = Vec2::new(0.01 * k as f64, -0.02);
+    }
+    let mut s = String::new();
+    for k in 0..4u64 {
+        write_frame(&mut s, &sys, 10 * k);
+        sys.shear_affinely(0.001);
+    }
+    s
+}
+
+fn expect_failure(dir: &Path, dump: &Path, needles: &[String]) {
+    let out = dir.join("out");
+    let o = jamflow(&[
+        "analyze",
+        dump.to_str().unwrap(),
+        "--mode",
+        "md",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "must fail: {err}");
+    for n in needles {
+        assert!(err.contains(n.as_str()), "`{n}` missing in: {err}");
+    }
+    assert!(!out.exists(), "no output may be written");
+}
+
+#[test]
+fn truncated_and_malformed_dumps_name_file_frame_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let text = small_dump();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 60);
+
+    // Truncated inside the atom rows of frame 3 (lines 31..45): 40 lines kept.
+    let p = dir.join("cut.dump");
+    let cut: String = lines[..40].iter().map(|l| format!("{l}\n")).collect();
+    std::fs::write(&p, cut).unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:40:", p.display()),
+            "frame 3".into(),
+            "truncated".into(),
+        ],
+    );
+
+    // A malformed velocity in frame 2, row of atom 4 (line 15 + 9 + 4 = 28).
+    let p = dir.join("bad.dump");
+    let mut bad: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let mut tok: Vec<String> = bad[27].split(' ').map(str::to_string).collect();
+    assert_eq!(tok[0], "4");
+    tok[5] = "0.0.3".into(); // vx
+    bad[27] = tok.join(" ");
+    std::fs::write(&p, bad.join("\n") + "\n").unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:28:", p.display()),
+            "frame 2".into(),
+            "vx".into(),
+            "0.0.3".into(),
+        ],
+    );
+
+    // A frame whose atom count differs (frame 4 has an atom fewer): named by the
+    // line of its `ITEM: TIMESTEP`.
+    let p = dir.join("short.dump");
+    let mut s: Vec<String> = lines[..45].iter().map(|l| l.to_string()).collect();
+    s.extend(lines[45..].iter().map(|l| l.to_string()));
+    s[48] = "5".into(); // NUMBER OF ATOMS of frame 4
+    s.remove(59);
+    std::fs::write(&p, s.join("\n") + "\n").unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:46:", p.display()),
+            "frame 4".into(),
+            "5 atoms".into(),
+        ],
+    );
+
+    // A valid dump passes (and the rate is inferred).
+    let p = dir.join("good.dump");
+    std::fs::write(&p, &text).unwrap();
+    let out = dir.join("good");
+    ok(&jamflow(&[
+        "analyze",
+        p.to_str().unwrap(),
+        "--mode",
+        "md",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let v = read_json(&out.join("summary.json"));
+    close(
+        "rate",
+        v["rate"].as_f64().unwrap(),
+        0.001 / (10.0 * 0.05),
+        1e-9,
+    );
+}
