@@ -32,7 +32,7 @@
 //! φ, and the plateau: at φ = 0.82, ν = 1, η(10⁻⁴) and η(3·10⁻⁴) agree within
 //! errors. `jamflow_matches_lammps_subset` reruns two cases on every `cargo test`
 //! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 14 behind
-//! `JAMFLOW_EXPENSIVE=1` (≈ 3 min on 2 busy cores).
+//! `cargo test --test md_lammps_stats -- --ignored` (≈ 3 min on 2 busy cores; CI runs it).
 
 #[path = "common/md_ref.rs"]
 mod md_ref;
@@ -450,15 +450,10 @@ fn jamflow_matches_lammps_subset() {
     check(cases);
 }
 
-/// All 14 cases (JAMFLOW_EXPENSIVE=1; otherwise a visible skip).
+/// All 14 cases: ignored by a plain `cargo test` (reported as ignored, not as
+/// passed); `.ci/run` runs it with `cargo test --test md_lammps_stats -- --ignored`.
 #[test]
+#[ignore = "expensive: reruns 14 long MD runs (≈ 3 min); run with -- --ignored (CI does)"]
 fn jamflow_matches_lammps_all() {
-    if std::env::var("JAMFLOW_EXPENSIVE").map_or(true, |v| v != "1") {
-        let msg = "SKIPPED: jamflow_matches_lammps_all reruns 14 long MD runs (≈ 3 min); set JAMFLOW_EXPENSIVE=1";
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), "{msg}");
-        eprintln!("{msg}");
-        return;
-    }
     check(all_cases());
 }
