@@ -84,14 +84,14 @@ use crate::dynamics::Dissipation;
 use crate::error::{Error, Result};
 use crate::geometry::{ShearBox, Vec2};
 use crate::io::dump::{DumpReader, Frame};
-use crate::minimize::Stop;
+use crate::minimize::{Outcome, Stop};
 use crate::neighbors::{Method, NeighborList};
 use crate::observe::{
     Histogram, HistogramSpec, LedgerSummary, ObserveConfig, Observer, RunFacts, Sample,
 };
 use crate::potential::{evaluate, Evaluation, Harmonic};
 use crate::qs::observe::{QsObserveConfig, QsObserver};
-use crate::qs::{lf_pair_set, lf_sum, LfPairs, StepRecord, StepResult};
+use crate::qs::{lf_pair_set, LfPairs, StepRecord, StepResult};
 use crate::system::System;
 use serde::Serialize;
 use std::cell::Cell;
@@ -909,43 +909,26 @@ pub fn qs_step(
     let lf = lf_pair_set(&sys_affine, lf_pairs)?;
     let sys_after = system_at(cell, a.pos.clone(), radius, kind)?;
     let ev = pair_sum(&sys_after, QS_SKIN)?;
-    let (mut f2, mut fmax2) = (0.0, 0.0f64);
-    for f in &ev.forces {
-        let x = f.norm_squared();
-        f2 += x;
-        fmax2 = fmax2.max(x);
-    }
-    // The per-step Δ statistics exactly as `qs::step` computes them.
-    let n = delta.len() as f64;
-    let (mut sy2, mut s2, mut dmax) = (0.0, 0.0, 0.0f64);
-    for d in &delta {
-        sy2 += d.y * d.y;
-        let d2 = d.norm_squared();
-        s2 += d2;
-        dmax = dmax.max(d2);
-    }
-    let record = StepRecord {
-        step: index,
-        strain: a.strain,
-        energy_affine,
-        energy: ev.energy,
+    // A dump holds no minimiser bookkeeping: zero counts, and the stop keys are
+    // left out of the summary.
+    let none = Outcome {
+        stop: Stop::ZeroEnergy,
         iterations: 0,
         evaluations: 0,
+        energy: ev.energy,
+        max_force: 0.0,
+        force_norm: 0.0,
         curvatures: 0,
-        // Not in a dump; the stop keys are left out of the summary.
-        stop: Stop::ZeroEnergy,
-        force_norm: f2.sqrt(),
-        max_force: fmax2.sqrt(),
-        max_overlap_affine,
-        max_overlap: ev.max_overlap,
-        contacts_affine,
-        contacts: ev.contacts as u64,
-        delta_y2: sy2 / n,
-        delta2: s2 / n,
-        delta_max: dmax.sqrt(),
-        lf_pairs: lf.len() as u64,
-        lf_sum: lf_sum(&lf, &delta),
     };
+    let record = StepRecord::new(
+        index,
+        a.strain,
+        (energy_affine, contacts_affine, max_overlap_affine),
+        &ev,
+        &delta,
+        &lf,
+        &none,
+    );
     Ok(StepResult { record, delta, lf })
 }
 

@@ -222,6 +222,60 @@ pub struct LfPair {
     pub d: Vec2,
 }
 
+impl StepRecord {
+    /// Assembles a step's record from the state after the affine move
+    /// (`(energy, contacts, max overlap)`), the evaluation after the minimisation,
+    /// the non-affine velocities `delta`, the LF pair set and the minimiser's
+    /// outcome (the one place that defines the per-step statistics; `jamflow
+    /// analyze` builds its records from LAMMPS dumps through it).
+    pub fn new(
+        step: u64,
+        strain: f64,
+        affine: (f64, u64, f64),
+        after: &Evaluation,
+        delta: &[Vec2],
+        lf: &[LfPair],
+        out: &Outcome,
+    ) -> Self {
+        let (mut f2, mut fmax2) = (0.0, 0.0f64);
+        for f in &after.forces {
+            let a = f.norm_squared();
+            f2 += a;
+            fmax2 = fmax2.max(a);
+        }
+        let n = delta.len().max(1) as f64;
+        let (mut sy2, mut s2, mut dmax) = (0.0, 0.0, 0.0f64);
+        for d in delta {
+            sy2 += d.y * d.y;
+            let d2 = d.norm_squared();
+            s2 += d2;
+            dmax = dmax.max(d2);
+        }
+        let (energy_affine, contacts_affine, max_overlap_affine) = affine;
+        StepRecord {
+            step,
+            strain,
+            energy_affine,
+            energy: after.energy,
+            iterations: out.iterations,
+            evaluations: out.evaluations,
+            curvatures: out.curvatures,
+            stop: out.stop,
+            force_norm: f2.sqrt(),
+            max_force: fmax2.sqrt(),
+            max_overlap_affine,
+            max_overlap: after.max_overlap,
+            contacts_affine,
+            contacts: after.contacts as u64,
+            delta_y2: sy2 / n,
+            delta2: s2 / n,
+            delta_max: dmax.sqrt(),
+            lf_pairs: lf.len() as u64,
+            lf_sum: lf_sum(lf, delta),
+        }
+    }
+}
+
 /// A step's record and its non-affine displacements.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepResult {
@@ -330,42 +384,15 @@ pub fn step(sys: &mut System, params: &QsParams, index: u64) -> Result<StepResul
     }
     list.rebuild(sys)?;
     evaluate_into(sys, list.pairs(), pot, false, &mut ev);
-    let (mut f2, mut fmax2) = (0.0, 0.0f64);
-    for f in &ev.forces {
-        let a = f.norm_squared();
-        f2 += a;
-        fmax2 = fmax2.max(a);
-    }
-
-    let n = sys.len() as f64;
-    let (mut sy2, mut s2, mut dmax) = (0.0, 0.0, 0.0f64);
-    for d in &delta {
-        sy2 += d.y * d.y;
-        let d2 = d.norm_squared();
-        s2 += d2;
-        dmax = dmax.max(d2);
-    }
-    let record = StepRecord {
-        step: index,
-        strain: sys.cell.strain(),
-        energy_affine,
-        energy: ev.energy,
-        iterations: out.iterations,
-        evaluations: out.evaluations,
-        curvatures: out.curvatures,
-        stop: out.stop,
-        force_norm: f2.sqrt(),
-        max_force: fmax2.sqrt(),
-        max_overlap_affine,
-        max_overlap: ev.max_overlap,
-        contacts_affine,
-        contacts: ev.contacts as u64,
-        delta_y2: sy2 / n,
-        delta2: s2 / n,
-        delta_max: dmax.sqrt(),
-        lf_pairs: lf.len() as u64,
-        lf_sum: lf_sum(&lf, &delta),
-    };
+    let record = StepRecord::new(
+        index,
+        sys.cell.strain(),
+        (energy_affine, contacts_affine, max_overlap_affine),
+        &ev,
+        &delta,
+        &lf,
+        &out,
+    );
     Ok(StepResult { record, delta, lf })
 }
 
