@@ -15,7 +15,7 @@ use crate::io::atomic::write_atomic;
 use crate::io::data::read_data;
 use crate::qs::LfPairs;
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use std::path::PathBuf;
 
 /// What the dump frames are.
@@ -90,20 +90,11 @@ impl AnalyzeArgs {
 
 /// A byte-count progress bar on stderr, hidden when stderr is not a terminal.
 fn progress_bar(len: u64) -> ProgressBar {
-    use std::io::IsTerminal;
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(len), target);
-    if let Ok(style) = ProgressStyle::with_template(
+    super::progress::bar(
+        len,
         "{prefix:>10} [{elapsed_precise}] {wide_bar} {bytes}/{total_bytes} (eta {eta})",
-    ) {
-        bar.set_style(style);
-    }
-    bar.set_prefix("analyze");
-    bar
+        "analyze",
+    )
 }
 
 /// Runs `jamflow analyze`.

@@ -23,7 +23,7 @@ use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data};
 use crate::observe::{ObserveConfig, Observer, Sample, Summary};
 use anyhow::{bail, Context};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -342,20 +342,11 @@ pub fn execute(
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.
 pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
-    use std::io::IsTerminal;
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(len), target);
-    if let Ok(style) = ProgressStyle::with_template(
+    super::progress::bar(
+        len,
         "{prefix:>14} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta})",
-    ) {
-        bar.set_style(style);
-    }
-    bar.set_prefix(label.to_string());
-    bar
+        label,
+    )
 }
 
 /// Runs `jamflow md`.

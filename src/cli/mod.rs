@@ -11,6 +11,7 @@ pub mod flowcurve;
 pub mod forces;
 pub mod init;
 pub mod md;
+pub mod progress;
 pub mod qs;
 pub mod reproduce;
 

@@ -25,7 +25,7 @@ use crate::quench::quench;
 use crate::system::System;
 use anyhow::{bail, Context};
 use clap::Parser;
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -434,15 +434,6 @@ pub fn make_config(dir: &Path, plan: &Plan, phi: f64, seed: u64) -> anyhow::Resu
     Ok(())
 }
 
-fn bar_target() -> ProgressDrawTarget {
-    use std::io::IsTerminal;
-    if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    }
-}
-
 /// Runs the whole study into `dir` with `jobs` worker threads, then the report.
 pub fn run_study(
     preset: Preset,
@@ -458,7 +449,7 @@ pub fn run_study(
         .with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(dir.join("jobs"))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
-    let multi = MultiProgress::with_draw_target(bar_target());
+    let multi = MultiProgress::with_draw_target(crate::cli::progress::draw_target());
     let all = plan.jobs();
     let total: u64 = all.iter().map(|j| j.cost(&plan)).sum();
     let study = multi.add(ProgressBar::new(total));

@@ -1,0 +1,24 @@
+//! Progress bars for every command: on stderr when it is a terminal, hidden
+//! otherwise (so logs and CI output stay clean). One place for that rule.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// stderr if it is a terminal, else a hidden target.
+pub fn draw_target() -> ProgressDrawTarget {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    }
+}
+
+/// A bar of length `len` with an indicatif `template` and a `prefix`.
+pub fn bar(len: u64, template: &str, prefix: &str) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(len), draw_target());
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        bar.set_style(style);
+    }
+    bar.set_prefix(prefix.to_string());
+    bar
+}
