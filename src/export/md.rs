@@ -27,21 +27,7 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
     let l = sys.cell.side();
     let mut s = String::new();
     let w = &mut s;
-    let _ = writeln!(
-        w,
-        "# jamflow {} export-lammps: sheared MD of harmonic soft disks",
-        env!("CARGO_PKG_VERSION")
-    );
-    let _ = writeln!(w, "# configuration: {}", source.replace(['\n', '\r'], " "));
-    let _ = writeln!(
-        w,
-        "# N = {}, L = {}, strain = {} (tilt {}), phi = {}",
-        sys.len(),
-        num(l),
-        num(sys.cell.strain()),
-        num(sys.cell.tilt()),
-        num(sys.packing_fraction())
-    );
+    super::deck_header(w, "sheared MD of harmonic soft disks", sys, source);
     let _ = writeln!(
         w,
         "# model: {model}; shear rate {}; dt {}; {} steps",

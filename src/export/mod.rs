@@ -343,6 +343,27 @@ pub fn write_bundle(
 }
 
 /// A float for a deck: shortest round-trip form (what LAMMPS parses back exactly).
+/// The first lines of every exported deck: what it is, where the configuration
+/// came from, and the system (N, L, strain, tilt, φ).
+pub(crate) fn deck_header(w: &mut String, what: &str, sys: &System, source: &str) {
+    use std::fmt::Write as _;
+    let _ = writeln!(
+        w,
+        "# jamflow {} export-lammps: {what}",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(w, "# configuration: {}", source.replace(['\n', '\r'], " "));
+    let _ = writeln!(
+        w,
+        "# N = {}, L = {}, strain = {} (tilt {}), phi = {}",
+        sys.len(),
+        num(sys.cell.side()),
+        num(sys.cell.strain()),
+        num(sys.cell.tilt()),
+        num(sys.packing_fraction())
+    );
+}
+
 pub(crate) fn num(x: f64) -> String {
     crate::io::exact(x)
 }

@@ -36,21 +36,7 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     let n = e.table.n;
     let mut s = String::new();
     let w = &mut s;
-    let _ = writeln!(
-        w,
-        "# jamflow {} export-lammps: quasistatic shear of harmonic soft disks",
-        env!("CARGO_PKG_VERSION")
-    );
-    let _ = writeln!(w, "# configuration: {}", source.replace(['\n', '\r'], " "));
-    let _ = writeln!(
-        w,
-        "# N = {}, L = {}, strain = {} (tilt {}), phi = {}",
-        sys.len(),
-        num(l),
-        num(sys.cell.strain()),
-        num(sys.cell.tilt()),
-        num(sys.packing_fraction())
-    );
+    super::deck_header(w, "quasistatic shear of harmonic soft disks", sys, source);
     let _ = writeln!(
         w,
         "# {} steps of gamma0 = {} (tilt += {}), min_style cg, line {}",
