@@ -14,8 +14,7 @@
 //! - Progress: one indicatif bar per rate on stderr, hidden when stderr is not a
 //!   terminal.
 
-use super::md::{execute, progress_bar, InitVelocity, RunConfig};
-use crate::dynamics::{Dissipation, MdParams};
+use super::md::{execute, progress_bar, InitVelocity, RunArgs, RunConfig};
 use crate::io::atomic::write_atomic;
 use crate::observe::Summary;
 use anyhow::{bail, Context};
@@ -26,7 +25,6 @@ use std::path::PathBuf;
 
 /// Arguments of `jamflow flowcurve`.
 #[derive(Debug, Clone, clap::Args)]
-#[command(group(clap::ArgGroup::new("model").required(true).args(["nu", "lf"])))]
 #[command(group(clap::ArgGroup::new("rate_list").required(true).args(["rates", "rate_range"])))]
 pub struct FlowcurveArgs {
     /// LAMMPS data file with the starting configuration (the same for every rate).
@@ -37,36 +35,8 @@ pub struct FlowcurveArgs {
     /// LO:HI:K — K rates log-spaced from LO to HI.
     #[arg(long)]
     pub rate_range: Option<String>,
-    /// Friction coefficient ζ ≥ 0.
-    #[arg(long)]
-    pub zeta: f64,
-    /// Drag exponent ν.
-    #[arg(long)]
-    pub nu: Option<f64>,
-    /// LF pair damping instead of drag.
-    #[arg(long)]
-    pub lf: bool,
-    /// Time step.
-    #[arg(long, default_value_t = 0.05)]
-    pub dt: f64,
-    /// Strain to run at every rate.
-    #[arg(long)]
-    pub strain: f64,
-    /// Strain discarded before averaging.
-    #[arg(long, default_value_t = 0.0)]
-    pub transient: f64,
-    /// Checkpoint every K steps (0: only at the end).
-    #[arg(long, default_value_t = 0)]
-    pub checkpoint_every: u64,
-    /// Continue every rate from its checkpoint.
-    #[arg(long)]
-    pub resume: bool,
-    /// Time-series row and per-particle observables every M steps.
-    #[arg(long, default_value_t = 10)]
-    pub sample_every: u64,
-    /// Verlet skin.
-    #[arg(long, default_value_t = 0.3)]
-    pub skin: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Worker threads (default: rayon's, i.e. the number of cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -141,11 +111,6 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
     if rates.is_empty() {
         bail!("no shear rate given");
     }
-    let dissipation = match (a.nu, a.lf) {
-        (Some(nu), false) => Dissipation::Drag { zeta: a.zeta, nu },
-        (None, true) => Dissipation::Lf { zeta: a.zeta },
-        _ => bail!("give exactly one of --nu NU and --lf"),
-    };
     let mut names = std::collections::HashSet::new();
     let configs: Vec<RunConfig> = rates
         .iter()
@@ -153,19 +118,10 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
             if !names.insert(rate_dir_name(rate)) {
                 bail!("shear rate {rate:e} given twice");
             }
-            let mut params = MdParams::new(a.dt, rate, dissipation);
-            params.skin = a.skin;
-            params.validate()?;
-            let cfg = RunConfig {
-                config: a.config.clone(),
-                params,
-                strain: a.strain,
-                transient: a.transient,
-                checkpoint_every: a.checkpoint_every,
-                sample_every: a.sample_every,
-                init_velocity: InitVelocity::Streaming,
-            };
-            cfg.validate().with_context(|| format!("rate {rate:e}"))?;
+            let cfg = a
+                .run
+                .config(&a.config, rate, InitVelocity::Streaming)
+                .with_context(|| format!("rate {rate:e}"))?;
             Ok(cfg)
         })
         .collect::<anyhow::Result<_>>()?;
@@ -195,7 +151,7 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
             .zip(bars.par_iter())
             .map(|(cfg, bar)| {
                 let dir = a.output.join(rate_dir_name(cfg.params.rate));
-                let r = execute(cfg, a.resume, &dir, Some(bar));
+                let r = execute(cfg, a.run.resume, &dir, Some(bar));
                 bar.finish();
                 r.with_context(|| format!("rate {:e}", cfg.params.rate))
             })
@@ -253,16 +209,18 @@ mod tests {
             config: data.clone(),
             rates: Some(vec![2e-2, 1e-2, 5e-3]),
             rate_range: None,
-            zeta: 1.0,
-            nu: Some(1.0),
-            lf: false,
-            dt: 0.05,
-            strain: 0.3,
-            transient: 0.1,
-            checkpoint_every: 0,
-            resume: false,
-            sample_every: 10,
-            skin: 0.3,
+            run: RunArgs {
+                zeta: 1.0,
+                nu: Some(1.0),
+                lf: false,
+                dt: 0.05,
+                strain: 0.3,
+                transient: 0.1,
+                checkpoint_every: 0,
+                resume: false,
+                sample_every: 10,
+                skin: 0.3,
+            },
             threads: Some(threads),
             output: tmp.path().join(out),
         };

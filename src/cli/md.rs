@@ -37,15 +37,11 @@ pub enum InitVelocity {
     Keep,
 }
 
-/// Arguments of `jamflow md`.
+/// The run settings shared by `jamflow md` and `jamflow flowcurve` (one
+/// definition of the flags and of their conversion, [`RunArgs::config`]).
 #[derive(Debug, Clone, clap::Args)]
 #[command(group(clap::ArgGroup::new("model").required(true).args(["nu", "lf"])))]
-pub struct MdArgs {
-    /// LAMMPS data file (atom_style sphere) with the starting configuration.
-    pub config: PathBuf,
-    /// Shear rate γ̇ (non-zero).
-    #[arg(long, allow_hyphen_values = true)]
-    pub rate: f64,
+pub struct RunArgs {
     /// Friction coefficient ζ ≥ 0.
     #[arg(long)]
     pub zeta: f64,
@@ -67,7 +63,7 @@ pub struct MdArgs {
     /// Write a checkpoint every K steps (0: only at the end).
     #[arg(long, default_value_t = 0)]
     pub checkpoint_every: u64,
-    /// Continue from DIR/checkpoint.bin.
+    /// Continue from the checkpoint in the output directory.
     #[arg(long)]
     pub resume: bool,
     /// Time-series row and per-particle observables every M steps.
@@ -76,6 +72,51 @@ pub struct MdArgs {
     /// Verlet skin.
     #[arg(long, default_value_t = 0.3)]
     pub skin: f64,
+}
+
+impl RunArgs {
+    /// The validated run of `config` at shear rate `rate`.
+    pub fn config(
+        &self,
+        config: &Path,
+        rate: f64,
+        init_velocity: InitVelocity,
+    ) -> anyhow::Result<RunConfig> {
+        let dissipation = match (self.nu, self.lf) {
+            (Some(nu), false) => Dissipation::Drag {
+                zeta: self.zeta,
+                nu,
+            },
+            (None, true) => Dissipation::Lf { zeta: self.zeta },
+            _ => bail!("give exactly one of --nu NU and --lf"),
+        };
+        let mut params = MdParams::new(self.dt, rate, dissipation);
+        params.skin = self.skin;
+        params.validate()?;
+        let cfg = RunConfig {
+            config: config.to_path_buf(),
+            params,
+            strain: self.strain,
+            transient: self.transient,
+            checkpoint_every: self.checkpoint_every,
+            sample_every: self.sample_every,
+            init_velocity,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Arguments of `jamflow md`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MdArgs {
+    /// LAMMPS data file (atom_style sphere) with the starting configuration.
+    pub config: PathBuf,
+    /// Shear rate γ̇ (non-zero).
+    #[arg(long, allow_hyphen_values = true)]
+    pub rate: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Initial velocities.
     #[arg(long, value_enum, default_value_t = InitVelocity::Streaming)]
     pub init_velocity: InitVelocity,
@@ -97,27 +138,9 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    /// Validates the arguments into a configuration.
+    /// Validates the arguments of `jamflow md` into a configuration.
     pub fn from_args(a: &MdArgs) -> anyhow::Result<Self> {
-        let dissipation = match (a.nu, a.lf) {
-            (Some(nu), false) => Dissipation::Drag { zeta: a.zeta, nu },
-            (None, true) => Dissipation::Lf { zeta: a.zeta },
-            _ => bail!("give exactly one of --nu NU and --lf"),
-        };
-        let mut params = MdParams::new(a.dt, a.rate, dissipation);
-        params.skin = a.skin;
-        params.validate()?;
-        let cfg = Self {
-            config: a.config.clone(),
-            params,
-            strain: a.strain,
-            transient: a.transient,
-            checkpoint_every: a.checkpoint_every,
-            sample_every: a.sample_every,
-            init_velocity: a.init_velocity,
-        };
-        cfg.validate()?;
-        Ok(cfg)
+        a.run.config(&a.config, a.rate, a.init_velocity)
     }
 
     /// Checks the run-level settings (rate ≠ 0, strain, transient, sampling).
@@ -353,7 +376,7 @@ pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
 pub fn run(args: &MdArgs) -> anyhow::Result<()> {
     let cfg = RunConfig::from_args(args)?;
     let bar = progress_bar(cfg.total_steps(), "md");
-    let summary = execute(&cfg, args.resume, &args.output, Some(&bar))?;
+    let summary = execute(&cfg, args.run.resume, &args.output, Some(&bar))?;
     bar.finish_and_clear();
     println!(
         "eta = {:.6e} ± {:.2e}, <sigma> = {:.6e} ± {:.2e}, <Gamma> = {:.6e}, Z = {:.3}, ledger residual/W = {:.2e} ({})",
@@ -379,16 +402,18 @@ mod tests {
         MdArgs {
             config: data.to_path_buf(),
             rate: 1e-2,
-            zeta: 1.0,
-            nu: Some(1.0),
-            lf: false,
-            dt: 0.05,
-            strain: 0.6,
-            transient: 0.2,
-            checkpoint_every: 0,
-            resume: false,
-            sample_every: 10,
-            skin: 0.3,
+            run: RunArgs {
+                zeta: 1.0,
+                nu: Some(1.0),
+                lf: false,
+                dt: 0.05,
+                strain: 0.6,
+                transient: 0.2,
+                checkpoint_every: 0,
+                resume: false,
+                sample_every: 10,
+                skin: 0.3,
+            },
             init_velocity: InitVelocity::Streaming,
             output: dir.to_path_buf(),
         }
@@ -441,11 +466,11 @@ mod tests {
         // Half the run, then resume to the full strain.
         let part = tmp.path().join("part");
         let mut a = args(&part, &data);
-        a.strain = 0.3;
-        a.checkpoint_every = 200;
+        a.run.strain = 0.3;
+        a.run.checkpoint_every = 200;
         run(&a).unwrap();
         let mut b = args(&part, &data);
-        b.resume = true;
+        b.run.resume = true;
         run(&b).unwrap();
         for f in [
             "summary.json",
@@ -470,8 +495,8 @@ mod tests {
         }
         // Resume with other parameters is refused.
         let mut c = args(&part, &data);
-        c.resume = true;
-        c.dt = 0.04;
+        c.run.resume = true;
+        c.run.dt = 0.04;
         assert!(run(&c).unwrap_err().to_string().contains("parameters"));
     }
 
@@ -480,16 +505,16 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let p = tmp.path().join("x.data");
         let mut a = args(tmp.path(), &p);
-        a.transient = 0.7;
+        a.run.transient = 0.7;
         assert!(RunConfig::from_args(&a).is_err());
         let mut a = args(tmp.path(), &p);
         a.rate = 0.0;
         assert!(RunConfig::from_args(&a).is_err());
         let mut a = args(tmp.path(), &p);
-        a.lf = true;
+        a.run.lf = true;
         assert!(RunConfig::from_args(&a).is_err());
         let mut a = args(tmp.path(), &p);
-        a.zeta = -1.0;
+        a.run.zeta = -1.0;
         assert!(RunConfig::from_args(&a).is_err());
     }
 }

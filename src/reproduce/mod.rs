@@ -401,7 +401,7 @@ pub fn run_job(
     {
         JobCli::Md(a) => {
             let cfg = crate::cli::md::RunConfig::from_args(&a)?;
-            crate::cli::md::execute(&cfg, a.resume, &a.output, bar)?;
+            crate::cli::md::execute(&cfg, a.run.resume, &a.output, bar)?;
         }
         JobCli::Qs(a) => crate::cli::qs::run(&a)?,
     }
