@@ -5,8 +5,9 @@
 //! Contract:
 //! - Same physics as [`crate::potential::evaluate`] (tested against it): for
 //!   `r < σ_ij`, `E_ij = ε(1 − r/σ)²`, `f_ij = (2ε/σ)(1 − r/σ) r̂_ij`; evaluated with
-//!   one division and one square root per pair, `q = 1/(σ r)`, `1/σ = r q`,
-//!   `1/r = σ q` (agrees with `evaluate` to a few ulps, not bit for bit).
+//!   one division and one square root per pair, independent of each other (they
+//!   overlap in the pipeline): `r = √r²`, `q = 1/(σ r²)`, `1/σ = r² q`,
+//!   `1/r = (σ r) q` (agrees with `evaluate` to a few ulps, not bit for bit).
 //! - LF (`LF = true`): `f^d_ij(on i) = −ζ r̂ (r̂·v_ij) = −ζ d (d·v_ij)/r²` with
 //!   `v_ij = v_i − v_j − n_y γ̇L x̂`, `n_y` the image index of the minimum image
 //!   ([`crate::ShearBox::relative_velocity`]'s rule). The dissipative pair force is
@@ -170,11 +171,13 @@ fn chunk_scalar<const LF: bool>(
         let m = inside as u64 as f64;
         // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
         let (ex, ey, x, fs, inv_r) = if r2 > 0.0 {
+            // sqrt and the division start together (no dependency between them).
             let r = r2.sqrt();
-            let q = 1.0 / (s * r);
-            let x = (1.0 - r2 * q) * m; // 1 − r/σ, masked
-            let inv_r = s * q;
-            (dx, dy, x, c.two_eps * (r * q) * x * inv_r, inv_r)
+            let q = 1.0 / (s * r2);
+            let inv_s = r2 * q; // 1/σ
+            let inv_r = (s * r) * q; // 1/r
+            let x = (1.0 - r * inv_s) * m; // 1 − r/σ, masked
+            (dx, dy, x, c.two_eps * inv_s * x * inv_r, inv_r)
         } else {
             // Coincident centres (always inside): r̂ = +x̂ for the smaller id.
             let sign = if inp.id[i] < inp.id[j] { 1.0 } else { -1.0 };
@@ -384,6 +387,9 @@ mod avx2 {
         let vnzeta = _mm256_set1_pd(-c.zeta);
         let mut acc = Acc::default();
         let mut v = load(&acc);
+        // One vectorisable pass instead of a bounds check per chunk.
+        let top = inp.pi.iter().chain(inp.pj).fold(0u32, |a, &b| a.max(b));
+        assert!(np == 0 || (top as usize) < n, "pair list slot out of range");
         let full = np / 4;
         for ch in 0..full {
             let b = 4 * ch;
@@ -399,16 +405,7 @@ mod avx2 {
                 inp.pj[b + 2] as usize,
                 inp.pj[b + 3] as usize,
             ];
-            let top = i[0]
-                .max(i[1])
-                .max(i[2])
-                .max(i[3])
-                .max(j[0])
-                .max(j[1])
-                .max(j[2])
-                .max(j[3]);
-            assert!(top < n, "pair list slot out of range");
-            // SAFETY: every slot index is < n (asserted), the position, velocity and
+            // SAFETY: every slot index is < n (checked before the loop), the position, velocity and
             // force arrays hold n 2-vectors of f64 (lengths checked by the caller),
             // and `sigma` has ≥ b + 4 entries (b + 4 ≤ np).
             unsafe {
@@ -456,13 +453,11 @@ mod avx2 {
                 acc.contacts += mask.count_ones() as u64;
                 let m = _mm256_and_pd(inside, vone);
                 let r = _mm256_sqrt_pd(r2);
-                let q = _mm256_div_pd(vone, _mm256_mul_pd(sg, r));
-                let x = _mm256_mul_pd(_mm256_sub_pd(vone, _mm256_mul_pd(r2, q)), m);
-                let inv_r = _mm256_mul_pd(sg, q);
-                let fs = _mm256_mul_pd(
-                    _mm256_mul_pd(_mm256_mul_pd(vtwo_eps, _mm256_mul_pd(r, q)), x),
-                    inv_r,
-                );
+                let q = _mm256_div_pd(vone, _mm256_mul_pd(sg, r2));
+                let inv_s = _mm256_mul_pd(r2, q);
+                let inv_r = _mm256_mul_pd(_mm256_mul_pd(sg, r), q);
+                let x = _mm256_mul_pd(_mm256_sub_pd(vone, _mm256_mul_pd(r, inv_s)), m);
+                let fs = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(vtwo_eps, inv_s), x), inv_r);
                 v.energy = _mm256_add_pd(v.energy, _mm256_mul_pd(_mm256_mul_pd(veps, x), x));
                 v.maxx = _mm256_max_pd(x, v.maxx);
                 let mut fsum = fs;

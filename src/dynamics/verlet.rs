@@ -6,12 +6,15 @@
 //! - Pairs: every slot pair `(i, j)`, `i < j`, whose minimum-image distance was
 //!   `< σ_ij + skin` at the build (the cell list's candidate pairs, exactly the
 //!   brute-force set; see [`crate::neighbors`]), with `σ_ij = r_i + r_j`
-//!   precomputed. Order: the cell list's order cut into chunks of 4 pairs (the
-//!   kernel's unit), the chunks dealt round-robin from [`SEGMENTS`] contiguous
-//!   segments, so that chunks evaluated one after the other touch different,
-//!   distant particles (no store→load dependency between their force scatters),
-//!   while each segment still sweeps space in cell order; a final partial chunk
-//!   stays last.
+//!   precomputed. Order: the pairs that overlap at the build (`r < σ_ij`) come
+//!   first, then the others, each group in the cell list's order. Contacts persist
+//!   over many steps, so the kernel's chunks of 4 pairs are then mostly all-contact
+//!   or all-gap, and an all-gap chunk costs only its distance test (the kernel
+//!   skips it). Within each group the chunks of 4 are dealt round-robin from
+//!   [`SEGMENTS`] contiguous segments, so that chunks evaluated one after the other
+//!   touch different, distant particles (no store→load dependency between their
+//!   force scatters), while each segment still sweeps space in cell order; the
+//!   partial chunks of both groups come last.
 //! - Validity: between builds the list still contains every pair with
 //!   `r < σ_ij` as long as `2 max_i |Δr_i| + L |γ − γ_build| < skin`, with `Δr_i` the
 //!   *true* displacement since the build (accumulated `Σ dt v`, unaffected by
@@ -55,6 +58,11 @@ pub struct PairList {
     /// re-allocating).
     #[serde(skip)]
     scratch: Vec<[u32; 2]>,
+    /// Build scratch: candidate indices by group, then in their final order.
+    #[serde(skip)]
+    order: Vec<u32>,
+    #[serde(skip)]
+    seq: Vec<u32>,
 }
 
 impl PairList {
@@ -69,6 +77,8 @@ impl PairList {
             ref_strain: 0.0,
             builds: 0,
             scratch: Vec::new(),
+            order: Vec::new(),
+            seq: Vec::new(),
         }
     }
 
@@ -87,25 +97,34 @@ impl PairList {
         self.pi.clear();
         self.pj.clear();
         self.sigma.clear();
-        let np = self.scratch.len();
-        let full = np / 4;
-        let seg = full.div_ceil(SEGMENTS);
-        let mut push = |p: usize| {
-            let [i, j] = self.scratch[p];
+        // Overlapping pairs first, then the others (module doc, "Order"); `order`
+        // collects the candidates' indices by group, `seq` the final order.
+        self.order.clear();
+        self.seq.clear();
+        for (p, &[i, j]) in self.scratch.iter().enumerate() {
+            let (iu, ju) = (i as usize, j as usize);
+            let s = sys.radius[iu] + sys.radius[ju];
+            let (d, _) = sys.cell.separation(sys.pos[iu], sys.pos[ju]);
+            if d.norm_squared() < s * s {
+                self.order.push(p as u32);
+            } else {
+                self.seq.push(p as u32);
+            }
+        }
+        let n_near = self.order.len();
+        self.order.append(&mut self.seq);
+        let (near, far) = self.order.split_at(n_near);
+        let mut tail = Vec::new();
+        interleave(near, 4, &mut self.seq, &mut tail);
+        interleave(far, 4, &mut self.seq, &mut tail);
+        self.seq.append(&mut tail);
+        for &p in &self.seq {
+            let [i, j] = self.scratch[p as usize];
             self.pi.push(i);
             self.pj.push(j);
             self.sigma
                 .push(sys.radius[i as usize] + sys.radius[j as usize]);
-        };
-        for t in 0..seg {
-            for s in 0..SEGMENTS {
-                let chunk = s * seg + t;
-                if chunk < full {
-                    (0..4).for_each(|k| push(4 * chunk + k));
-                }
-            }
         }
-        (4 * full..np).for_each(&mut push);
         self.disp.clear();
         self.disp.resize(n, Vec2::zeros());
         self.ref_strain = sys.cell.strain();
@@ -156,6 +175,24 @@ impl PairList {
         let dtilt = (strain - self.ref_strain).abs() * side;
         !(2.0 * max_disp2.sqrt() + dtilt < self.skin)
     }
+}
+
+/// Appends `group` to `out` interleaved: cut into blocks of `block` elements,
+/// the full blocks dealt round-robin from [`SEGMENTS`] contiguous segments (block
+/// `t` of segment 0, of segment 1, …, then block `t + 1`), so that consecutive
+/// blocks come from distant parts of `group`; the partial last block goes to `tail`.
+pub(crate) fn interleave(group: &[u32], block: usize, out: &mut Vec<u32>, tail: &mut Vec<u32>) {
+    let full = group.len() / block;
+    let seg = full.div_ceil(SEGMENTS);
+    for t in 0..seg {
+        for s in 0..SEGMENTS {
+            let b = s * seg + t;
+            if b < full {
+                out.extend_from_slice(&group[block * b..block * (b + 1)]);
+            }
+        }
+    }
+    tail.extend_from_slice(&group[block * full..]);
 }
 
 /// The slot permutation that sorts `sys` by cell of the grid of reach `reach`:
@@ -231,6 +268,44 @@ mod tests {
             assert!(list.is_consistent(sys.len()));
             got.sort();
             assert_eq!(got, brute(&sys, 0.3), "strain {strain}");
+        }
+    }
+
+    #[test]
+    fn overlapping_pairs_come_first_and_interleaving_keeps_every_element() {
+        let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
+        sys.shear_affinely(0.21);
+        let mut list = PairList::new(sys.len(), 0.3);
+        list.build(&sys).unwrap();
+        let (pi, pj, sg) = list.pairs();
+        let overlap: Vec<bool> = (0..pi.len())
+            .map(|k| {
+                let (d, _) = sys
+                    .cell
+                    .separation(sys.pos[pi[k] as usize], sys.pos[pj[k] as usize]);
+                d.norm() < sg[k]
+            })
+            .collect();
+        let n_near = overlap.iter().filter(|&&o| o).count();
+        assert!(
+            n_near > 100 && n_near < pi.len(),
+            "test setup: a mix of contacts and gaps"
+        );
+        // Apart from the (< 4 + < 4) partial chunks at the end, contacts precede gaps.
+        let body = pi.len() - (n_near % 4) - ((pi.len() - n_near) % 4);
+        let first_gap = overlap.iter().position(|&o| !o).unwrap();
+        assert!(first_gap >= n_near - n_near % 4);
+        assert!(overlap[first_gap..body].iter().all(|&o| !o));
+        for block in [1, 3, 4] {
+            for len in [0, 1, 5, 31, 32, 33, 100] {
+                let g: Vec<u32> = (0..len).collect();
+                let (mut out, mut tail) = (Vec::new(), Vec::new());
+                interleave(&g, block, &mut out, &mut tail);
+                assert_eq!(out.len(), (len as usize / block) * block);
+                out.extend(&tail);
+                out.sort();
+                assert_eq!(out, g, "block {block}, len {len}");
+            }
         }
     }
 

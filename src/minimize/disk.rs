@@ -32,6 +32,7 @@
 //!   [`DiskObjective::finish`].
 
 use super::Objective;
+use crate::dynamics::verlet::interleave;
 use crate::error::{Error, Result};
 use crate::geometry::Vec2;
 use crate::neighbors::{CellList, Method, NeighborList};
@@ -52,8 +53,9 @@ struct Frozen {
     true_energy: f64,
     /// Positions at the last freeze.
     x_ref: Vec<f64>,
-    /// Per pair at the last evaluation: `(a, b, r̂_x, r̂_y)` (zero out of contact).
-    cur: Vec<[f64; 4]>,
+    /// The pairs in (surrogate) contact at the last evaluation, with
+    /// `(a, b, r̂_x, r̂_y)` ([`Objective::curvature`]).
+    contacts: Vec<([u32; 2], [f64; 4])>,
     rebuilds: u64,
 }
 
@@ -181,21 +183,42 @@ impl<'a> DiskObjective<'a> {
         }
     }
 
-    /// Freezes the Verlet pairs and their images at `x`.
+    /// Freezes the Verlet pairs and their images at `x`. Order: the pairs in
+    /// (surrogate) contact at `x` first, then the others, each group interleaved
+    /// pair by pair from distant parts of the cell order
+    /// ([`crate::dynamics::verlet::interleave`]): the branch on contact is then
+    /// predictable and consecutive force updates rarely touch the same particle.
     fn freeze(&mut self, fr: &mut Frozen, x: &[f64]) -> Result<()> {
         Self::unflatten(x, self.sys);
         let reach = 2.0 * self.sys.max_radius() + fr.skin;
         let cells = CellList::build(self.sys, reach)?;
-        cells.pairs_into(self.sys, fr.skin, &mut fr.ij);
-        fr.geo.clear();
-        for &[i, j] in &fr.ij {
+        let mut cand = Vec::new();
+        cells.pairs_into(self.sys, fr.skin, &mut cand);
+        let mut rows = Vec::with_capacity(cand.len());
+        let (mut near, mut far) = (Vec::new(), Vec::new());
+        for (p, &[i, j]) in cand.iter().enumerate() {
             let (iu, ju) = (i as usize, j as usize);
             let (ri, rj) = (self.sys.pos[iu], self.sys.pos[ju]);
             let (d, _) = self.sys.cell.separation(ri, rj);
             let s = (ri - rj) - d;
             let sigma = self.sys.radius[iu] + self.sys.radius[ju];
             let sp = sigma * (1.0 + fr.margin);
-            fr.geo.push([s.x, s.y, sp, 1.0 / sp, sigma, 1.0 / sigma]);
+            rows.push([s.x, s.y, sp, 1.0 / sp, sigma, 1.0 / sigma]);
+            if d.norm_squared() < sp * sp {
+                &mut near
+            } else {
+                &mut far
+            }
+            .push(p as u32);
+        }
+        let mut order = Vec::with_capacity(cand.len());
+        interleave(&near, 1, &mut order, &mut Vec::new());
+        interleave(&far, 1, &mut order, &mut Vec::new());
+        fr.ij.clear();
+        fr.geo.clear();
+        for &p in &order {
+            fr.ij.push(cand[p as usize]);
+            fr.geo.push(rows[p as usize]);
         }
         fr.x_ref.clear();
         fr.x_ref.extend_from_slice(x);
@@ -218,47 +241,59 @@ impl<'a> DiskObjective<'a> {
             fr.rebuilds += 1;
         }
         force.fill(0.0);
-        fr.cur.resize(fr.ij.len(), [0.0; 4]);
+        fr.contacts.clear();
         let eps = self.pot.epsilon;
         let mut energy = 0.0;
         let mut true_energy = 0.0;
+        let mut nan = false;
         let surrogate = fr.margin > 0.0;
-        // Branch-free over the pairs (a pair out of contact has t = 0, hence zero
-        // force and zero curvature coefficients); only r = 0 takes a branch.
-        for ((&[i, j], g), cur) in fr.ij.iter().zip(&fr.geo).zip(fr.cur.iter_mut()) {
-            let (i, j) = (2 * i as usize, 2 * j as usize);
-            let dx = x[i] - x[j] - g[0];
-            let dy = x[i + 1] - x[j + 1] - g[1];
+        let (xs, _) = x.as_chunks::<2>();
+        let (fs, _) = force.as_chunks_mut::<2>();
+        for (&[i, j], g) in fr.ij.iter().zip(&fr.geo) {
+            let (xi, xj) = (xs[i as usize], xs[j as usize]);
+            let dx = xi[0] - xj[0] - g[0];
+            let dy = xi[1] - xj[1] - g[1];
             let r2 = dx * dx + dy * dy;
+            nan |= r2.is_nan();
+            if !(r2 < g[2] * g[2]) {
+                continue; // out of contact: no force, no curvature
+            }
             let inv_sigma = g[3];
+            // sqrt and the division are independent (they overlap in the pipeline).
             let r = r2.sqrt();
-            let t = (1.0 - r * inv_sigma).max(0.0);
+            let q = 1.0 / r2;
+            let t = 1.0 - r * inv_sigma;
             energy += eps * t * t;
-            if surrogate && r2 < g[4] * g[4] {
-                let tt = 1.0 - r * g[5];
+            if surrogate {
+                // Branch-free: near E = 0 many pairs sit between σ and σ'.
+                let tt = (1.0 - r * g[5]).max(0.0);
                 true_energy += eps * tt * tt;
             }
             let e2 = 2.0 * eps * inv_sigma * inv_sigma;
-            let (fx, fy);
+            let (fx, fy, cur);
             if r2 > 0.0 {
-                let inv_r = 1.0 / r;
-                // |f| = (2ε/σ) t; f = |f| d/r; E'(r)/r = −|f|/r.
+                let inv_r = r * q;
+                // |f| = (2ε/σ) t; f = |f| d/r; E'(r)/r = −|f|/r = −m.
                 let m = 2.0 * eps * inv_sigma * t * inv_r;
                 fx = m * dx;
                 fy = m * dy;
-                // a = E'' − E'/r in contact, 0 outside (m = 0 there); no branch.
-                let a = e2 * f64::from(u8::from(t > 0.0)) + m;
-                *cur = [a, -m, dx * inv_r, dy * inv_r];
+                cur = [e2 + m, -m, dx * inv_r, dy * inv_r];
             } else {
                 let m = 2.0 * eps * inv_sigma;
                 fx = m;
                 fy = 0.0;
-                *cur = [0.0, e2, 1.0, 0.0];
+                cur = [0.0, e2, 1.0, 0.0];
             }
-            force[i] += fx;
-            force[i + 1] += fy;
-            force[j] -= fx;
-            force[j + 1] -= fy;
+            fr.contacts.push(([i, j], cur));
+            let fi = &mut fs[i as usize];
+            fi[0] += fx;
+            fi[1] += fy;
+            let fj = &mut fs[j as usize];
+            fj[0] -= fx;
+            fj[1] -= fy;
+        }
+        if nan {
+            energy = f64::NAN;
         }
         fr.true_energy = if surrogate { true_energy } else { energy };
         (fr, energy)
@@ -367,7 +402,7 @@ impl Objective for DiskObjective<'_> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
         if let Some(fr) = &self.fast {
-            for (&[i, j], &[a, b, ux, uy]) in fr.ij.iter().zip(&fr.cur) {
+            for &([i, j], [a, b, ux, uy]) in &fr.contacts {
                 let (i, j) = (2 * i as usize, 2 * j as usize);
                 let (wx, wy) = (h[i] - h[j], h[i + 1] - h[j + 1]);
                 let ru = ux * wx + uy * wy;
