@@ -76,7 +76,7 @@ fn decode_strain(b: &mut Bytes) -> f64 {
         }
         5 => {
             let k = (b.u8() as i8) as i64;
-            let half: f64 = if b.u8() % 2 == 0 { 0.5 } else { -0.5 };
+            let half: f64 = if b.u8().is_multiple_of(2) { 0.5 } else { -0.5 };
             f64::from_bits((half.to_bits() as i64 + k) as u64)
         }
         6 => 1e6 + 0.3,
@@ -170,7 +170,7 @@ pub fn check_geometry(data: &[u8]) {
     } else {
         (skin_byte - 64) as f64 / 191.0
     };
-    let bidisperse = b.u8() % 2 == 0;
+    let bidisperse = b.u8().is_multiple_of(2);
     let mut codes = Vec::with_capacity(n);
     let mut radius = Vec::with_capacity(n);
     for i in 0..n {
@@ -280,7 +280,7 @@ pub fn check_geometry(data: &[u8]) {
     let mut step = 0;
     while b.remaining() && step < 8 {
         let dgamma = (b.unit() - 0.5) * 0.04;
-        let affine = b.u8() % 2 == 0;
+        let affine = b.u8().is_multiple_of(2);
         for r in &mut sys.pos {
             r.x += (b.unit() - 0.5) * 0.1;
             r.y += (b.unit() - 0.5) * 0.1;

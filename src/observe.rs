@@ -474,7 +474,7 @@ impl Observer {
         self.p_xx.push(p[(0, 0)]);
         self.p_yy.push(p[(1, 1)]);
         let rate = s.rate;
-        if rate != 0.0 && s.step % self.config.every == 0 {
+        if rate != 0.0 && s.step.is_multiple_of(self.config.every) {
             let inv = 1.0 / rate;
             let (mut sy2, mut spow, mut s2) = (0.0, 0.0, 0.0);
             for c in peculiar {

@@ -101,7 +101,7 @@ impl System {
     /// A random bidisperse system of `n` disks at packing fraction `phi`, zero
     /// velocities, strain 0. Not quenched: see [`crate::quench`].
     pub fn bidisperse(n: usize, phi: f64, seed: u64) -> Result<Self> {
-        if n == 0 || n % 2 != 0 {
+        if n == 0 || !n.is_multiple_of(2) {
             return Err(Error::param(
                 "N",
                 n,

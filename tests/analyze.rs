@@ -213,7 +213,7 @@ fn md_run() -> MdRun {
     while md.step_count() < total {
         md.step().unwrap();
         observer.observe(&md);
-        if md.step_count() % EVERY == 0 {
+        if md.step_count().is_multiple_of(EVERY) {
             // jamflow's own sample of this step (forces in the box of the previous
             // step, velocities v(t+dt)).
             let smp = md.sample();

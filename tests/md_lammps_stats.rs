@@ -230,11 +230,11 @@ fn run_case(c: &EtaCase) -> JamflowRun {
         obs.observe(&md);
         let s = md.sample();
         acc += s.sigma();
-        if s.step % c.thermo_every == 0 {
+        if s.step.is_multiple_of(c.thermo_every) {
             windows.push((s.step, acc / c.thermo_every as f64));
             acc = 0.0;
         }
-        if s.step >= c.steady && s.step % c.dump_every == 0 {
+        if s.step >= c.steady && s.step.is_multiple_of(c.dump_every) {
             let below = md
                 .peculiar_velocities()
                 .filter(|v| (v.y / c.rate).abs() < median)

@@ -537,7 +537,7 @@ impl Md {
         self.check(&pair, &kick)?;
         self.st.ledger.record(&self.st.sample, dt);
         let every = p.guard.snapshot_every;
-        if every > 0 && next % every == 0 {
+        if every > 0 && next.is_multiple_of(every) {
             match &mut self.last_good {
                 Some(b) => (**b).clone_from(&self.st),
                 None => self.last_good = Some(Box::new(self.st.clone())),

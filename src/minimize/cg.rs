@@ -231,7 +231,7 @@ impl Cg {
             // and measures F_k·h_k and max |h_k|.
             let fg = dot4(&f, &g);
             let mut beta = ((ff - fg) / gg).max(0.0);
-            if iterations % n as u64 == 0 {
+            if iterations.is_multiple_of(n as u64) {
                 beta = 0.0;
             }
             gg = ff;

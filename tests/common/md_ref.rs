@@ -161,7 +161,7 @@ pub fn run_jamflow(sys: &System, params: MdParams, at: &[u64], thermo_every: u64
                 }
             }
             prev = now;
-            if md.step_count() % thermo_every == 0 {
+            if md.step_count().is_multiple_of(thermo_every) {
                 out.thermo.push(*md.sample());
             }
         }
