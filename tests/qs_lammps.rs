@@ -251,11 +251,16 @@ fn compare(name: &str, config: &str) {
             &lt.pow_y[q],
         );
     }
-    // The LF sum is recorded, and only bounded (factor 1.5): at φ = 0.80 it differs by
-    // ≈ 3.6 combined errors (jamflow 2.33 ± 0.10, LAMMPS 1.74 ± 0.13), although the
-    // Δ moments agree to 10⁻³ — it weighs the normal motion of near-contacts, which
-    // depends on how each minimiser ends (jamflow: E = 0 exactly; LAMMPS: overlaps
-    // ~10⁻¹²). Open question, see the issue notes.
+    // The LF sum is recorded and only bounded (factor 1.5), not tested at 3σ: below
+    // jamming the zero-energy minimum is degenerate and the sum is dominated by the
+    // ~30 pairs per step of S that open by ≳ γ₀σ, whose opening depends on the
+    // minimiser's *path*. Measured from the same LAMMPS states at φ = 0.80: 2.66
+    // (jamflow CG), 2.14 (CG without the Newton first step), 1.96 (FIRE), ≈ 2.06
+    // (overdamped gradient flow), 1.65 (LAMMPS CG forcezero), while Δ_y² moves by
+    // ≤ 3 %. Pair sets and formula are identical (recomputed to 1e-15); the end
+    // criterion (margin, overshoot past E = 0) changes it by < 1e-6. Hence jamflow
+    // 2.33 ± 0.10 vs LAMMPS 1.74 ± 0.13 (3.6σ) at φ = 0.80; at φ = 0.836 the paths
+    // agree within ≈ 4 %.
     let (mj, ej) = block_stats(&jt.lf, 6);
     let (ml, el) = block_stats(&lt.lf, 6);
     eprintln!(

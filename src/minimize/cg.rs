@@ -21,7 +21,10 @@
 //!   `E = 0` on, limits 10⁵ iterations and 10⁶ evaluations.
 
 use super::linesearch::{Buffers, Counts, End, Memory};
-use super::{dot2, dot4, max_abs, max_pair_norm, Criteria, DiskObjective, ForceNorm, LineSearch};
+use super::{
+    dot2, dot4, max_abs, max_pair_norm, new_direction, Criteria, DiskObjective, ForceNorm,
+    LineSearch,
+};
 use super::{Objective, Outcome, Stop};
 use crate::error::Result;
 use crate::neighbors::NeighborList;
@@ -235,13 +238,7 @@ impl Cg {
                 beta = 0.0;
             }
             gg = ff;
-            let (mut fh, mut hm) = (0.0, 0.0f64);
-            for ((hk, gk), fk) in h.iter_mut().zip(g.iter_mut()).zip(&f) {
-                *gk = *fk;
-                *hk = fk + beta * *hk;
-                fh += fk * *hk;
-                hm = hm.max(hk.abs());
-            }
+            let (mut fh, mut hm) = new_direction(&mut h, &mut g, &f, beta);
             if fh <= 0.0 {
                 h.copy_from_slice(&g);
                 fh = ff;

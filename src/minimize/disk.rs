@@ -402,12 +402,21 @@ impl Objective for DiskObjective<'_> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
         if let Some(fr) = &self.fast {
-            for &([i, j], [a, b, ux, uy]) in &fr.contacts {
-                let (i, j) = (2 * i as usize, 2 * j as usize);
-                let (wx, wy) = (h[i] - h[j], h[i + 1] - h[j + 1]);
+            // Two interleaved partial sums (independent add chains), then combined.
+            let (hs, _) = h.as_chunks::<2>();
+            let term = |&([i, j], [a, b, ux, uy]): &([u32; 2], [f64; 4])| {
+                let (hi, hj) = (hs[i as usize], hs[j as usize]);
+                let (wx, wy) = (hi[0] - hj[0], hi[1] - hj[1]);
                 let ru = ux * wx + uy * wy;
-                k += a * ru * ru + b * (wx * wx + wy * wy);
+                a * ru * ru + b * (wx * wx + wy * wy)
+            };
+            let mut s = [0.0; 2];
+            let mut c = fr.contacts.chunks_exact(2);
+            for p in &mut c {
+                s[0] += term(&p[0]);
+                s[1] += term(&p[1]);
             }
+            k = s[0] + s[1] + c.remainder().iter().map(term).sum::<f64>();
             return Some(k);
         }
         let contacts = self.ev.contact_list.as_ref()?;

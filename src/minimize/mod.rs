@@ -265,21 +265,74 @@ pub(crate) fn dot4(a: &[f64], b: &[f64]) -> f64 {
 /// `max_i (a_{2i}² + a_{2i+1}²)^½` (a trailing odd component counts alone).
 #[inline]
 pub(crate) fn max_pair_norm(a: &[f64]) -> f64 {
-    let mut m: f64 = 0.0;
-    let mut c = a.chunks_exact(2);
+    let mut m = [0.0f64; 2];
+    let mut c = a.chunks_exact(4);
     for x in &mut c {
-        m = m.max(x[0] * x[0] + x[1] * x[1]);
+        for k in 0..2 {
+            let v = x[2 * k] * x[2 * k] + x[2 * k + 1] * x[2 * k + 1];
+            m[k] = if v > m[k] { v } else { m[k] };
+        }
     }
-    for x in c.remainder() {
-        m = m.max(x * x);
+    let mut t = m[0].max(m[1]);
+    let mut r = c.remainder().chunks_exact(2);
+    for x in &mut r {
+        t = t.max(x[0] * x[0] + x[1] * x[1]);
     }
-    m.sqrt()
+    for x in r.remainder() {
+        t = t.max(x * x);
+    }
+    t.sqrt()
 }
 
-/// `max_k |a_k|`.
+/// `max_k |a_k|` (NaN components are ignored, as by `f64::max`), over four
+/// independent lanes.
 #[inline]
 pub(crate) fn max_abs(a: &[f64]) -> f64 {
-    a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    let mut m = [0.0f64; 4];
+    let mut c = a.chunks_exact(4);
+    for x in &mut c {
+        for k in 0..4 {
+            let v = x[k].abs();
+            m[k] = if v > m[k] { v } else { m[k] };
+        }
+    }
+    let mut t = m[0].max(m[1]).max(m[2].max(m[3]));
+    for x in c.remainder() {
+        t = t.max(x.abs());
+    }
+    t
+}
+
+/// The CG direction update in one pass: `g ← F`, `h ← F + β h`; returns `(F·h,
+/// max_k |h_k|)`, summed and maximised over four lanes (the order of [`dot4`]).
+#[inline]
+pub(crate) fn new_direction(h: &mut [f64], g: &mut [f64], f: &[f64], beta: f64) -> (f64, f64) {
+    assert!(h.len() == f.len() && g.len() == f.len());
+    let (mut s, mut m) = ([0.0f64; 4], [0.0f64; 4]);
+    let tail = f.len() - f.len() % 4;
+    for ((h4, g4), f4) in h
+        .chunks_exact_mut(4)
+        .zip(g.chunks_exact_mut(4))
+        .zip(f.chunks_exact(4))
+    {
+        for k in 0..4 {
+            g4[k] = f4[k];
+            let v = f4[k] + beta * h4[k];
+            h4[k] = v;
+            s[k] += f4[k] * v;
+            let a = v.abs();
+            m[k] = if a > m[k] { a } else { m[k] };
+        }
+    }
+    let mut fh = (s[0] + s[1]) + (s[2] + s[3]);
+    let mut hm = m[0].max(m[1]).max(m[2].max(m[3]));
+    for k in tail..f.len() {
+        g[k] = f[k];
+        h[k] = f[k] + beta * h[k];
+        fh += f[k] * h[k];
+        hm = hm.max(h[k].abs());
+    }
+    (fh, hm)
 }
 
 /// Whether every component is finite.
@@ -307,6 +360,29 @@ mod tests {
             .fold(0.0, f64::max)
             .sqrt();
         assert_eq!(max_pair_norm(&a), m);
+    }
+
+    #[test]
+    fn lane_reductions_match_the_plain_loops() {
+        for n in [0usize, 1, 2, 3, 4, 5, 7, 8, 9, 2048, 2051] {
+            let f: Vec<f64> = (0..n).map(|k| ((k * 37 % 11) as f64 - 5.0) * 0.3).collect();
+            let h0: Vec<f64> = (0..n).map(|k| ((k * 13 % 7) as f64 - 3.0) * 0.7).collect();
+            let beta = 0.37;
+            let (mut h, mut g) = (h0.clone(), vec![0.0; n]);
+            let (fh, hm) = new_direction(&mut h, &mut g, &f, beta);
+            let want: Vec<f64> = f.iter().zip(&h0).map(|(f, h)| f + beta * h).collect();
+            assert_eq!(h, want);
+            assert_eq!(g, f);
+            let dot: f64 = f.iter().zip(&want).map(|(a, b)| a * b).sum();
+            assert!((fh - dot).abs() <= 1e-12 * (1.0 + dot.abs()), "n {n}");
+            assert_eq!(hm, want.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+            assert_eq!(max_abs(&f), f.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+            let mut m: f64 = 0.0;
+            for c in f.chunks(2) {
+                m = m.max(c.iter().map(|x| x * x).sum());
+            }
+            assert_eq!(max_pair_norm(&f), m.sqrt(), "n {n}");
+        }
     }
 
     #[test]
