@@ -27,6 +27,8 @@
 //!   `E''(r) = 2ε/σ²` (at `r = 0`: `a = 0`, `b = 2ε/σ²`, the limit along `u`).
 //!   It ignores pairs that would come into contact along `h`; the line search
 //!   checks with real evaluations.
+//! - A NaN position makes the energy NaN on the fast path (the minimiser stops on
+//!   [`super::Stop::Diverged`]).
 //! - A neighbour-list failure (impossible while the box is fixed) makes the energy
 //!   NaN (the minimiser stops on [`super::Stop::Diverged`]) and is returned by
 //!   [`DiskObjective::finish`].
@@ -450,6 +452,18 @@ mod tests {
         let mut sys = System::bidisperse(256, 0.9, 3).unwrap();
         sys.shear_affinely(0.37);
         sys
+    }
+
+    #[test]
+    fn a_nan_position_makes_the_fast_energy_nan() {
+        let mut sys = sample();
+        let mut x = DiskObjective::flatten(&sys);
+        let mut obj = DiskObjective::new(&mut sys, Harmonic::default(), 0.3).unwrap();
+        assert!(obj.is_fast());
+        let mut f = vec![0.0; x.len()];
+        assert!(obj.evaluate(&x, &mut f).is_finite());
+        x[17] = f64::NAN;
+        assert!(obj.evaluate(&x, &mut f).is_nan());
     }
 
     #[test]
