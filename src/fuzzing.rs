@@ -25,7 +25,7 @@ use crate::error::Error;
 use crate::geometry::{ShearBox, Vec2};
 use crate::io::data::{parse_data, write_data_string};
 use crate::neighbors::{Method, NeighborList};
-use crate::potential::{evaluate, for_each_image_pair, Evaluation, Harmonic, Pairs};
+use crate::potential::{brute_pairs, evaluate, Evaluation, Harmonic, Pairs};
 use crate::system::System;
 
 /// Reads bytes from the front; past the end every read is 0.
@@ -99,13 +99,6 @@ fn decode_coordinate(v: u16, l: f64, prev: f64) -> f64 {
 
 fn brute(sys: &System) -> Evaluation {
     evaluate(sys, Pairs::AllImages, Harmonic::default(), false)
-}
-
-fn sorted_brute_pairs(sys: &System, skin: f64) -> Vec<[u32; 2]> {
-    let mut v = Vec::new();
-    for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
-    v.sort_unstable();
-    v
 }
 
 fn assert_finite(ev: &Evaluation) {
@@ -257,7 +250,7 @@ pub fn check_geometry(data: &[u8]) {
             got.sort_unstable();
             assert_eq!(
                 got,
-                sorted_brute_pairs(&sys, skin),
+                brute_pairs(&sys, skin),
                 "{method:?} pairs vs brute force"
             );
             assert_same_as_brute(&sys, &ev, &list, "initial list");

@@ -270,14 +270,7 @@ impl NeighborList {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::potential::for_each_image_pair;
-
-    fn brute_pairs(sys: &System, skin: f64) -> Vec<[u32; 2]> {
-        let mut v = Vec::new();
-        for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
-        v.sort();
-        v
-    }
+    use crate::potential::brute_pairs;
 
     #[test]
     fn cells_equal_brute_force_in_tilted_box() {

@@ -205,6 +205,15 @@ fn min_image_pass(
     }
 }
 
+/// The sorted `[i, j]` of [`for_each_image_pair`] (one entry per image): the
+/// brute-force pair set that every neighbour list is tested against.
+pub fn brute_pairs(sys: &System, extra: f64) -> Vec<[u32; 2]> {
+    let mut v = Vec::new();
+    for_each_image_pair(sys, extra, |i, j, _| v.push([i as u32, j as u32]));
+    v.sort_unstable();
+    v
+}
+
 /// Calls `visit(i, j, d)` for every image of every pair `i ≤ j` with
 /// `|d| < σ_ij + extra`, where `d = r_i − r_j − n_a a − n_b b` (self-images:
 /// one of each `±n`). This is the brute-force oracle over all images.

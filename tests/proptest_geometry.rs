@@ -16,7 +16,7 @@
 
 use jamflow::geometry::{ShearBox, Vec2};
 use jamflow::neighbors::{CellList, Method, NeighborList};
-use jamflow::potential::{evaluate, for_each_image_pair, Evaluation, Harmonic, Pairs};
+use jamflow::potential::{brute_pairs, evaluate, Evaluation, Harmonic, Pairs};
 use jamflow::{Error, System};
 use nalgebra::Matrix2;
 use proptest::prelude::*;
@@ -140,13 +140,6 @@ fn box_allows_cells(sys: &System, skin: f64) -> bool {
     let reach = 2.0 * sys.max_radius() + skin;
     let l = sys.cell.side();
     (l / 1.25f64.sqrt() / reach).floor() >= 3.0 && (l / reach).floor() >= 3.0
-}
-
-fn sorted_brute_pairs(sys: &System, skin: f64) -> Vec<[u32; 2]> {
-    let mut v = Vec::new();
-    for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
-    v.sort();
-    v
 }
 
 fn list_pairs(list: &NeighborList) -> Vec<[u32; 2]> {
@@ -317,7 +310,7 @@ proptest! {
         prop_assert!(finite_eval(&ev));
         assert_total_force_zero(&ev);
 
-        let want = sorted_brute_pairs(&sys, skin);
+        let want = brute_pairs(&sys, skin);
         let allowed = box_allows_cells(&sys, skin);
         let method = if skin == 0.0 { Method::Cells } else { Method::Verlet { skin } };
         match NeighborList::new(&sys, method) {

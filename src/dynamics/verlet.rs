@@ -240,14 +240,7 @@ pub(crate) fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::potential::for_each_image_pair;
-
-    fn brute(sys: &System, skin: f64) -> Vec<[u32; 2]> {
-        let mut v = Vec::new();
-        for_each_image_pair(sys, skin, |i, j, _| v.push([i as u32, j as u32]));
-        v.sort();
-        v
-    }
+    use crate::potential::brute_pairs;
 
     #[test]
     fn rows_hold_exactly_the_brute_force_pairs() {
@@ -267,7 +260,7 @@ mod tests {
             }
             assert!(list.is_consistent(sys.len()));
             got.sort();
-            assert_eq!(got, brute(&sys, 0.3), "strain {strain}");
+            assert_eq!(got, brute_pairs(&sys, 0.3), "strain {strain}");
         }
     }
 
