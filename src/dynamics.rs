@@ -38,6 +38,7 @@
 
 mod engine;
 mod kernel;
+mod kick;
 pub mod verlet;
 
 pub use engine::{Ledger, Md, MdState};

@@ -22,6 +22,7 @@
 //! A restored run continues the ledger unchanged.
 
 use super::kernel::{pair_forces, PairInput, PairSums};
+use super::kick::{finish_fast, Exponent, KickSums, Linear, NoDrag, Power};
 use super::verlet::{permute, spatial_order, PairList};
 use super::{Dissipation, MdParams};
 use crate::error::{Error, Result};
@@ -114,100 +115,6 @@ pub struct MdState {
     pub ledger: Ledger,
 }
 
-/// The per-particle dissipation law of loop 2.
-trait Law: Copy {
-    /// `(F^d, |c|^(1+ν))` for the peculiar velocity `c` the force sees.
-    fn drag(&self, c: Vec2) -> (Vec2, f64);
-}
-#[derive(Clone, Copy)]
-struct NoDrag;
-impl Law for NoDrag {
-    #[inline(always)]
-    fn drag(&self, _: Vec2) -> (Vec2, f64) {
-        (Vec2::zeros(), 0.0)
-    }
-}
-/// ν = 1: `F = −ζ c` (no `powf`).
-#[derive(Clone, Copy)]
-struct Linear(f64);
-impl Law for Linear {
-    #[inline(always)]
-    fn drag(&self, c: Vec2) -> (Vec2, f64) {
-        (c * -self.0, c.norm_squared())
-    }
-}
-/// `F = −ζ c |c|^(ν−1)` with `|c|^(ν−1) = (|c|²)^((ν−1)/2)`, 0 at `c = 0`.
-#[derive(Clone, Copy)]
-struct Power {
-    zeta: f64,
-    half_exp: f64,
-}
-impl Law for Power {
-    #[inline(always)]
-    fn drag(&self, c: Vec2) -> (Vec2, f64) {
-        let c2 = c.norm_squared();
-        if c2 > 0.0 {
-            let p = c2.powf(self.half_exp);
-            (c * (-self.zeta * p), c2 * p)
-        } else {
-            (Vec2::zeros(), 0.0)
-        }
-    }
-}
-
-/// Sums of loop 2.
-#[derive(Clone, Copy, Default)]
-struct KickSums {
-    kxx: f64,
-    kxy: f64,
-    kyy: f64,
-    /// `Σ c_i·F^d_i` with the post-kick peculiar velocities.
-    c_fd: f64,
-    /// `Σ |c̃|^(1+ν)` (drag formula, velocities the force saw).
-    pow_sum: f64,
-    /// `max |c|²` (post-kick).
-    max_c2: f64,
-}
-
-/// Loop 2: dissipative forces from `(x, v)` as they are, total force into
-/// `force`, then (if `KICK`) `v += (dt/2) F`, and the kinetic sums with the final
-/// velocities. `fd` holds the LF pair dissipation when `LF`.
-#[inline(always)]
-fn finish<L: Law, const LF: bool, const KICK: bool>(
-    law: L,
-    pos: &[Vec2],
-    vel: &mut [Vec2],
-    force: &mut [Vec2],
-    fd: &[Vec2],
-    rate: f64,
-    half_dt: f64,
-) -> KickSums {
-    let n = pos.len();
-    assert!(vel.len() == n && force.len() == n && (!LF || fd.len() == n));
-    let mut k = KickSums::default();
-    for i in 0..n {
-        let y = pos[i].y;
-        let v = vel[i];
-        let ct = Vec2::new(v.x - rate * y, v.y);
-        let (fdi, pw) = if LF { (fd[i], 0.0) } else { law.drag(ct) };
-        let f = if LF { force[i] } else { force[i] + fdi };
-        force[i] = f;
-        let v = if KICK { v + f * half_dt } else { v };
-        vel[i] = v;
-        let c = Vec2::new(v.x - rate * y, v.y);
-        k.kxx += c.x * c.x;
-        k.kxy += c.x * c.y;
-        k.kyy += c.y * c.y;
-        k.c_fd += c.x * fdi.x + c.y * fdi.y;
-        k.pow_sum += pw;
-        // Compare-select (not f64::max: no NaN handling on the loop-carried chain;
-        // a NaN is caught by the finiteness check of the sums).
-        let c2 = c.x * c.x + c.y * c.y;
-        k.max_c2 = if c2 > k.max_c2 { c2 } else { k.max_c2 };
-    }
-    k
-}
-
 /// A running sheared MD simulation.
 #[derive(Clone, Debug)]
 pub struct Md {
@@ -216,6 +123,8 @@ pub struct Md {
     perm: Vec<u32>,
     scratch_v: Vec<Vec2>,
     scratch_f: Vec<f64>,
+    /// Drag factors of loop 2 (scratch).
+    drag_buf: Vec<f64>,
     scratch_u: Vec<u32>,
     last_good: Option<Box<MdState>>,
     failed: Option<String>,
@@ -264,6 +173,7 @@ impl Md {
             perm: Vec::with_capacity(n),
             scratch_v: Vec::with_capacity(n),
             scratch_f: Vec::with_capacity(n),
+            drag_buf: Vec::with_capacity(n),
             scratch_u: Vec::with_capacity(n),
             last_good: None,
             failed: None,
@@ -418,21 +328,24 @@ impl Md {
             pair_forces::<false>(&inp, &mut st.force, &mut [])
         };
         let (pos, vel, force, fd) = (&st.sys.pos, &mut st.sys.vel, &mut st.force, &self.fd);
+        let buf = &mut self.drag_buf;
         let h = 0.5 * p.dt;
         let kick = match p.dissipation {
-            Dissipation::None => finish::<_, false, KICK>(NoDrag, pos, vel, force, fd, p.rate, h),
+            Dissipation::None => {
+                finish_fast::<_, false, KICK>(NoDrag, pos, vel, force, fd, buf, p.rate, h)
+            }
             Dissipation::Lf { .. } => {
-                finish::<_, true, KICK>(NoDrag, pos, vel, force, fd, p.rate, h)
+                finish_fast::<_, true, KICK>(NoDrag, pos, vel, force, fd, buf, p.rate, h)
             }
             Dissipation::Drag { zeta, nu: 1.0 } => {
-                finish::<_, false, KICK>(Linear(zeta), pos, vel, force, fd, p.rate, h)
+                finish_fast::<_, false, KICK>(Linear(zeta), pos, vel, force, fd, buf, p.rate, h)
             }
             Dissipation::Drag { zeta, nu } => {
                 let law = Power {
                     zeta,
-                    half_exp: 0.5 * (nu - 1.0),
+                    exp: Exponent::of(nu),
                 };
-                finish::<_, false, KICK>(law, pos, vel, force, fd, p.rate, h)
+                finish_fast::<_, false, KICK>(law, pos, vel, force, fd, buf, p.rate, h)
             }
         };
         (pair, kick)
@@ -728,36 +641,6 @@ mod tests {
         let v11 = md.system().vel[0];
         let want = v1 * (1.0 - zeta * dt).powi(10);
         assert!((v11 - want).norm() < 1e-15, "{v11:?} vs {want:?}");
-    }
-
-    #[test]
-    fn drag_exponent_one_and_general_power_agree() {
-        // ν = 1 through the Power law (forced) must agree with the Linear path.
-        let c = Vec2::new(0.3, -0.4);
-        let (a, pa) = Linear(0.7).drag(c);
-        let (b, pb) = Power {
-            zeta: 0.7,
-            half_exp: 0.0,
-        }
-        .drag(c);
-        assert!((a - b).norm() < 1e-16 && (pa - pb).abs() < 1e-16);
-        let (z, pz) = Power {
-            zeta: 0.7,
-            half_exp: -1.0 / 6.0,
-        }
-        .drag(Vec2::zeros());
-        assert_eq!(
-            (z, pz),
-            (Vec2::zeros(), 0.0),
-            "zero at c = 0, no NaN for ν < 1"
-        );
-        let (f, pw) = Power {
-            zeta: 2.0,
-            half_exp: -1.0 / 6.0,
-        }
-        .drag(c); // ν = 2/3, |c| = 0.5
-        assert!((f.norm() - 2.0 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-14);
-        assert!((pw - 0.5f64.powf(5.0 / 3.0)).abs() < 1e-14);
     }
 
     #[test]

@@ -1,0 +1,352 @@
+//! Loop 2 of an MD step: per-particle drag laws, the total force, the second half
+//! kick and the kinetic sums, in one pass over the particles.
+//!
+//! Contract:
+//! - Drag relative to the streaming flow, `c = v − γ̇ y x̂` (the half-step velocity
+//!   the force sees): `F^d = −ζ c |c|^(ν−1)`, `0` at `c = 0` for every ν.
+//!   - ν = 1 ([`Linear`]): `F^d = −ζ c`, no power function.
+//!   - ν = 2/3 and ν = 4/3 exactly ([`Exponent::MinusThird`], [`Exponent::PlusThird`]):
+//!     `|c|^(−1/3)` by Newton's iteration for the inverse cube root
+//!     ([`inv_cbrt`], ≤ 1.5 ulp from `1/cbrt`), and `|c|^(1/3) = |c| (|c|^(−1/3))²`.
+//!     This is *more* accurate than `powf(c², ∓1/6)`, whose exponent is not
+//!     representable (an error of `1.9·10⁻¹⁷ |ln c²|`, up to tens of ulp).
+//!   - any other ν ([`Exponent::General`]): `(c²)^((ν−1)/2)` by `powf`.
+//! - The factors `|c|^(ν−1)` are computed first for all particles in a separate,
+//!   vectorisable pass (the iteration uses only IEEE `+ − × √`, so vector and
+//!   scalar code give the same bits); `|c|²` outside `[10⁻²⁸⁰, 10²⁸⁰]` (where the
+//!   seed's bit trick does not hold) falls back to `powf`.
+//! - Sums: `K_ab = Σ c_a c_b` and `max |c|²` with the post-kick velocities,
+//!   `Σ c·F^d` (post-kick `c`, the force as applied), `Σ |c̃|^(1+ν)` (the velocities
+//!   the force saw), accumulated in slot order.
+//! - [`finish_fast`] runs the same code compiled for AVX2 when the CPU has it
+//!   (run-time detection; Rust never contracts to FMA, so the bits are those of the
+//!   baseline build).
+
+use crate::geometry::Vec2;
+
+/// The per-particle dissipation law of loop 2.
+pub(super) trait Law: Copy {
+    /// Whether [`Law::drag`] needs the factors of [`Law::factors`].
+    const FACTORS: bool = false;
+    /// Turns `|c_i|²` into the factor `|c_i|^(ν−1)` (0 at `c = 0`), in place.
+    fn factors(&self, _c2: &mut [f64]) {}
+    /// `(F^d, |c|^(1+ν))` for the peculiar velocity `c` the force sees, with `p`
+    /// its factor (when [`Law::FACTORS`]).
+    fn drag(&self, c: Vec2, p: f64) -> (Vec2, f64);
+}
+
+/// No per-particle drag (NVE, or LF: the dissipation is in the pair forces).
+#[derive(Clone, Copy)]
+pub(super) struct NoDrag;
+impl Law for NoDrag {
+    #[inline(always)]
+    fn drag(&self, _: Vec2, _: f64) -> (Vec2, f64) {
+        (Vec2::zeros(), 0.0)
+    }
+}
+
+/// ν = 1: `F = −ζ c` (no power function).
+#[derive(Clone, Copy)]
+pub(super) struct Linear(pub f64);
+impl Law for Linear {
+    #[inline(always)]
+    fn drag(&self, c: Vec2, _: f64) -> (Vec2, f64) {
+        (c * -self.0, c.norm_squared())
+    }
+}
+
+/// How `|c|^(ν−1)` is computed (module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Exponent {
+    /// ν = 2/3: `|c|^(−1/3)`.
+    MinusThird,
+    /// ν = 4/3: `|c|^(1/3)`.
+    PlusThird,
+    /// Any other ν: `(c²)^h`, `h = (ν − 1)/2`.
+    General(f64),
+}
+
+impl Exponent {
+    /// The method for the drag exponent ν.
+    pub(super) fn of(nu: f64) -> Self {
+        if nu == 2.0 / 3.0 {
+            Exponent::MinusThird
+        } else if nu == 4.0 / 3.0 {
+            Exponent::PlusThird
+        } else {
+            Exponent::General(0.5 * (nu - 1.0))
+        }
+    }
+}
+
+/// `F = −ζ c |c|^(ν−1)`, 0 at `c = 0`.
+#[derive(Clone, Copy)]
+pub(super) struct Power {
+    pub zeta: f64,
+    pub exp: Exponent,
+}
+
+/// Seed of [`inv_cbrt`]: `x^(−1/3)` from the bit pattern (relative error ≤ 3.5 %
+/// for normal `x`): `bits(y₀) = M − 2³² ⌊⌊bits(x)/2³²⌋/3⌋` (the division on the
+/// high 32 bits only, so that it vectorises; the low bits change the seed by
+/// < 2⁻²⁰).
+const INV_CBRT_MAGIC: u64 = 0x553e_f0ff_289d_d796;
+
+/// `x^(−1/3)` for normal positive `x`: the seed above, then four Newton steps
+/// `y ← y + y (1 − x y³)/3` (error `e → 2e²`: 3.5·10⁻² → 2.5·10⁻³ → 1.2·10⁻⁵ →
+/// 3·10⁻¹⁰ → rounding), within 1.5 ulp of `1/cbrt(x)` (tested).
+#[inline(always)]
+pub(super) fn inv_cbrt(x: f64) -> f64 {
+    let hi = ((x.to_bits() >> 32) as u32 / 3) as u64;
+    let mut y = f64::from_bits(INV_CBRT_MAGIC - (hi << 32));
+    for _ in 0..4 {
+        let t = 1.0 - x * (y * y * y);
+        y += y * t * (1.0 / 3.0);
+    }
+    y
+}
+
+/// Range of `|c|²` where the cube-root iteration is used (module doc).
+const FAST_RANGE: (f64, f64) = (1e-280, 1e280);
+
+impl Law for Power {
+    const FACTORS: bool = true;
+
+    fn factors(&self, c2: &mut [f64]) {
+        let h = match self.exp {
+            Exponent::General(h) => {
+                for x in c2.iter_mut() {
+                    *x = if *x > 0.0 { x.powf(h) } else { 0.0 };
+                }
+                return;
+            }
+            Exponent::MinusThird => -1.0 / 6.0,
+            Exponent::PlusThird => 1.0 / 6.0,
+        };
+        let plus = self.exp == Exponent::PlusThird;
+        let mut rare = false;
+        // Branch-free (vectorisable) pass; out-of-range inputs are redone below.
+        for x in c2.iter_mut() {
+            let ok = *x >= FAST_RANGE.0 && *x <= FAST_RANGE.1;
+            rare |= !ok;
+            let a = if ok { x.sqrt() } else { 1.0 };
+            let y = inv_cbrt(a);
+            let p = if plus { a * (y * y) } else { y };
+            *x = if ok { p } else { *x };
+        }
+        if rare {
+            for x in c2.iter_mut() {
+                // Values still holding |c|² (the fast ones hold factors ≤ 10⁴⁷ or
+                // ≥ 10⁻⁴⁷, never outside the range) are redone with powf.
+                if !(*x >= FAST_RANGE.0 && *x <= FAST_RANGE.1) {
+                    *x = if *x > 0.0 { x.powf(h) } else { 0.0 };
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn drag(&self, c: Vec2, p: f64) -> (Vec2, f64) {
+        (c * (-self.zeta * p), c.norm_squared() * p)
+    }
+}
+
+/// Sums of loop 2.
+#[derive(Clone, Copy, Default)]
+pub(super) struct KickSums {
+    pub kxx: f64,
+    pub kxy: f64,
+    pub kyy: f64,
+    /// `Σ c_i·F^d_i` with the post-kick peculiar velocities.
+    pub c_fd: f64,
+    /// `Σ |c̃|^(1+ν)` (drag formula, velocities the force saw).
+    pub pow_sum: f64,
+    /// `max |c|²` (post-kick).
+    pub max_c2: f64,
+}
+
+/// Loop 2: dissipative forces from `(x, v)` as they are, total force into
+/// `force`, then (if `KICK`) `v += (dt/2) F`, and the kinetic sums with the final
+/// velocities. `fd` holds the LF pair dissipation when `LF`; `buf` is scratch for
+/// the drag factors.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn finish<L: Law, const LF: bool, const KICK: bool>(
+    law: L,
+    pos: &[Vec2],
+    vel: &mut [Vec2],
+    force: &mut [Vec2],
+    fd: &[Vec2],
+    buf: &mut Vec<f64>,
+    rate: f64,
+    half_dt: f64,
+) -> KickSums {
+    let n = pos.len();
+    assert!(vel.len() == n && force.len() == n && (!LF || fd.len() == n));
+    let peculiar = |r: Vec2, v: Vec2| Vec2::new(v.x - rate * r.y, v.y);
+    if L::FACTORS {
+        buf.clear();
+        buf.extend(
+            pos.iter()
+                .zip(vel.iter())
+                .map(|(&r, &v)| peculiar(r, v).norm_squared()),
+        );
+        law.factors(buf);
+    }
+    let mut k = KickSums::default();
+    for i in 0..n {
+        let v = vel[i];
+        let ct = peculiar(pos[i], v);
+        let p = if L::FACTORS { buf[i] } else { 0.0 };
+        let (fdi, pw) = if LF { (fd[i], 0.0) } else { law.drag(ct, p) };
+        let f = if LF { force[i] } else { force[i] + fdi };
+        force[i] = f;
+        let v = if KICK { v + f * half_dt } else { v };
+        vel[i] = v;
+        let c = peculiar(pos[i], v);
+        k.kxx += c.x * c.x;
+        k.kxy += c.x * c.y;
+        k.kyy += c.y * c.y;
+        k.c_fd += c.x * fdi.x + c.y * fdi.y;
+        k.pow_sum += pw;
+        // Compare-select (not f64::max: no NaN handling on the loop-carried chain;
+        // a NaN is caught by the finiteness check of the sums).
+        let c2 = c.x * c.x + c.y * c.y;
+        k.max_c2 = if c2 > k.max_c2 { c2 } else { k.max_c2 };
+    }
+    k
+}
+
+/// [`finish`], compiled for AVX2 when the CPU has it (module doc).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn finish_fast<L: Law, const LF: bool, const KICK: bool>(
+    law: L,
+    pos: &[Vec2],
+    vel: &mut [Vec2],
+    force: &mut [Vec2],
+    fd: &[Vec2],
+    buf: &mut Vec<f64>,
+    rate: f64,
+    half_dt: f64,
+) -> KickSums {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[allow(clippy::too_many_arguments)]
+        #[target_feature(enable = "avx2")]
+        fn avx2<L: Law, const LF: bool, const KICK: bool>(
+            law: L,
+            pos: &[Vec2],
+            vel: &mut [Vec2],
+            force: &mut [Vec2],
+            fd: &[Vec2],
+            buf: &mut Vec<f64>,
+            rate: f64,
+            half_dt: f64,
+        ) -> KickSums {
+            finish::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is available (checked just above).
+            return unsafe { avx2::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt) };
+        }
+    }
+    finish::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn factor(law: Power, c: Vec2) -> f64 {
+        let mut b = vec![c.norm_squared()];
+        law.factors(&mut b);
+        b[0]
+    }
+
+    fn drag(law: Power, c: Vec2) -> (Vec2, f64) {
+        law.drag(c, factor(law, c))
+    }
+
+    #[test]
+    fn drag_exponent_one_and_general_power_agree() {
+        // ν = 1 through the Power law (forced) must agree with the Linear path.
+        let c = Vec2::new(0.3, -0.4);
+        let (a, pa) = Linear(0.7).drag(c, 0.0);
+        let general = |zeta, h| Power {
+            zeta,
+            exp: Exponent::General(h),
+        };
+        let (b, pb) = drag(general(0.7, 0.0), c);
+        assert!((a - b).norm() < 1e-16 && (pa - pb).abs() < 1e-16);
+        for exp in [Exponent::General(-1.0 / 6.0), Exponent::MinusThird] {
+            let law = Power { zeta: 0.7, exp };
+            let (z, pz) = drag(law, Vec2::zeros());
+            assert_eq!(
+                (z, pz),
+                (Vec2::zeros(), 0.0),
+                "zero at c = 0, no NaN for ν < 1"
+            );
+            let (f, pw) = drag(Power { zeta: 2.0, exp }, c); // ν = 2/3, |c| = 0.5
+            assert!((f.norm() - 2.0 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-14);
+            assert!((pw - 0.5f64.powf(5.0 / 3.0)).abs() < 1e-14);
+        }
+        assert_eq!(Exponent::of(2.0 / 3.0), Exponent::MinusThird);
+        assert_eq!(Exponent::of(4.0 / 3.0), Exponent::PlusThird);
+        assert_eq!(Exponent::of(0.5), Exponent::General(-0.25));
+    }
+
+    #[test]
+    fn cube_root_factors_match_the_closed_form_over_the_whole_range() {
+        // |c|^(−1/3) against 1/cbrt(|c|) (libm, ≤ 1 ulp), |c|^(1/3) against cbrt,
+        // and the out-of-range fallback (0, subnormal, huge, inf, NaN).
+        let mut c2: Vec<f64> = Vec::new();
+        let mut x = 1e-279f64;
+        while x < 1e279 {
+            c2.push(x);
+            x *= 1.000_731;
+        }
+        let extra = [
+            0.0,
+            5e-324,
+            1e-300,
+            1e300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        c2.extend(extra);
+        for (exp, want) in [
+            (
+                Exponent::MinusThird,
+                (|a: f64| 1.0 / a.cbrt()) as fn(f64) -> f64,
+            ),
+            (Exponent::PlusThird, |a: f64| a.cbrt()),
+        ] {
+            let mut p = c2.clone();
+            Power { zeta: 1.0, exp }.factors(&mut p);
+            let mut worst: f64 = 0.0;
+            for (&x, &got) in c2.iter().zip(&p) {
+                let h = if exp == Exponent::PlusThird {
+                    1.0 / 6.0
+                } else {
+                    -1.0 / 6.0
+                };
+                let w = if !(x > 0.0) {
+                    0.0 // 0 and NaN give no drag factor (as the general law)
+                } else if (FAST_RANGE.0..=FAST_RANGE.1).contains(&x) {
+                    want(x.sqrt())
+                } else {
+                    x.powf(h)
+                };
+                if w == 0.0 || w.is_infinite() {
+                    assert_eq!(got, w, "{exp:?} at {x:e}");
+                } else {
+                    worst = worst.max(((got - w) / w).abs() / f64::EPSILON);
+                }
+            }
+            let bound = if exp == Exponent::PlusThird { 3.0 } else { 1.5 };
+            assert!(worst <= bound, "{exp:?}: {worst} ulp");
+        }
+    }
+}
