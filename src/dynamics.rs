@@ -39,6 +39,7 @@
 mod engine;
 mod kernel;
 mod kick;
+pub use kick::power_factors;
 pub mod verlet;
 
 pub use engine::{Ledger, Md, MdState};

@@ -477,19 +477,34 @@ impl Observer {
         if rate != 0.0 && s.step.is_multiple_of(self.config.every) {
             let inv = 1.0 / rate;
             let (mut sy2, mut spow, mut s2) = (0.0, 0.0, 0.0);
+            // |Δ|^(1+ν) = |Δ|² · |Δ|^(ν−1), the factor by `power_factors` (no
+            // power function at ν = 1), in blocks of BLOCK particles.
+            const BLOCK: usize = 64;
+            let (mut d2s, mut fs) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
+            let flush = |d2s: &[f64], fs: &mut [f64], spow: &mut f64| {
+                if nu == 1.0 {
+                    *spow += d2s.iter().sum::<f64>();
+                } else {
+                    fs.copy_from_slice(d2s);
+                    crate::dynamics::power_factors(nu, fs);
+                    *spow += d2s.iter().zip(fs.iter()).map(|(a, b)| a * b).sum::<f64>();
+                }
+            };
+            let mut k = 0;
             for c in peculiar {
                 let d = c * inv;
                 self.hist.add(d.y);
                 sy2 += d.y * d.y;
                 let d2 = d.norm_squared();
                 s2 += d2;
-                // |Δ|^(1+ν) = (|Δ|²)^((1+ν)/2); no powf at ν = 1.
-                spow += if nu == 1.0 {
-                    d2
-                } else {
-                    d2.powf(0.5 * (1.0 + nu))
-                };
+                d2s[k] = d2;
+                k += 1;
+                if k == BLOCK {
+                    flush(&d2s, &mut fs, &mut spow);
+                    k = 0;
+                }
             }
+            flush(&d2s[..k], &mut fs[..k], &mut spow);
             let n = s.n as f64;
             self.delta_y2.push(sy2 / n);
             self.delta_pow.push(spow / n);

@@ -22,7 +22,7 @@
 //! A restored run continues the ledger unchanged.
 
 use super::kernel::{pair_forces, PairInput, PairSums};
-use super::kick::{finish_fast, Exponent, KickSums, Linear, NoDrag, Power};
+use super::kick::{finish_fast, kick_drift, Exponent, KickSums, Linear, NoDrag, Power};
 use super::verlet::{permute, spatial_order, PairList};
 use super::{Dissipation, MdParams};
 use crate::error::{Error, Result};
@@ -397,36 +397,11 @@ impl Md {
         let cell = self.st.sys.cell;
         let l = cell.side();
         // 1–2. Half kick, drift, true displacement, wrap (remap v).
-        let mut max_d2 = 0.0f64;
-        let mut bad = None;
-        {
+        let (max_d2, bad) = {
             let st = &mut self.st;
-            // Plain slices, so the loop does not reload the vectors' headers.
             let (pos, vel) = (st.sys.pos.as_mut_slice(), st.sys.vel.as_mut_slice());
-            let (force, disp) = (st.force.as_slice(), st.list.disp.as_mut_slice());
-            let n = pos.len();
-            assert!(vel.len() == n && force.len() == n && disp.len() == n);
-            for i in 0..n {
-                let mut v = vel[i] + force[i] * h;
-                let dx = v * dt;
-                let mut r = pos[i] + dx;
-                let d = disp[i] + dx;
-                disp[i] = d;
-                // Compare-select: a NaN displacement comes with a NaN position,
-                // which the box test below catches.
-                let d2 = d.x * d.x + d.y * d.y;
-                max_d2 = if d2 > max_d2 { d2 } else { max_d2 };
-                if !(r.x >= 0.0 && r.x < l && r.y >= 0.0 && r.y < l) {
-                    if r.x.is_finite() && r.y.is_finite() && v.x.is_finite() && v.y.is_finite() {
-                        cell.wrap(&mut r, &mut v, rate);
-                    } else if bad.is_none() {
-                        bad = Some(i);
-                    }
-                }
-                pos[i] = r;
-                vel[i] = v;
-            }
-        }
+            kick_drift(pos, vel, &st.force, &mut st.list.disp, &cell, h, dt, rate)
+        };
         let next = self.st.step + 1;
         if let Some(i) = bad {
             return Err(self.fail(format!(

@@ -1,5 +1,6 @@
-//! Loop 2 of an MD step: per-particle drag laws, the total force, the second half
-//! kick and the kinetic sums, in one pass over the particles.
+//! The particle loops of an MD step: loop 1 ([`kick_drift`]: half kick, drift,
+//! wrap) and loop 2 (per-particle drag laws, the total force, the second half kick
+//! and the kinetic sums, in one pass over the particles).
 //!
 //! Contract:
 //! - Drag relative to the streaming flow, `c = v − γ̇ y x̂` (the half-step velocity
@@ -22,7 +23,7 @@
 //!   (run-time detection; Rust never contracts to FMA, so the bits are those of the
 //!   baseline build).
 
-use crate::geometry::Vec2;
+use crate::geometry::{ShearBox, Vec2};
 
 /// The per-particle dissipation law of loop 2.
 pub(super) trait Law: Copy {
@@ -149,6 +150,60 @@ impl Law for Power {
     fn drag(&self, c: Vec2, p: f64) -> (Vec2, f64) {
         (c * (-self.zeta * p), c.norm_squared() * p)
     }
+}
+
+/// Loop 1: `v += (dt/2) F`, `r += dt v`, the true displacement `disp += dt v`,
+/// and the wrap into the box with the `remap v` velocity rule
+/// ([`ShearBox::wrap`]). Returns `max |disp|²` and the first slot whose position
+/// or velocity is not finite (it is left unwrapped).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn kick_drift(
+    pos: &mut [Vec2],
+    vel: &mut [Vec2],
+    force: &[Vec2],
+    disp: &mut [Vec2],
+    cell: &ShearBox,
+    half_dt: f64,
+    dt: f64,
+    rate: f64,
+) -> (f64, Option<usize>) {
+    let n = pos.len();
+    assert!(vel.len() == n && force.len() == n && disp.len() == n);
+    let l = cell.side();
+    let mut max_d2 = 0.0f64;
+    let mut bad = None;
+    for i in 0..n {
+        let mut v = vel[i] + force[i] * half_dt;
+        let dx = v * dt;
+        let mut r = pos[i] + dx;
+        let d = disp[i] + dx;
+        disp[i] = d;
+        // Compare-select: a NaN displacement comes with a NaN position, which the
+        // box test below catches.
+        let d2 = d.x * d.x + d.y * d.y;
+        max_d2 = if d2 > max_d2 { d2 } else { max_d2 };
+        if !(r.x >= 0.0 && r.x < l && r.y >= 0.0 && r.y < l) {
+            if r.x.is_finite() && r.y.is_finite() && v.x.is_finite() && v.y.is_finite() {
+                cell.wrap(&mut r, &mut v, rate);
+            } else if bad.is_none() {
+                bad = Some(i);
+            }
+        }
+        pos[i] = r;
+        vel[i] = v;
+    }
+    (max_d2, bad)
+}
+
+/// `|u|² → |u|^(ν−1)` in place (0 at `u = 0`), by the method of [`Exponent::of`]:
+/// the one place that evaluates powers of the drag exponent (the drag itself and
+/// the `⟨|Δ|^(1+ν)⟩` observable).
+pub fn power_factors(nu: f64, u2: &mut [f64]) {
+    Power {
+        zeta: 0.0,
+        exp: Exponent::of(nu),
+    }
+    .factors(u2);
 }
 
 /// Sums of loop 2.
