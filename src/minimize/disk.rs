@@ -33,7 +33,7 @@
 //!   NaN (the minimiser stops on [`super::Stop::Diverged`]) and is returned by
 //!   [`DiskObjective::finish`].
 
-use super::Objective;
+use super::{max_pair_distance, Objective};
 use crate::dynamics::verlet::interleave;
 use crate::error::{Error, Result};
 use crate::geometry::Vec2;
@@ -59,6 +59,9 @@ struct Frozen {
     /// `(a, b, r̂_x, r̂_y)` ([`Objective::curvature`]).
     contacts: Vec<([u32; 2], [f64; 4])>,
     rebuilds: u64,
+    /// Whether the pairs were frozen for the current margin (the first
+    /// evaluation freezes them, at its own positions).
+    valid: bool,
 }
 
 /// The reference path's neighbour list: the caller's, or one of our own.
@@ -115,13 +118,10 @@ impl<'a> DiskObjective<'a> {
             return Ok(Self::with_list(sys, ListSlot::Owned(list), pot));
         }
         let mut o = Self::with_list(sys, ListSlot::None, pot);
-        let x = Self::flatten(o.sys);
-        let mut fr = Frozen {
+        o.fast = Some(Frozen {
             skin,
             ..Frozen::default()
-        };
-        o.freeze(&mut fr, &x)?;
-        o.fast = Some(fr);
+        });
         Ok(o)
     }
 
@@ -192,10 +192,12 @@ impl<'a> DiskObjective<'a> {
     /// predictable and consecutive force updates rarely touch the same particle.
     fn freeze(&mut self, fr: &mut Frozen, x: &[f64]) -> Result<()> {
         Self::unflatten(x, self.sys);
-        let reach = 2.0 * self.sys.max_radius() + fr.skin;
+        // Candidates within σ' + skin = σ + (skin + ε σ) ≤ σ + (skin + 2 ε r_max).
+        let extra = fr.skin + fr.margin * 2.0 * self.sys.max_radius();
+        let reach = 2.0 * self.sys.max_radius() + extra;
         let cells = CellList::build(self.sys, reach)?;
         let mut cand = Vec::new();
-        cells.pairs_into(self.sys, fr.skin, &mut cand);
+        cells.pairs_into(self.sys, extra, &mut cand);
         let mut rows = Vec::with_capacity(cand.len());
         let (mut near, mut far) = (Vec::new(), Vec::new());
         for (p, &[i, j]) in cand.iter().enumerate() {
@@ -229,18 +231,17 @@ impl<'a> DiskObjective<'a> {
 
     fn evaluate_fast(&mut self, mut fr: Frozen, x: &[f64], force: &mut [f64]) -> (Frozen, f64) {
         // Validity of the frozen list: 2·max_i |x_i − x_i,ref| < skin.
-        let mut max2: f64 = 0.0;
-        for (a, b) in x.chunks_exact(2).zip(fr.x_ref.chunks_exact(2)) {
-            let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
-            max2 = max2.max(dx * dx + dy * dy);
-        }
-        if !(2.0 * max2.sqrt() < fr.skin) {
+        let stale = !fr.valid || !(2.0 * max_pair_distance(x, &fr.x_ref) < fr.skin);
+        if stale {
             if let Err(e) = self.freeze(&mut fr, x) {
                 self.error.get_or_insert(e);
                 force.fill(f64::NAN);
                 return (fr, f64::NAN);
             }
-            fr.rebuilds += 1;
+            if fr.valid {
+                fr.rebuilds += 1;
+            }
+            fr.valid = true;
         }
         force.fill(0.0);
         fr.contacts.clear();
@@ -311,11 +312,10 @@ impl<'a> DiskObjective<'a> {
         if margin == 0.0 {
             return Ok(self);
         }
-        if let Some(mut fr) = self.fast.take() {
+        if let Some(fr) = self.fast.as_mut() {
+            // Frozen again (with the inflated radii) at the next evaluation.
             fr.margin = margin;
-            let x = fr.x_ref.clone();
-            self.freeze(&mut fr, &x)?;
-            self.fast = Some(fr);
+            fr.valid = false;
         } else if self.true_radius.is_none() {
             let r = self.sys.radius.clone();
             for x in &mut self.sys.radius {

@@ -284,6 +284,28 @@ pub(crate) fn max_pair_norm(a: &[f64]) -> f64 {
     t.sqrt()
 }
 
+/// `max_i |a_i − b_i|` over the 2-vectors `(a_{2i}, a_{2i+1})` (NaN ignored, as by
+/// `f64::max`), over two independent lanes; a trailing odd component counts
+/// alone.
+#[inline]
+pub(crate) fn max_pair_distance(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let mut m = [0.0f64; 2];
+    let (mut ca, mut cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..2 {
+            let (dx, dy) = (x[2 * k] - y[2 * k], x[2 * k + 1] - y[2 * k + 1]);
+            let v = dx * dx + dy * dy;
+            m[k] = if v > m[k] { v } else { m[k] };
+        }
+    }
+    let mut t = m[0].max(m[1]);
+    for (x, y) in ca.remainder().chunks(2).zip(cb.remainder().chunks(2)) {
+        t = t.max(x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum());
+    }
+    t.sqrt()
+}
+
 /// `max_k |a_k|` (NaN components are ignored, as by `f64::max`), over four
 /// independent lanes.
 #[inline]
@@ -382,6 +404,8 @@ mod tests {
                 m = m.max(c.iter().map(|x| x * x).sum());
             }
             assert_eq!(max_pair_norm(&f), m.sqrt(), "n {n}");
+            let diff: Vec<f64> = f.iter().zip(&h0).map(|(a, b)| a - b).collect();
+            assert_eq!(max_pair_distance(&f, &h0), max_pair_norm(&diff), "n {n}");
         }
     }
 
