@@ -113,6 +113,8 @@ const FAST_RANGE: (f64, f64) = (1e-280, 1e280);
 impl Law for Power {
     const FACTORS: bool = true;
 
+    // Inlined into loop 2, so that it is compiled (and vectorised) for AVX2 too.
+    #[inline(always)]
     fn factors(&self, c2: &mut [f64]) {
         let h = match self.exp {
             Exponent::General(h) => {
