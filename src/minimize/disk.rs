@@ -230,9 +230,19 @@ impl<'a> DiskObjective<'a> {
     }
 
     fn evaluate_fast(&mut self, mut fr: Frozen, x: &[f64], force: &mut [f64]) -> (Frozen, f64) {
-        // Validity of the frozen list: 2·max_i |x_i − x_i,ref| < skin.
-        let stale = !fr.valid || !(2.0 * max_pair_distance(x, &fr.x_ref) < fr.skin);
-        if stale {
+        // Validity of the frozen list: 2·max_i |x_i − x_i,ref| < skin. A NaN
+        // position (the distance is then NaN, or it is seen at a freeze) makes
+        // the energy and forces NaN.
+        let dist = if fr.valid {
+            max_pair_distance(x, &fr.x_ref)
+        } else {
+            f64::INFINITY
+        };
+        if !(2.0 * dist < fr.skin) {
+            if dist.is_nan() || x.iter().any(|v| v.is_nan()) {
+                force.fill(f64::NAN);
+                return (fr, f64::NAN);
+            }
             if let Err(e) = self.freeze(&mut fr, x) {
                 self.error.get_or_insert(e);
                 force.fill(f64::NAN);
@@ -245,10 +255,10 @@ impl<'a> DiskObjective<'a> {
         }
         force.fill(0.0);
         fr.contacts.clear();
+        fr.contacts.reserve(fr.ij.len());
         let eps = self.pot.epsilon;
         let mut energy = 0.0;
         let mut true_energy = 0.0;
-        let mut nan = false;
         let surrogate = fr.margin > 0.0;
         let (xs, _) = x.as_chunks::<2>();
         let (fs, _) = force.as_chunks_mut::<2>();
@@ -257,7 +267,6 @@ impl<'a> DiskObjective<'a> {
             let dx = xi[0] - xj[0] - g[0];
             let dy = xi[1] - xj[1] - g[1];
             let r2 = dx * dx + dy * dy;
-            nan |= r2.is_nan();
             if !(r2 < g[2] * g[2]) {
                 continue; // out of contact: no force, no curvature
             }
@@ -294,9 +303,6 @@ impl<'a> DiskObjective<'a> {
             let fj = &mut fs[j as usize];
             fj[0] -= fx;
             fj[1] -= fy;
-        }
-        if nan {
-            energy = f64::NAN;
         }
         fr.true_energy = if surrogate { true_energy } else { energy };
         (fr, energy)

@@ -284,26 +284,34 @@ pub(crate) fn max_pair_norm(a: &[f64]) -> f64 {
     t.sqrt()
 }
 
-/// `max_i |a_i − b_i|` over the 2-vectors `(a_{2i}, a_{2i+1})` (NaN ignored, as by
-/// `f64::max`), over two independent lanes; a trailing odd component counts
-/// alone.
+/// `max_i |a_i − b_i|` over the 2-vectors `(a_{2i}, a_{2i+1})`, over two
+/// independent lanes (a trailing odd component counts alone); NaN if any
+/// component of `a` or `b` is NaN.
 #[inline]
 pub(crate) fn max_pair_distance(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let mut m = [0.0f64; 2];
+    let mut nan = 0.0; // Σ of all differences: NaN iff one of them is
     let (mut ca, mut cb) = (a.chunks_exact(4), b.chunks_exact(4));
     for (x, y) in (&mut ca).zip(&mut cb) {
         for k in 0..2 {
             let (dx, dy) = (x[2 * k] - y[2 * k], x[2 * k + 1] - y[2 * k + 1]);
+            nan += dx + dy;
             let v = dx * dx + dy * dy;
             m[k] = if v > m[k] { v } else { m[k] };
         }
     }
     let mut t = m[0].max(m[1]);
     for (x, y) in ca.remainder().chunks(2).zip(cb.remainder().chunks(2)) {
-        t = t.max(x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum());
+        let v: f64 = x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum();
+        nan += v;
+        t = t.max(v);
     }
-    t.sqrt()
+    if nan.is_nan() {
+        f64::NAN
+    } else {
+        t.sqrt()
+    }
 }
 
 /// `max_k |a_k|` (NaN components are ignored, as by `f64::max`), over four
@@ -406,6 +414,11 @@ mod tests {
             assert_eq!(max_pair_norm(&f), m.sqrt(), "n {n}");
             let diff: Vec<f64> = f.iter().zip(&h0).map(|(a, b)| a - b).collect();
             assert_eq!(max_pair_distance(&f, &h0), max_pair_norm(&diff), "n {n}");
+            if n > 0 {
+                let mut g = f.clone();
+                g[n - 1] = f64::NAN;
+                assert!(max_pair_distance(&g, &h0).is_nan(), "n {n}");
+            }
         }
     }
 
