@@ -22,7 +22,7 @@
 //! A restored run continues the ledger unchanged.
 
 use super::kernel::{pair_forces, PairInput, PairSums};
-use super::kick::{finish_fast, kick_drift, Exponent, KickSums, Linear, NoDrag, Power};
+use super::kick::{finish_fast, kick_drift, Exponent, KickSums, Linear, Loop2, NoDrag, Power};
 use super::verlet::{permute, spatial_order, PairList};
 use super::{Dissipation, MdParams};
 use crate::error::{Error, Result};
@@ -327,25 +327,25 @@ impl Md {
         } else {
             pair_forces::<false>(&inp, &mut st.force, &mut [])
         };
-        let (pos, vel, force, fd) = (&st.sys.pos, &mut st.sys.vel, &mut st.force, &self.fd);
-        let buf = &mut self.drag_buf;
-        let h = 0.5 * p.dt;
+        let a = Loop2 {
+            pos: &st.sys.pos,
+            vel: &mut st.sys.vel,
+            force: &mut st.force,
+            fd: &self.fd,
+            buf: &mut self.drag_buf,
+            rate: p.rate,
+            half_dt: 0.5 * p.dt,
+        };
         let kick = match p.dissipation {
-            Dissipation::None => {
-                finish_fast::<_, false, KICK>(NoDrag, pos, vel, force, fd, buf, p.rate, h)
-            }
-            Dissipation::Lf { .. } => {
-                finish_fast::<_, true, KICK>(NoDrag, pos, vel, force, fd, buf, p.rate, h)
-            }
-            Dissipation::Drag { zeta, nu: 1.0 } => {
-                finish_fast::<_, false, KICK>(Linear(zeta), pos, vel, force, fd, buf, p.rate, h)
-            }
+            Dissipation::None => finish_fast::<_, false, KICK>(NoDrag, a),
+            Dissipation::Lf { .. } => finish_fast::<_, true, KICK>(NoDrag, a),
+            Dissipation::Drag { zeta, nu: 1.0 } => finish_fast::<_, false, KICK>(Linear(zeta), a),
             Dissipation::Drag { zeta, nu } => {
                 let law = Power {
                     zeta,
                     exp: Exponent::of(nu),
                 };
-                finish_fast::<_, false, KICK>(law, pos, vel, force, fd, buf, p.rate, h)
+                finish_fast::<_, false, KICK>(law, a)
             }
         };
         (pair, kick)

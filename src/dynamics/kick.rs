@@ -222,22 +222,34 @@ pub(super) struct KickSums {
     pub max_c2: f64,
 }
 
+/// The arrays and constants loop 2 works on (slot order).
+pub(super) struct Loop2<'a> {
+    pub pos: &'a [Vec2],
+    pub vel: &'a mut [Vec2],
+    /// In: pair forces; out: total forces.
+    pub force: &'a mut [Vec2],
+    /// LF pair dissipation (LF only).
+    pub fd: &'a [Vec2],
+    /// Scratch for the drag factors.
+    pub buf: &'a mut Vec<f64>,
+    pub rate: f64,
+    pub half_dt: f64,
+}
+
 /// Loop 2: dissipative forces from `(x, v)` as they are, total force into
 /// `force`, then (if `KICK`) `v += (dt/2) F`, and the kinetic sums with the final
-/// velocities. `fd` holds the LF pair dissipation when `LF`; `buf` is scratch for
-/// the drag factors.
-#[allow(clippy::too_many_arguments)]
+/// velocities.
 #[inline(always)]
-fn finish<L: Law, const LF: bool, const KICK: bool>(
-    law: L,
-    pos: &[Vec2],
-    vel: &mut [Vec2],
-    force: &mut [Vec2],
-    fd: &[Vec2],
-    buf: &mut Vec<f64>,
-    rate: f64,
-    half_dt: f64,
-) -> KickSums {
+fn finish<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> KickSums {
+    let Loop2 {
+        pos,
+        vel,
+        force,
+        fd,
+        buf,
+        rate,
+        half_dt,
+    } = a;
     let n = pos.len();
     assert!(vel.len() == n && force.len() == n && (!LF || fd.len() == n));
     let peculiar = |r: Vec2, v: Vec2| Vec2::new(v.x - rate * r.y, v.y);
@@ -275,40 +287,23 @@ fn finish<L: Law, const LF: bool, const KICK: bool>(
 }
 
 /// [`finish`], compiled for AVX2 when the CPU has it (module doc).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn finish_fast<L: Law, const LF: bool, const KICK: bool>(
     law: L,
-    pos: &[Vec2],
-    vel: &mut [Vec2],
-    force: &mut [Vec2],
-    fd: &[Vec2],
-    buf: &mut Vec<f64>,
-    rate: f64,
-    half_dt: f64,
+    a: Loop2<'_>,
 ) -> KickSums {
     #[cfg(target_arch = "x86_64")]
     {
-        #[allow(clippy::too_many_arguments)]
         #[target_feature(enable = "avx2")]
-        fn avx2<L: Law, const LF: bool, const KICK: bool>(
-            law: L,
-            pos: &[Vec2],
-            vel: &mut [Vec2],
-            force: &mut [Vec2],
-            fd: &[Vec2],
-            buf: &mut Vec<f64>,
-            rate: f64,
-            half_dt: f64,
-        ) -> KickSums {
-            finish::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt)
+        fn avx2<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> KickSums {
+            finish::<L, LF, KICK>(law, a)
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is available (checked just above).
-            return unsafe { avx2::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt) };
+            return unsafe { avx2::<L, LF, KICK>(law, a) };
         }
     }
-    finish::<L, LF, KICK>(law, pos, vel, force, fd, buf, rate, half_dt)
+    finish::<L, LF, KICK>(law, a)
 }
 
 #[cfg(test)]
