@@ -683,8 +683,40 @@ pub struct Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Vec2;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn delta_moment_matches_the_closed_form_for_every_exponent() {
+        // ⟨|Δ|^(1+ν)⟩ through power_factors (blocks of 64, a partial block here)
+        // against the direct powf formula.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let rate = 1e-3;
+        let c: Vec<Vec2> = (0..150)
+            .map(|_| Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * 1e-2)
+            .chain([Vec2::zeros()])
+            .collect();
+        let s = Sample {
+            n: c.len(),
+            rate,
+            ..Sample::default()
+        };
+        for nu in [2.0 / 3.0, 1.0, 4.0 / 3.0, 0.5, 1.7] {
+            let mut obs = Observer::new(ObserveConfig::default(), 0.0).unwrap();
+            obs.observe_state(&s, nu, c.iter().copied());
+            let want = c
+                .iter()
+                .map(|v| (v / rate).norm().powf(1.0 + nu))
+                .sum::<f64>()
+                / c.len() as f64;
+            let got = obs.delta_pow.mean();
+            assert!(
+                (got - want).abs() <= 1e-13 * want,
+                "ν = {nu}: {got} vs {want}"
+            );
+        }
+    }
 
     #[test]
     fn block_average_of_white_noise_matches_the_naive_error() {
