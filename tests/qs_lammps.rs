@@ -259,7 +259,8 @@ fn compare(name: &str, config: &str) {
     // (overdamped gradient flow), 1.65 (LAMMPS CG forcezero), while Δ_y² moves by
     // ≤ 3 %. Pair sets and formula are identical (recomputed to 1e-15); the end
     // criterion (margin, overshoot past E = 0) changes it by < 1e-6. Hence jamflow
-    // 2.33 ± 0.10 vs LAMMPS 1.74 ± 0.13 (3.6σ) at φ = 0.80; at φ = 0.836 the paths
+    // 2.27–2.33 ± 0.10 (it moves with rounding-level changes of the CG path) vs
+    // LAMMPS 1.74 ± 0.13 (3.3–3.6σ) at φ = 0.80; at φ = 0.836 the paths
     // agree within ≈ 4 %.
     let (mj, ej) = block_stats(&jt.lf, 6);
     let (ml, el) = block_stats(&lt.lf, 6);

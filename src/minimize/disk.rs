@@ -410,7 +410,7 @@ impl Objective for DiskObjective<'_> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
         if let Some(fr) = &self.fast {
-            // Two interleaved partial sums (independent add chains), then combined.
+            // Four interleaved partial sums (independent add chains), then combined.
             let (hs, _) = h.as_chunks::<2>();
             let term = |&([i, j], [a, b, ux, uy]): &([u32; 2], [f64; 4])| {
                 let (hi, hj) = (hs[i as usize], hs[j as usize]);
@@ -418,13 +418,14 @@ impl Objective for DiskObjective<'_> {
                 let ru = ux * wx + uy * wy;
                 a * ru * ru + b * (wx * wx + wy * wy)
             };
-            let mut s = [0.0; 2];
-            let mut c = fr.contacts.chunks_exact(2);
+            let mut s = [0.0; 4];
+            let mut c = fr.contacts.chunks_exact(4);
             for p in &mut c {
-                s[0] += term(&p[0]);
-                s[1] += term(&p[1]);
+                for l in 0..4 {
+                    s[l] += term(&p[l]);
+                }
             }
-            k = s[0] + s[1] + c.remainder().iter().map(term).sum::<f64>();
+            k = (s[0] + s[1]) + (s[2] + s[3]) + c.remainder().iter().map(term).sum::<f64>();
             return Some(k);
         }
         let contacts = self.ev.contact_list.as_ref()?;
