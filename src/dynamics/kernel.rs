@@ -27,8 +27,9 @@
 //!   contact mask, each lane accumulates into its own partial sums, and the
 //!   forces are scattered in lane order. The partial sums are combined as
 //!   `(s₀ + s₁) + (s₂ + s₃)`. On x86-64 with AVX2 (detected at run time) the
-//!   chunks run as 4-wide vectors; elsewhere the same operations run lane by
-//!   lane. Both paths use only correctly rounded IEEE operations (no fused
+//!   chunks run as 4-wide vectors, two chunks side by side (their long
+//!   sqrt/division chains overlap; identical bits, see `avx2::block`); elsewhere
+//!   the same operations run lane by lane. Both paths use only correctly rounded IEEE operations (no fused
 //!   multiply–add) in the same order and give identical bits (tested).
 
 use crate::geometry::{min_image_in_box, ShearBox, Vec2};
@@ -375,117 +376,41 @@ mod avx2 {
         let vel = inp.vel.as_ptr() as *const f64;
         let fp = force.as_mut_ptr() as *mut f64;
         let fdp = fd.as_mut_ptr() as *mut f64;
-        let vl = _mm256_set1_pd(c.l);
-        let vhalf = _mm256_set1_pd(c.half);
-        let vnhalf = _mm256_set1_pd(-c.half);
-        let vtilt = _mm256_set1_pd(c.tilt);
-        let vone = _mm256_set1_pd(1.0);
-        let vzero = _mm256_setzero_pd();
-        let veps = _mm256_set1_pd(c.eps);
-        let vtwo_eps = _mm256_set1_pd(c.two_eps);
-        let vshift = _mm256_set1_pd(c.shift);
-        let vnzeta = _mm256_set1_pd(-c.zeta);
+        let k = K {
+            vl: _mm256_set1_pd(c.l),
+            vhalf: _mm256_set1_pd(c.half),
+            vnhalf: _mm256_set1_pd(-c.half),
+            vtilt: _mm256_set1_pd(c.tilt),
+            vone: _mm256_set1_pd(1.0),
+            veps: _mm256_set1_pd(c.eps),
+            vtwo_eps: _mm256_set1_pd(c.two_eps),
+            vshift: _mm256_set1_pd(c.shift),
+            vnzeta: _mm256_set1_pd(-c.zeta),
+        };
         let mut acc = Acc::default();
         let mut v = load(&acc);
         // One vectorisable pass instead of a bounds check per chunk.
         let top = inp.pi.iter().chain(inp.pj).fold(0u32, |a, &b| a.max(b));
         assert!(np == 0 || (top as usize) < n, "pair list slot out of range");
         let full = np / 4;
-        for ch in 0..full {
-            let b = 4 * ch;
-            let i = [
-                inp.pi[b] as usize,
-                inp.pi[b + 1] as usize,
-                inp.pi[b + 2] as usize,
-                inp.pi[b + 3] as usize,
-            ];
-            let j = [
-                inp.pj[b] as usize,
-                inp.pj[b + 1] as usize,
-                inp.pj[b + 2] as usize,
-                inp.pj[b + 3] as usize,
-            ];
-            // SAFETY: every slot index is < n (checked before the loop), the position, velocity and
-            // force arrays hold n 2-vectors of f64 (lengths checked by the caller),
-            // and `sigma` has ≥ b + 4 entries (b + 4 ≤ np).
-            unsafe {
-                let (dx0, dy0) = diff_t(pos, i, j);
-                let sg = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_loadu_pd(
-                    inp.sigma.as_ptr().add(b),
-                ));
-                // Minimum image (min_image_in_box).
-                let ny = _mm256_sub_pd(
-                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dy0, vhalf), vone),
-                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dy0, vnhalf), vone),
-                );
-                let dy = _mm256_sub_pd(dy0, _mm256_mul_pd(ny, vl));
-                let dx1 = _mm256_sub_pd(dx0, _mm256_mul_pd(ny, vtilt));
-                let nx = _mm256_sub_pd(
-                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dx1, vhalf), vone),
-                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dx1, vnhalf), vone),
-                );
-                let dx = _mm256_sub_pd(dx1, _mm256_mul_pd(nx, vl));
-                let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-                let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sg, sg));
-                let mask = _mm256_movemask_pd(inside);
-                if mask == 0 {
-                    continue;
-                }
-                if _mm256_movemask_pd(_mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_EQ_OQ>(r2, vzero),
-                    inside,
-                )) != 0
-                {
-                    // Coincident centres: this chunk lane by lane.
-                    spill(&v, &mut acc);
-                    chunk_scalar::<LF>(
-                        inp,
-                        &c,
-                        b,
-                        4,
-                        force_slice(fp, n),
-                        force_slice(fdp, if LF { n } else { 0 }),
-                        &mut acc,
-                    );
-                    v = load(&acc);
-                    continue;
-                }
-                acc.contacts += mask.count_ones() as u64;
-                let m = _mm256_and_pd(inside, vone);
-                let r = _mm256_sqrt_pd(r2);
-                let q = _mm256_div_pd(vone, _mm256_mul_pd(sg, r2));
-                let inv_s = _mm256_mul_pd(r2, q);
-                let inv_r = _mm256_mul_pd(_mm256_mul_pd(sg, r), q);
-                let x = _mm256_mul_pd(_mm256_sub_pd(vone, _mm256_mul_pd(r, inv_s)), m);
-                let fs = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(vtwo_eps, inv_s), x), inv_r);
-                v.energy = _mm256_add_pd(v.energy, _mm256_mul_pd(_mm256_mul_pd(veps, x), x));
-                v.maxx = _mm256_max_pd(x, v.maxx);
-                let mut fsum = fs;
-                if LF {
-                    let (evx, evy) = diff_t(vel, i, j);
-                    let vx = _mm256_sub_pd(evx, _mm256_mul_pd(ny, vshift));
-                    let dv = _mm256_mul_pd(
-                        _mm256_add_pd(_mm256_mul_pd(dx, vx), _mm256_mul_pd(dy, evy)),
-                        m,
-                    );
-                    let fds = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(vnzeta, dv), inv_r), inv_r);
-                    v.lfsq = _mm256_add_pd(
-                        v.lfsq,
-                        _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(dv, dv), inv_r), inv_r),
-                    );
-                    let fdx = _mm256_mul_pd(dx, fds);
-                    let fdy = _mm256_mul_pd(dy, fds);
-                    v.wdxy = _mm256_add_pd(v.wdxy, _mm256_mul_pd(dx, fdy));
-                    fsum = _mm256_add_pd(fs, fds);
-                    scatter(fdp, i, j, fdx, fdy);
-                }
-                let fx = _mm256_mul_pd(dx, fsum);
-                let fy = _mm256_mul_pd(dy, fsum);
-                v.wxx = _mm256_add_pd(v.wxx, _mm256_mul_pd(dx, fx));
-                v.wxy = _mm256_add_pd(v.wxy, _mm256_mul_pd(dx, fy));
-                v.wyy = _mm256_add_pd(v.wyy, _mm256_mul_pd(dy, fy));
-                scatter(fp, i, j, fx, fy);
-            }
+        let ptrs = Ptrs {
+            pos,
+            vel,
+            fp,
+            fdp,
+            n,
+        };
+        // Two chunks per iteration, each statement for both (their dependency
+        // chains then run side by side), then a last odd chunk.
+        let mut b = 0;
+        while b + 8 <= 4 * full {
+            // SAFETY: b + 8 ≤ np; see `block`.
+            unsafe { block::<LF, 2>(inp, &c, &k, &ptrs, b, &mut v, &mut acc) };
+            b += 8;
+        }
+        if b < 4 * full {
+            // SAFETY: b + 4 ≤ np; see `block`.
+            unsafe { block::<LF, 1>(inp, &c, &k, &ptrs, b, &mut v, &mut acc) };
         }
         spill(&v, &mut acc);
         if full * 4 < np {
@@ -494,6 +419,184 @@ mod avx2 {
             chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, f, d, &mut acc);
         }
         acc.finish()
+    }
+
+    /// Broadcast constants of one pass.
+    struct K {
+        vl: __m256d,
+        vhalf: __m256d,
+        vnhalf: __m256d,
+        vtilt: __m256d,
+        vone: __m256d,
+        veps: __m256d,
+        vtwo_eps: __m256d,
+        vshift: __m256d,
+        vnzeta: __m256d,
+    }
+
+    /// The per-slot arrays of one pass, as raw pointers (`n` slots).
+    struct Ptrs {
+        pos: *const f64,
+        vel: *const f64,
+        fp: *mut f64,
+        fdp: *mut f64,
+        n: usize,
+    }
+
+    /// `H` consecutive chunks starting at pair `b`, statement by statement for all
+    /// of them, with exactly the arithmetic, accumulation order and scatter order
+    /// of `H` calls of the one-chunk rule (module doc): the chunks are accumulated
+    /// and scattered in order, and a chunk without contacts that is evaluated
+    /// beside one with contacts contributes only signed zeros (masked lanes), which
+    /// leave every sum and force unchanged bit for bit (a sum started at +0 never
+    /// becomes −0, and `s ± 0 = s` for every other `s`).
+    ///
+    /// # Safety
+    /// AVX2 is available; `b + 4H ≤ np`; every slot index of the pairs is `< n`;
+    /// the pointers hold `n` 2-vectors (forces: the only live borrow).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+    unsafe fn block<const LF: bool, const H: usize>(
+        inp: &PairInput<'_>,
+        c: &Consts,
+        k: &K,
+        p: &Ptrs,
+        b: usize,
+        v: &mut VAcc,
+        acc: &mut Acc,
+    ) {
+        let vzero = _mm256_setzero_pd();
+        let mut i = [[0usize; 4]; H];
+        let mut j = [[0usize; 4]; H];
+        for h in 0..H {
+            let ci = &inp.pi[b + 4 * h..b + 4 * h + 4];
+            let cj = &inp.pj[b + 4 * h..b + 4 * h + 4];
+            i[h] = [
+                ci[0] as usize,
+                ci[1] as usize,
+                ci[2] as usize,
+                ci[3] as usize,
+            ];
+            j[h] = [
+                cj[0] as usize,
+                cj[1] as usize,
+                cj[2] as usize,
+                cj[3] as usize,
+            ];
+        }
+        let mut dx = [vzero; H];
+        let mut dy = [vzero; H];
+        let mut ny = [vzero; H];
+        let mut sg = [vzero; H];
+        let mut r2 = [vzero; H];
+        let mut inside = [vzero; H];
+        let mut mask = [0i32; H];
+        for h in 0..H {
+            let (dx0, dy0) = diff_t(p.pos, i[h], j[h]);
+            sg[h] = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_loadu_pd(
+                inp.sigma.as_ptr().add(b + 4 * h),
+            ));
+            // Minimum image (min_image_in_box).
+            ny[h] = _mm256_sub_pd(
+                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dy0, k.vhalf), k.vone),
+                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dy0, k.vnhalf), k.vone),
+            );
+            dy[h] = _mm256_sub_pd(dy0, _mm256_mul_pd(ny[h], k.vl));
+            let dx1 = _mm256_sub_pd(dx0, _mm256_mul_pd(ny[h], k.vtilt));
+            let nx = _mm256_sub_pd(
+                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dx1, k.vhalf), k.vone),
+                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dx1, k.vnhalf), k.vone),
+            );
+            dx[h] = _mm256_sub_pd(dx1, _mm256_mul_pd(nx, k.vl));
+            r2[h] = _mm256_add_pd(_mm256_mul_pd(dx[h], dx[h]), _mm256_mul_pd(dy[h], dy[h]));
+            inside[h] = _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(sg[h], sg[h]));
+            mask[h] = _mm256_movemask_pd(inside[h]);
+        }
+        if mask.iter().all(|&m| m == 0) {
+            return;
+        }
+        let mut coincident = false;
+        for h in 0..H {
+            let z = _mm256_and_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(r2[h], vzero), inside[h]);
+            coincident |= _mm256_movemask_pd(z) != 0;
+        }
+        if coincident {
+            // Coincident centres: these chunks lane by lane.
+            spill(v, acc);
+            for h in 0..H {
+                chunk_scalar::<LF>(
+                    inp,
+                    c,
+                    b + 4 * h,
+                    4,
+                    force_slice(p.fp, p.n),
+                    force_slice(p.fdp, if LF { p.n } else { 0 }),
+                    acc,
+                );
+            }
+            *v = load(acc);
+            return;
+        }
+        let mut x = [vzero; H];
+        let mut fsum = [vzero; H];
+        let mut inv_r = [vzero; H];
+        let mut m = [vzero; H];
+        for h in 0..H {
+            acc.contacts += mask[h].count_ones() as u64;
+            m[h] = _mm256_and_pd(inside[h], k.vone);
+            let r = _mm256_sqrt_pd(r2[h]);
+            let q = _mm256_div_pd(k.vone, _mm256_mul_pd(sg[h], r2[h]));
+            let inv_s = _mm256_mul_pd(r2[h], q);
+            inv_r[h] = _mm256_mul_pd(_mm256_mul_pd(sg[h], r), q);
+            x[h] = _mm256_mul_pd(_mm256_sub_pd(k.vone, _mm256_mul_pd(r, inv_s)), m[h]);
+            fsum[h] = _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_mul_pd(k.vtwo_eps, inv_s), x[h]),
+                inv_r[h],
+            );
+        }
+        for h in 0..H {
+            v.energy = _mm256_add_pd(v.energy, _mm256_mul_pd(_mm256_mul_pd(k.veps, x[h]), x[h]));
+            v.maxx = _mm256_max_pd(x[h], v.maxx);
+        }
+        if LF {
+            let mut fdx = [vzero; H];
+            let mut fdy = [vzero; H];
+            for h in 0..H {
+                let (evx, evy) = diff_t(p.vel, i[h], j[h]);
+                let vx = _mm256_sub_pd(evx, _mm256_mul_pd(ny[h], k.vshift));
+                let dv = _mm256_mul_pd(
+                    _mm256_add_pd(_mm256_mul_pd(dx[h], vx), _mm256_mul_pd(dy[h], evy)),
+                    m[h],
+                );
+                let fds = _mm256_mul_pd(
+                    _mm256_mul_pd(_mm256_mul_pd(k.vnzeta, dv), inv_r[h]),
+                    inv_r[h],
+                );
+                v.lfsq = _mm256_add_pd(
+                    v.lfsq,
+                    _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(dv, dv), inv_r[h]), inv_r[h]),
+                );
+                fdx[h] = _mm256_mul_pd(dx[h], fds);
+                fdy[h] = _mm256_mul_pd(dy[h], fds);
+                v.wdxy = _mm256_add_pd(v.wdxy, _mm256_mul_pd(dx[h], fdy[h]));
+                fsum[h] = _mm256_add_pd(fsum[h], fds);
+            }
+            for h in 0..H {
+                scatter(p.fdp, i[h], j[h], fdx[h], fdy[h]);
+            }
+        }
+        let mut fx = [vzero; H];
+        let mut fy = [vzero; H];
+        for h in 0..H {
+            fx[h] = _mm256_mul_pd(dx[h], fsum[h]);
+            fy[h] = _mm256_mul_pd(dy[h], fsum[h]);
+            v.wxx = _mm256_add_pd(v.wxx, _mm256_mul_pd(dx[h], fx[h]));
+            v.wxy = _mm256_add_pd(v.wxy, _mm256_mul_pd(dx[h], fy[h]));
+            v.wyy = _mm256_add_pd(v.wyy, _mm256_mul_pd(dy[h], fy[h]));
+        }
+        for h in 0..H {
+            scatter(p.fp, i[h], j[h], fx[h], fy[h]);
+        }
     }
 
     /// Re-borrows a force buffer from its raw pointer (the kernel holds the only
@@ -596,6 +699,9 @@ mod tests {
     #[test]
     fn vector_and_lane_paths_agree_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(17);
+        // Coverage of the two-chunk blocks of the AVX2 path: blocks where one chunk
+        // has contacts and the other none, and an odd last chunk.
+        let (mut mixed_blocks, mut odd_chunk) = (0, false);
         for (k, &(n, phi, strain)) in [(256, 0.9, 0.3), (254, 0.86, -0.45), (98, 0.95, 3.1)]
             .iter()
             .enumerate()
@@ -610,6 +716,20 @@ mod tests {
             }
             let fx = Fixture::new(sys);
             let inp = fx.input(0.013, 0.7);
+            let (pi, pj, sg) = fx.list.pairs();
+            let contact = |p: usize| {
+                let (d, _) = fx
+                    .sys
+                    .cell
+                    .separation(fx.sys.pos[pi[p] as usize], fx.sys.pos[pj[p] as usize]);
+                d.norm_squared() < sg[p] * sg[p]
+            };
+            let chunk_has = |c: usize| (4 * c..4 * c + 4).any(contact);
+            let full = pi.len() / 4;
+            mixed_blocks += (0..full / 2)
+                .filter(|&b| chunk_has(2 * b) != chunk_has(2 * b + 1))
+                .count();
+            odd_chunk |= full % 2 == 1;
             for lf in [false, true] {
                 let mut fa = vec![Vec2::zeros(); n];
                 let mut fb = vec![Vec2::zeros(); n];
@@ -632,6 +752,10 @@ mod tests {
                 assert!(a.energy.is_finite() && fa.iter().all(|f| f.x.is_finite()));
             }
         }
+        assert!(
+            mixed_blocks > 0 && odd_chunk,
+            "coverage: {mixed_blocks} mixed blocks, odd chunk {odd_chunk}"
+        );
     }
 
     #[test]
