@@ -16,6 +16,7 @@
 //!   produce, and the report prints the paper's numbers beside jamflow's.
 
 pub mod report;
+pub mod shoulder;
 
 use crate::cli::md::MdArgs;
 use crate::cli::qs::QsArgs;

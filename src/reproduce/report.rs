@@ -6,13 +6,11 @@
 //!   run with the same ζ).
 //! - Fits: [`crate::fit`], weights from the jobs' block-average errors; α from
 //!   η/ζ, β from `√⟨Δ_y²⟩`; φ_c fixed at 0.843, or free.
-//! - Shoulder of P(Δ_y): the histogram folded to `|Δ_y|`, re-binned to width 0.5,
-//!   `ln P` differentiated twice (central differences); the shoulder is the `|Δ_y|`
-//!   of the most negative second derivative (the sharpest concave bend, where the
-//!   decay of `P` steepens most: the edge of a shoulder) between 1 and the 99th
-//!   percentile of `|Δ_y|`.
+//! - Shoulder of P(Δ_y): the hinge of a broken-stick fit to `ln P(|Δ_y|)`, where
+//!   the decay steepens, with a profile-likelihood error ([`super::shoulder`]).
 //! - Z: the MD run's mean over the steady state; QS: after minimisation.
 
+use super::shoulder::shoulder;
 use super::{job_dir, Kind, Model, Plan};
 use crate::fit::{fit_fixed, fit_free, PowerLaw};
 use crate::io::atomic::write_atomic;
@@ -108,48 +106,6 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f
         out.push((x, f[c_dens], f[c_count]));
     }
     Ok(out)
-}
-
-/// Shoulder of P(Δ_y) (see the module doc), or `None` with too little data.
-pub fn shoulder(h: &[(f64, f64, f64)]) -> Option<f64> {
-    let width = 0.5;
-    let total: f64 = h.iter().map(|p| p.2).sum();
-    if total <= 0.0 {
-        return None;
-    }
-    let nb = 200;
-    let mut folded = vec![0.0; nb];
-    for &(x, _, c) in h {
-        let k = (x.abs() / width) as usize;
-        if k < nb {
-            folded[k] += c;
-        }
-    }
-    let mut acc = 0.0;
-    let mut q99 = nb;
-    for (k, c) in folded.iter().enumerate() {
-        acc += c;
-        if acc >= 0.99 * total {
-            q99 = k;
-            break;
-        }
-    }
-    let lnp: Vec<f64> = folded
-        .iter()
-        .map(|&c| if c > 0.0 { c.ln() } else { f64::NAN })
-        .collect();
-    let mut best: Option<(f64, f64)> = None;
-    for k in 1..q99.min(nb - 1) {
-        let x = (k as f64 + 0.5) * width;
-        if x < 1.0 {
-            continue;
-        }
-        let d2 = lnp[k + 1] - 2.0 * lnp[k] + lnp[k - 1];
-        if d2.is_finite() && best.is_none_or(|b| d2 < b.1) {
-            best = Some((x, d2));
-        }
-    }
-    best.map(|b| b.0)
 }
 
 fn ratio(a: Est, b: Est) -> Est {
@@ -605,10 +561,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     let qs_h = histogram(dir, plan, &Kind::Qs { phi: fphi })?;
     rows.push(row(
         &format!("shoulder of P(Δ_y), QS, φ = {fphi}"),
-        shoulder(&qs_h).map(|v| Est {
-            value: v,
-            err: f64::NAN,
-        }),
+        shoulder(&qs_h),
         "≈ 4",
         Some(4.0),
     ));
@@ -627,10 +580,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             "shoulder of P(Δ_y), MD ν = 1, γ̇ = {:e}, φ = {fphi}",
             plan.flow_rates[0]
         ),
-        shoulder(&md_h).map(|v| Est {
-            value: v,
-            err: f64::NAN,
-        }),
+        shoulder(&md_h),
         "≈ 4",
         Some(4.0),
     ));
@@ -737,7 +687,7 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
         md,
         "Deviations are (jamflow − paper)/paper and, where jamflow has an error bar, in units of it. \
          Nothing is tuned to the paper; see `reproduce/report.rs` for the definitions (fits weighted by \
-         block-average errors; shoulder = sharpest concave bend of ln P(|Δ_y|)).\n"
+         block-average errors; shoulder = hinge of a broken-stick fit to ln P(|Δ_y|), where its decay steepens).\n"
     );
     let _ = writeln!(md, "## Figures\n");
     for f in &rep.figures {
@@ -756,27 +706,4 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
     let _ = writeln!(md, "```");
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn shoulder_finds_a_kink() {
-        // Flat core up to |Δ| = 4, then a steep exponential: kink at 4.
-        let h: Vec<(f64, f64, f64)> = (-200..200)
-            .map(|k| {
-                let x = (k as f64 + 0.5) * 0.1;
-                let c = if x.abs() < 4.0 {
-                    1000.0
-                } else {
-                    1000.0 * (-(x.abs() - 4.0) * 3.0).exp()
-                };
-                (x, c, c.round())
-            })
-            .collect();
-        let s = shoulder(&h).unwrap();
-        assert!((s - 4.25).abs() <= 0.5, "{s}");
-    }
 }
