@@ -274,8 +274,10 @@ names = {"nu1": "drag nu=1", "nu23": "drag nu=2/3", "lf": "LF"}
 med = statistics.median
 print()
 print("Medians over rounds, atom-steps/s (LAMMPS: Loop time; jamflow: wall of STEPS-1 steps, set-up")
-print("excluded); ratio = jamflow/LAMMPS of the medians; cpu = the same from CPU (user+sys) time.")
-print(f"{'case':<12} {'N':>6} {'LAMMPS form':<34} {'LAMMPS':>9} {'jamflow':>9} {'ratio':>6} {'cpu':>6}  per-round (wall)")
+print("excluded); ratio = jamflow/LAMMPS of the medians; cpu = the same from CPU (user+sys) time;")
+print("best = the same from each code's fastest round in CPU time (noise on a shared machine only")
+print("ever slows a run down, so the fastest rounds are the least disturbed).")
+print(f"{'case':<12} {'N':>6} {'LAMMPS form':<34} {'LAMMPS':>9} {'jamflow':>9} {'ratio':>6} {'cpu':>6} {'best':>6}  per-round (wall)")
 res = {}
 for (c, n), d in rows.items():
     s = d["steps"]
@@ -290,7 +292,7 @@ for (c, n), d in rows.items():
     d.update(lammps_form=form, lmp_atom_steps_per_s=lmp, jf_atom_steps_per_s=jf,
              lmp_median=med(lmp), jf_median=med(jf), ratio=med(jf) / med(lmp),
              ratio_per_round=per, lmp_cpu_median=med(lmpc), jf_cpu_median=med(jfc),
-             ratio_cpu=med(jfc) / med(lmpc))
+             ratio_cpu=med(jfc) / med(lmpc), ratio_best_cpu=max(jfc) / max(lmpc))
     extra = ""
     if d["lmp_gran_wall_s"]:
         g = [n * s / t for t in d["lmp_gran_wall_s"]]
@@ -298,7 +300,7 @@ for (c, n), d in rows.items():
         d["lmp_gran_median"] = med(g)
         extra = f"  (granular+addforce {med(g):.3e}, ratio {med(jf)/med(g):.2f})"
     print(f"{names[c]:<12} {n:>6} {form:<34} {d['lmp_median']:>9.3e} {d['jf_median']:>9.3e} "
-          f"{d['ratio']:>6.2f} {d['ratio_cpu']:>6.2f}  " + " ".join(f"{x:.2f}" for x in per) + extra)
+          f"{d['ratio']:>6.2f} {d['ratio_cpu']:>6.2f} {d['ratio_best_cpu']:>6.2f}  " + " ".join(f"{x:.2f}" for x in per) + extra)
     res[f"md_{c}_n{n}"] = d
     if any(d["lmp_dangerous"]):
         print(f"WARNING: LAMMPS reported dangerous neighbour-list builds for {c} N={n}")

@@ -127,7 +127,8 @@ for key, d in md["results"].items():
     ratios[key] = d["ratio"] if metric == "wall" else d["ratio_cpu"]
     ratios_wall[key], ratios_cpu[key] = d["ratio"], d["ratio_cpu"]
     raw[key] = {k: d[k] for k in ("n", "steps", "lammps_form", "lmp_median", "jf_median",
-                                   "ratio", "ratio_cpu", "lmp_cpu_median", "jf_cpu_median",
+                                   "ratio", "ratio_cpu", "ratio_best_cpu", "lmp_cpu_median",
+                                   "jf_cpu_median",
                                    "ratio_per_round", "lmp_atom_steps_per_s",
                                    "jf_atom_steps_per_s", "jf_setup_wall_s", "jf_maxrss_kb",
                                    "lmp_builds", "lmp_dangerous")}
