@@ -128,10 +128,13 @@ impl Law for Power {
         };
         let plus = self.exp == Exponent::PlusThird;
         let mut rare = false;
-        // Branch-free (vectorisable) pass; out-of-range inputs are redone below.
+        // Branch-free (vectorisable) pass; out-of-range inputs are redone below,
+        // except 0, which is already its own factor (a particle at rest in the
+        // flow, e.g. a rattler without contacts, stays exactly there: it must not
+        // send every step through the slow pass).
         for x in c2.iter_mut() {
             let ok = *x >= FAST_RANGE.0 && *x <= FAST_RANGE.1;
-            rare |= !ok;
+            rare |= !ok && *x != 0.0;
             let a = if ok { x.sqrt() } else { 1.0 };
             let y = inv_cbrt(a);
             let p = if plus { a * (y * y) } else { y };
