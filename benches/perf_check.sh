@@ -14,14 +14,17 @@
 #   static_pair_n{1024,16384}  one pair evaluation, fastest LAMMPS form (min of
 #        granular and table) / jamflow bench-forces, from benches/lammps_side_by_side.sh
 #        (its own cargo build; STATIC_ROUNDS rounds, as its runs are short).
-# METRIC says which MD and QS ratio is checked (default cpu: on this shared machine
-# the wall ratio swings by 20 % and more when a neighbour starts a build, the CPU
-# ratio by a few %). Static ratios are wall-clock only (the codes' own timers).
+# METRIC says which MD and QS ratio is checked: best (default: the ratio of each
+# code's fastest round in CPU time; noise from a shared host only ever slows a run,
+# so the fastest rounds are the least disturbed: on a noisy 2.0 GHz machine
+# (2026-12-16) single rounds of one configuration ranged over a factor of 2), cpu
+# (ratio of the median CPU times) or wall (median wall clock). Static ratios are
+# wall-clock medians only (the codes' own timers).
 # Exits 1 if any ratio is more than TOLERANCE (20 %) below its baseline, naming it.
 # Usage: benches/perf_check.sh [--update]   (--update rewrites the baseline from
 #        this measurement instead of checking; the old note is kept unless NOTE is set)
 # Env: ROUNDS (3), STEPS_1K (5000), STEPS_16K (500) MD steps, QS_STEPS (20),
-#      STATIC_ROUNDS (max(ROUNDS, 5)), TOLERANCE (0.2), METRIC (cpu | wall), BASELINE
+#      STATIC_ROUNDS (max(ROUNDS, 5)), TOLERANCE (0.2), METRIC (best | cpu | wall), BASELINE
 #      (benches/baseline.json), PERF_OUT (target/perf_check.json), NOTE (baseline note),
 #      JAMFLOW_LMP (lmp), JAMFLOW_PYTHON (.venv/bin/python, for the QS table).
 # Run time with the defaults: ≈ 2 minutes on an idle machine, more when shared.
@@ -39,7 +42,7 @@ done
 export ROUNDS="${ROUNDS:-3}" STEPS_1K="${STEPS_1K:-5000}" STEPS_16K="${STEPS_16K:-500}"
 QS_STEPS="${QS_STEPS:-20}"
 TOLERANCE="${TOLERANCE:-0.2}"
-METRIC="${METRIC:-cpu}"
+METRIC="${METRIC:-best}"
 export STATIC_ROUNDS="${STATIC_ROUNDS:-$((ROUNDS > 5 ? ROUNDS : 5))}"
 BASELINE="${BASELINE:-$repo/benches/baseline.json}"
 PERF_OUT="${PERF_OUT:-$repo/target/perf_check.json}"
@@ -48,7 +51,7 @@ py="${JAMFLOW_PYTHON:-$repo/.venv/bin/python}"
 [ -x "$py" ] || py=python3
 export OMP_NUM_THREADS=1 RAYON_NUM_THREADS=1
 command -v "$LMP" >/dev/null || { echo "LAMMPS ($LMP) not found: run reference/setup.sh" >&2; exit 1; }
-case "$METRIC" in wall|cpu) ;; *) echo "METRIC must be wall or cpu" >&2; exit 2 ;; esac
+case "$METRIC" in best|wall|cpu) ;; *) echo "METRIC must be best, cpu or wall" >&2; exit 2 ;; esac
 [ "$QS_STEPS" -ge 2 ] || { echo "QS_STEPS must be ≥ 2" >&2; exit 2; }
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
@@ -122,10 +125,10 @@ import datetime, json, os, statistics, sys
 update, tol = update == "1", float(tol)
 med = statistics.median
 md = json.load(open(f"{work}/md.json"))
-ratios, raw, ratios_wall, ratios_cpu = {}, {}, {}, {}
+ratios, raw, ratios_wall, ratios_cpu, ratios_best = {}, {}, {}, {}, {}
 for key, d in md["results"].items():
-    ratios[key] = d["ratio"] if metric == "wall" else d["ratio_cpu"]
-    ratios_wall[key], ratios_cpu[key] = d["ratio"], d["ratio_cpu"]
+    ratios[key] = {"wall": d["ratio"], "cpu": d["ratio_cpu"], "best": d["ratio_best_cpu"]}[metric]
+    ratios_wall[key], ratios_cpu[key], ratios_best[key] = d["ratio"], d["ratio_cpu"], d["ratio_best_cpu"]
     raw[key] = {k: d[k] for k in ("n", "steps", "lammps_form", "lmp_median", "jf_median",
                                    "ratio", "ratio_cpu", "ratio_best_cpu", "lmp_cpu_median",
                                    "jf_cpu_median",
@@ -147,7 +150,7 @@ for n, d in sorted(st.items()):
     m = {k: med(v) for k, v in d.items()}
     fastest = min(m["lmp_gran_s"], m["lmp_table_s"])
     key = f"static_pair_n{n}"
-    ratios[key] = ratios_wall[key] = fastest / m["jf_eval_s"]
+    ratios[key] = ratios_wall[key] = ratios_cpu[key] = ratios_best[key] = fastest / m["jf_eval_s"]
     raw[key] = {"n": n, "units": "seconds per evaluation / per build (medians)",
                 "lammps_fastest_form": "granular" if m["lmp_gran_s"] <= m["lmp_table_s"] else "table",
                 **{f"{k}_median": v for k, v in m.items()}, "per_round": d,
@@ -156,7 +159,8 @@ q = [list(map(float, l.split())) for l in open(f"{work}/qs.txt")]
 lq, jq = med(r[0] for r in q), med(r[2] for r in q)
 lqc, jqc = med(r[4] for r in q), med(r[5] for r in q)
 ratios_wall["qs_cg_n1024"], ratios_cpu["qs_cg_n1024"] = lq / jq, lqc / jqc
-ratios["qs_cg_n1024"] = lq / jq if metric == "wall" else lqc / jqc
+ratios_best["qs_cg_n1024"] = min(r[4] for r in q) / min(r[5] for r in q)
+ratios["qs_cg_n1024"] = {"wall": lq / jq, "cpu": lqc / jqc, "best": ratios_best["qs_cg_n1024"]}[metric]
 raw["qs_cg_n1024"] = {"n": 1024, "steps": int(qs_steps), "gamma0": 5e-5,
                       "units": "seconds per QS step (medians)",
                       "lammps_form": "min_style cg, line forcezero, ftol 1e-12, table linear 131072",
@@ -173,11 +177,13 @@ measured = {
     "rounds": int(os.environ["ROUNDS"]), "md_steps": {"n1024": int(os.environ["STEPS_1K"]),
                                                      "n16384": int(os.environ["STEPS_16K"])},
     "md_metric": metric, "metric_note": "MD and QS ratios in `ratios` use md_metric "
-    "(cpu: user+sys time of the timed loop; wall: wall clock); static ratios are always wall", "static_rounds": int(os.environ["STATIC_ROUNDS"]),
+    "(best: each code's fastest round, CPU time; cpu: medians of user+sys time of the timed "
+    "loop; wall: medians of wall clock); static ratios are always wall-clock medians", "static_rounds": int(os.environ["STATIC_ROUNDS"]),
     "machine": {"cores_online": os.cpu_count(), "loadavg_start": load0, "loadavg_end": load1,
                 "threads": 1},
     "run_seconds": int(secs),
-    "ratios": ratios, "ratios_wall": ratios_wall, "ratios_cpu": ratios_cpu, "raw": raw,
+    "ratios": ratios, "ratios_wall": ratios_wall, "ratios_cpu": ratios_cpu,
+    "ratios_best": ratios_best, "raw": raw,
 }
 os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
 json.dump(measured, open(out_path, "w"), indent=1)
@@ -202,7 +208,7 @@ if not os.path.exists(baseline_path):
 bj = json.load(open(baseline_path))
 base = dict(bj["ratios"])
 if bj.get("md_metric") != metric:  # compare like with like
-    base.update(bj.get("ratios_cpu" if metric == "cpu" else "ratios_wall", {}))
+    base.update(bj.get(f"ratios_{metric}", {}))
     print(f"note: the baseline was checked by {bj.get('md_metric')}; comparing {metric} ratios")
 bad = []
 print(f"checked ratios (jamflow faster by; MD metric {metric}; wall in brackets):")
