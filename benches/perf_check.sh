@@ -14,12 +14,13 @@
 #   static_pair_n{1024,16384}  one pair evaluation, fastest LAMMPS form (min of
 #        granular and table) / jamflow bench-forces, from benches/lammps_side_by_side.sh
 #        (its own cargo build; STATIC_ROUNDS rounds, as its runs are short).
-# METRIC says which MD and QS ratio is checked: best (default: the ratio of each
-# code's fastest round in CPU time; noise from a shared host only ever slows a run,
-# so the fastest rounds are the least disturbed: on a noisy 2.0 GHz machine
-# (2026-12-16) single rounds of one configuration ranged over a factor of 2), cpu
-# (ratio of the median CPU times) or wall (median wall clock). Static ratios are
-# wall-clock medians only (the codes' own timers).
+# METRIC says which MD and QS ratio is checked: cpu (default: ratio of the median
+# CPU times; on a quiet shared machine it stayed within a few % between runs while
+# wall-clock ratios swung by 20 % and more), wall (median wall clock) or best (ratio
+# of each code's fastest round in CPU time; on a noisy 2.0 GHz machine, 2026-12-16,
+# single rounds ranged over a factor of 2 and `best` was no steadier than `cpu`).
+# All three are recorded. Static ratios are wall-clock medians only (the codes' own
+# timers).
 # Exits 1 if any ratio is more than TOLERANCE (20 %) below its baseline, naming it.
 # Usage: benches/perf_check.sh [--update]   (--update rewrites the baseline from
 #        this measurement instead of checking; the old note is kept unless NOTE is set)
@@ -42,7 +43,7 @@ done
 export ROUNDS="${ROUNDS:-3}" STEPS_1K="${STEPS_1K:-5000}" STEPS_16K="${STEPS_16K:-500}"
 QS_STEPS="${QS_STEPS:-20}"
 TOLERANCE="${TOLERANCE:-0.2}"
-METRIC="${METRIC:-best}"
+METRIC="${METRIC:-cpu}"
 export STATIC_ROUNDS="${STATIC_ROUNDS:-$((ROUNDS > 5 ? ROUNDS : 5))}"
 BASELINE="${BASELINE:-$repo/benches/baseline.json}"
 PERF_OUT="${PERF_OUT:-$repo/target/perf_check.json}"
