@@ -29,8 +29,9 @@
 //!   `(s₀ + s₁) + (s₂ + s₃)`. On x86-64 with AVX2 (detected at run time) the
 //!   chunks run as 4-wide vectors, two chunks side by side (their long
 //!   sqrt/division chains overlap; identical bits, see `avx2::block`); elsewhere
-//!   the same operations run lane by lane. Both paths use only correctly rounded IEEE operations (no fused
-//!   multiply–add) in the same order and give identical bits (tested).
+//!   the same operations run lane by lane. Both paths use only correctly rounded
+//!   IEEE operations (no fused multiply–add) in the same order and give identical
+//!   bits (tested).
 
 use crate::geometry::{min_image_in_box, ShearBox, Vec2};
 use crate::potential::Harmonic;
