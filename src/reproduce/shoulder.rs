@@ -12,7 +12,7 @@
 //!   (weights `c`: the Poisson variance of `ln c` is `1/c`), with its standard
 //!   error scaled by `max(1, χ²/(m − 2))` (the counts come from correlated samples
 //!   and scatter more than Poisson). The grid covers the `x₀` whose window lies
-//!   inside `[0, x_max]` and holds at least 4 bins, starting at `x₀ = 1`.
+//!   inside `[0, x_max]` and holds at least 4 bins, from `x₀ = max(1, HALF)` on.
 //! - The shoulder is the `x₀` of the most negative slope; its uncertainty is the
 //!   half-width of the set of `x₀` whose slope is within one standard error of
 //!   it (a broad, shallow extremum gives a large error bar: the data then do not
