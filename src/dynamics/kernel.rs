@@ -467,11 +467,13 @@ mod avx2 {
         acc: &mut Acc,
     ) {
         let vzero = _mm256_setzero_pd();
+        // One range check per block; the chunks inside it are arrays.
+        let (ci, _) = inp.pi[b..b + 4 * H].as_chunks::<4>();
+        let (cj, _) = inp.pj[b..b + 4 * H].as_chunks::<4>();
         let mut i = [[0usize; 4]; H];
         let mut j = [[0usize; 4]; H];
         for h in 0..H {
-            let ci = &inp.pi[b + 4 * h..b + 4 * h + 4];
-            let cj = &inp.pj[b + 4 * h..b + 4 * h + 4];
+            let (ci, cj) = (&ci[h], &cj[h]);
             i[h] = [
                 ci[0] as usize,
                 ci[1] as usize,
