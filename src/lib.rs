@@ -24,6 +24,8 @@ pub mod potential;
 pub mod qs;
 pub mod quench;
 pub mod reproduce;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd;
 pub mod system;
 
 pub use error::{Error, Result};

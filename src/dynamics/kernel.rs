@@ -261,15 +261,13 @@ pub(crate) fn pair_forces<const LF: bool>(
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     //! The 4-wide AVX2 form of [`super::chunk_scalar`], operation for operation.
-    //! Vector slots hold the lanes in the order `[0, 2, 1, 3]` (what the
-    //! unpack-based transpose produces); the partial sums are kept in that order
-    //! and mapped back to lanes whenever the scalar path takes over.
+    //! Vector slots hold the lanes in the order of [`crate::simd::LANE_OF_SLOT`];
+    //! the partial sums are kept in that order and mapped back to lanes whenever
+    //! the scalar path takes over.
     use super::{chunk_scalar, Acc, Consts, PairInput, PairSums};
     use crate::geometry::Vec2;
+    use crate::simd::{diff_t, from_lanes, scatter, to_lanes};
     use std::arch::x86_64::*;
-
-    /// Lane held by each vector slot.
-    const LANE_OF_SLOT: [usize; 4] = [0, 2, 1, 3];
 
     #[derive(Clone, Copy)]
     struct VAcc {
@@ -282,80 +280,29 @@ mod avx2 {
         maxx: __m256d,
     }
 
-    #[target_feature(enable = "avx2")]
-    fn put(x: __m256d, a: &mut [f64; 4]) {
-        let mut t = [0.0; 4];
-        // SAFETY: `t` holds four f64.
-        unsafe { _mm256_storeu_pd(t.as_mut_ptr(), x) };
-        for (s, &k) in LANE_OF_SLOT.iter().enumerate() {
-            a[k] = t[s];
-        }
-    }
-
-    #[target_feature(enable = "avx2")]
-    fn get(a: &[f64; 4]) -> __m256d {
-        _mm256_setr_pd(
-            a[LANE_OF_SLOT[0]],
-            a[LANE_OF_SLOT[1]],
-            a[LANE_OF_SLOT[2]],
-            a[LANE_OF_SLOT[3]],
-        )
-    }
-
     /// Vector partial sums → lane partial sums.
     #[target_feature(enable = "avx2")]
     fn spill(v: &VAcc, acc: &mut Acc) {
-        put(v.energy, &mut acc.energy);
-        put(v.wxx, &mut acc.wxx);
-        put(v.wxy, &mut acc.wxy);
-        put(v.wyy, &mut acc.wyy);
-        put(v.wdxy, &mut acc.wdxy);
-        put(v.lfsq, &mut acc.lfsq);
-        put(v.maxx, &mut acc.maxx);
+        acc.energy = to_lanes(v.energy);
+        acc.wxx = to_lanes(v.wxx);
+        acc.wxy = to_lanes(v.wxy);
+        acc.wyy = to_lanes(v.wyy);
+        acc.wdxy = to_lanes(v.wdxy);
+        acc.lfsq = to_lanes(v.lfsq);
+        acc.maxx = to_lanes(v.maxx);
     }
 
     /// Lane partial sums → vector partial sums.
     #[target_feature(enable = "avx2")]
     fn load(acc: &Acc) -> VAcc {
         VAcc {
-            energy: get(&acc.energy),
-            wxx: get(&acc.wxx),
-            wxy: get(&acc.wxy),
-            wyy: get(&acc.wyy),
-            wdxy: get(&acc.wdxy),
-            lfsq: get(&acc.lfsq),
-            maxx: get(&acc.maxx),
-        }
-    }
-
-    /// `(a_k − b_k)` for four 2-vectors, transposed into `(x, y)` vectors in slot
-    /// order `[0, 2, 1, 3]`.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn diff_t(p: *const f64, i: [usize; 4], j: [usize; 4]) -> (__m256d, __m256d) {
-        let d = |k: usize| _mm_sub_pd(_mm_loadu_pd(p.add(2 * i[k])), _mm_loadu_pd(p.add(2 * j[k])));
-        let d01 = _mm256_set_m128d(d(1), d(0));
-        let d23 = _mm256_set_m128d(d(3), d(2));
-        (_mm256_unpacklo_pd(d01, d23), _mm256_unpackhi_pd(d01, d23))
-    }
-
-    /// Scatters `(fx, fy)` (slot order) in lane order: `p[i_k] += f_k`, `p[j_k] −= f_k`.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn scatter(p: *mut f64, i: [usize; 4], j: [usize; 4], fx: __m256d, fy: __m256d) {
-        let lo = _mm256_unpacklo_pd(fx, fy); // lanes 0, 1
-        let hi = _mm256_unpackhi_pd(fx, fy); // lanes 2, 3
-        let f = [
-            _mm256_castpd256_pd128(lo),
-            _mm256_extractf128_pd::<1>(lo),
-            _mm256_castpd256_pd128(hi),
-            _mm256_extractf128_pd::<1>(hi),
-        ];
-        for k in 0..4 {
-            let a = p.add(2 * i[k]);
-            _mm_storeu_pd(a, _mm_add_pd(_mm_loadu_pd(a), f[k]));
-            let b = p.add(2 * j[k]);
-            _mm_storeu_pd(b, _mm_sub_pd(_mm_loadu_pd(b), f[k]));
+            energy: from_lanes(&acc.energy),
+            wxx: from_lanes(&acc.wxx),
+            wxy: from_lanes(&acc.wxy),
+            wyy: from_lanes(&acc.wyy),
+            wdxy: from_lanes(&acc.wdxy),
+            lfsq: from_lanes(&acc.lfsq),
+            maxx: from_lanes(&acc.maxx),
         }
     }
 

@@ -18,12 +18,20 @@
 //!   seed's bit trick does not hold) falls back to `powf`.
 //! - Sums: `K_ab = Σ c_a c_b` and `max |c|²` with the post-kick velocities,
 //!   `Σ c·F^d` (post-kick `c`, the force as applied), `Σ |c̃|^(1+ν)` (the velocities
-//!   the force saw), accumulated in slot order.
-//! - [`finish_fast`] runs the same code compiled for AVX2 when the CPU has it
-//!   (run-time detection; Rust never contracts to FMA, so the bits are those of the
-//!   baseline build).
+//!   the force saw), accumulated in slot order into two interleaved partial sums,
+//!   even and odd slots (and `Σ c·F^d` per component), combined at the end
+//!   ([`Lanes`]): the layout of a 4-wide register holding two particles.
+//! - With AVX2 (run-time detection) both loops run on the flat coordinates, two
+//!   particles per vector ([`avx2`]), with the same operations and partial sums
+//!   as the scalar code: positions, velocities, forces and sums are identical bit
+//!   for bit on every x86-64 and every other target (tested). [`finish_fast`]
+//!   also compiles the factor pass for AVX2 (Rust never contracts to FMA, so the
+//!   bits are those of the baseline build).
 
 use crate::geometry::{ShearBox, Vec2};
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 /// The per-particle dissipation law of loop 2.
 pub(super) trait Law: Copy {
@@ -34,6 +42,8 @@ pub(super) trait Law: Copy {
     /// `(F^d, |c|^(1+ν))` for the peculiar velocity `c` the force sees, with `p`
     /// its factor (when [`Law::FACTORS`]).
     fn drag(&self, c: Vec2, p: f64) -> (Vec2, f64);
+    /// The same law for the AVX2 loop.
+    fn vector(&self) -> VectorLaw;
 }
 
 /// No per-particle drag (NVE, or LF: the dissipation is in the pair forces).
@@ -44,6 +54,9 @@ impl Law for NoDrag {
     fn drag(&self, _: Vec2, _: f64) -> (Vec2, f64) {
         (Vec2::zeros(), 0.0)
     }
+    fn vector(&self) -> VectorLaw {
+        VectorLaw::None
+    }
 }
 
 /// ν = 1: `F = −ζ c` (no power function).
@@ -53,6 +66,9 @@ impl Law for Linear {
     #[inline(always)]
     fn drag(&self, c: Vec2, _: f64) -> (Vec2, f64) {
         (c * -self.0, c.norm_squared())
+    }
+    fn vector(&self) -> VectorLaw {
+        VectorLaw::Linear(self.0)
     }
 }
 
@@ -155,14 +171,39 @@ impl Law for Power {
     fn drag(&self, c: Vec2, p: f64) -> (Vec2, f64) {
         (c * (-self.zeta * p), c.norm_squared() * p)
     }
+    fn vector(&self) -> VectorLaw {
+        VectorLaw::Power(self.zeta)
+    }
 }
 
 /// Loop 1: `v += (dt/2) F`, `r += dt v`, the true displacement `disp += dt v`,
 /// and the wrap into the box with the `remap v` velocity rule
 /// ([`ShearBox::wrap`]). Returns `max |disp|²` and the first slot whose position
 /// or velocity is not finite (it is left unwrapped).
+///
+/// Two passes, so that the common one is branch-free: the kick and drift on the
+/// flat coordinates (the same operations per component as on 2-vectors; with
+/// AVX2, detected at run time, two particles per vector) with a running maximum
+/// (`max` is exact in any order: the bits of a serial loop), then, only when some
+/// coordinate left `[0, L)`, a pass that wraps exactly the particles outside the
+/// box, in slot order.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn kick_drift(
+    pos: &mut [Vec2],
+    vel: &mut [Vec2],
+    force: &[Vec2],
+    disp: &mut [Vec2],
+    cell: &ShearBox,
+    half_dt: f64,
+    dt: f64,
+    rate: f64,
+) -> (f64, Option<usize>) {
+    kick_drift_on::<true>(pos, vel, force, disp, cell, half_dt, dt, rate)
+}
+
+/// [`kick_drift`], with the AVX2 body only if `SIMD` (tests compare both).
+#[allow(clippy::too_many_arguments)]
+fn kick_drift_on<const SIMD: bool>(
     pos: &mut [Vec2],
     vel: &mut [Vec2],
     force: &[Vec2],
@@ -175,29 +216,69 @@ pub(super) fn kick_drift(
     let n = pos.len();
     assert!(vel.len() == n && force.len() == n && disp.len() == n);
     let l = cell.side();
-    let mut max_d2 = 0.0f64;
-    let mut bad = None;
-    for i in 0..n {
-        let mut v = vel[i] + force[i] * half_dt;
-        let dx = v * dt;
-        let mut r = pos[i] + dx;
-        let d = disp[i] + dx;
-        disp[i] = d;
+    let p: &mut [f64] = bytemuck::cast_slice_mut(pos);
+    let v: &mut [f64] = bytemuck::cast_slice_mut(vel);
+    let f: &[f64] = bytemuck::cast_slice(force);
+    let d: &mut [f64] = bytemuck::cast_slice_mut(disp);
+    let (mut max_d2, mut outside) = (0.0f64, false);
+    let mut body = 0;
+    #[cfg(target_arch = "x86_64")]
+    if SIMD && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is available (checked just above).
+        (max_d2, outside, body) = unsafe { avx2::kick_drift(p, v, f, d, half_dt, dt, l) };
+    }
+    // The rest (everything without AVX2), 2-vector by 2-vector.
+    for k in (body..p.len()).step_by(2) {
+        let (d0, o0) = component(&mut p[k], &mut v[k], &mut d[k], f[k], half_dt, dt, l);
+        let (d1, o1) = component(
+            &mut p[k + 1],
+            &mut v[k + 1],
+            &mut d[k + 1],
+            f[k + 1],
+            half_dt,
+            dt,
+            l,
+        );
+        outside |= o0 | o1;
         // Compare-select: a NaN displacement comes with a NaN position, which the
-        // box test below catches.
-        let d2 = d.x * d.x + d.y * d.y;
+        // box test catches.
+        let d2 = d0 * d0 + d1 * d1;
         max_d2 = if d2 > max_d2 { d2 } else { max_d2 };
-        if !(r.x >= 0.0 && r.x < l && r.y >= 0.0 && r.y < l) {
-            if r.x.is_finite() && r.y.is_finite() && v.x.is_finite() && v.y.is_finite() {
-                cell.wrap(&mut r, &mut v, rate);
-            } else if bad.is_none() {
-                bad = Some(i);
+    }
+    let mut bad = None;
+    if outside {
+        for (i, (r, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
+            if !(r.x >= 0.0 && r.x < l && r.y >= 0.0 && r.y < l) {
+                if r.x.is_finite() && r.y.is_finite() && v.x.is_finite() && v.y.is_finite() {
+                    cell.wrap(r, v, rate);
+                } else if bad.is_none() {
+                    bad = Some(i);
+                }
             }
         }
-        pos[i] = r;
-        vel[i] = v;
     }
     (max_d2, bad)
+}
+
+/// One coordinate of loop 1: `v += (dt/2) f`, `r += dt v`, `d += dt v`; returns
+/// the new `d` and whether `r` left `[0, L)` (`&`, not `&&`: no branch).
+#[inline(always)]
+fn component(
+    r: &mut f64,
+    v: &mut f64,
+    d: &mut f64,
+    f: f64,
+    half_dt: f64,
+    dt: f64,
+    l: f64,
+) -> (f64, bool) {
+    let vn = *v + f * half_dt;
+    let dx = vn * dt;
+    let rn = *r + dx;
+    *v = vn;
+    *r = rn;
+    *d += dx;
+    (*d, !((rn >= 0.0) & (rn < l)))
 }
 
 /// `|u|² → |u|^(ν−1)` in place (0 at `u = 0`), by the method of [`Exponent::of`]:
@@ -243,7 +324,10 @@ pub(super) struct Loop2<'a> {
 /// `force`, then (if `KICK`) `v += (dt/2) F`, and the kinetic sums with the final
 /// velocities.
 #[inline(always)]
-fn finish<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> KickSums {
+fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
+    law: L,
+    a: Loop2<'_>,
+) -> KickSums {
     let Loop2 {
         pos,
         vel,
@@ -265,8 +349,23 @@ fn finish<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> Kic
         );
         law.factors(buf);
     }
-    let mut k = KickSums::default();
-    for i in 0..n {
+    let mut acc = Lanes::default();
+    let mut start = 0;
+    #[cfg(target_arch = "x86_64")]
+    if SIMD && std::arch::is_x86_feature_detected!("avx2") {
+        let io = avx2::Io {
+            pos: bytemuck::cast_slice(pos),
+            vel: bytemuck::cast_slice_mut(vel),
+            force: bytemuck::cast_slice_mut(force),
+            fd: bytemuck::cast_slice(fd),
+            buf,
+            rate,
+            half_dt,
+        };
+        // SAFETY: AVX2 is available (checked just above).
+        start = unsafe { avx2::loop2::<LF, KICK>(law.vector(), io, &mut acc) };
+    }
+    for i in start..n {
         let v = vel[i];
         let ct = peculiar(pos[i], v);
         let p = if L::FACTORS { buf[i] } else { 0.0 };
@@ -276,17 +375,60 @@ fn finish<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> Kic
         let v = if KICK { v + f * half_dt } else { v };
         vel[i] = v;
         let c = peculiar(pos[i], v);
-        k.kxx += c.x * c.x;
-        k.kxy += c.x * c.y;
-        k.kyy += c.y * c.y;
-        k.c_fd += c.x * fdi.x + c.y * fdi.y;
-        k.pow_sum += pw;
+        let l = i % 2;
+        acc.sq[2 * l] += c.x * c.x;
+        acc.sq[2 * l + 1] += c.y * c.y;
+        acc.xy[2 * l] += c.x * c.y;
+        acc.cf[2 * l] += c.x * fdi.x;
+        acc.cf[2 * l + 1] += c.y * fdi.y;
+        acc.pw[2 * l] += pw;
         // Compare-select (not f64::max: no NaN handling on the loop-carried chain;
         // a NaN is caught by the finiteness check of the sums).
         let c2 = c.x * c.x + c.y * c.y;
-        k.max_c2 = if c2 > k.max_c2 { c2 } else { k.max_c2 };
+        acc.mx[2 * l] = if c2 > acc.mx[2 * l] {
+            c2
+        } else {
+            acc.mx[2 * l]
+        };
     }
-    k
+    acc.finish()
+}
+
+/// Partial sums of loop 2 (module doc, "Sums"): entry `2 (i mod 2) + a` collects
+/// particle `i`'s term of component `a` (`x` = 0, `y` = 1; `xy`, `pw` and `mx`
+/// use `a` = 0 only), the layout of the AVX2 registers (two particles each).
+#[derive(Clone, Copy, Default)]
+struct Lanes {
+    sq: [f64; 4],
+    xy: [f64; 4],
+    cf: [f64; 4],
+    pw: [f64; 4],
+    mx: [f64; 4],
+}
+
+impl Lanes {
+    fn finish(&self) -> KickSums {
+        let mx = |a: f64, b: f64| if a > b { a } else { b };
+        KickSums {
+            kxx: self.sq[0] + self.sq[2],
+            kxy: self.xy[0] + self.xy[2],
+            kyy: self.sq[1] + self.sq[3],
+            c_fd: (self.cf[0] + self.cf[1]) + (self.cf[2] + self.cf[3]),
+            pow_sum: self.pw[0] + self.pw[2],
+            max_c2: mx(self.mx[0], self.mx[2]),
+        }
+    }
+}
+
+/// The drag law as the AVX2 loop sees it.
+#[derive(Clone, Copy)]
+pub(super) enum VectorLaw {
+    /// No per-particle force.
+    None,
+    /// `F = (−ζ) c`, `pw = |c|²`.
+    Linear(f64),
+    /// `F = c ((−ζ) p)`, `pw = |c|² p`, `p` the factor of the particle.
+    Power(f64),
 }
 
 /// [`finish`], compiled for AVX2 when the CPU has it (module doc).
@@ -299,19 +441,152 @@ pub(super) fn finish_fast<L: Law, const LF: bool, const KICK: bool>(
     {
         #[target_feature(enable = "avx2")]
         fn avx2<L: Law, const LF: bool, const KICK: bool>(law: L, a: Loop2<'_>) -> KickSums {
-            finish::<L, LF, KICK>(law, a)
+            finish::<L, LF, KICK, true>(law, a)
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is available (checked just above).
             return unsafe { avx2::<L, LF, KICK>(law, a) };
         }
     }
-    finish::<L, LF, KICK>(law, a)
+    finish::<L, LF, KICK, true>(law, a)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_vecs(rng: &mut ChaCha8Rng, n: usize, scale: f64, shift: f64) -> Vec<Vec2> {
+        (0..n)
+            .map(|_| {
+                Vec2::new(
+                    scale * rng.random::<f64>() + shift,
+                    scale * rng.random::<f64>() + shift,
+                )
+            })
+            .collect()
+    }
+
+    fn bits(v: &[Vec2]) -> Vec<[u64; 2]> {
+        v.iter().map(|a| [a.x.to_bits(), a.y.to_bits()]).collect()
+    }
+
+    #[test]
+    fn vector_and_scalar_loops_agree_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let cell = ShearBox::new(6.0, 0.41).unwrap();
+        for n in [1usize, 2, 7, 64, 101] {
+            // Loop 1: particles near the edges, some leaving the box, one NaN.
+            let pos = random_vecs(&mut rng, n, 6.2, -0.1)
+                .into_iter()
+                .map(|r| Vec2::new(r.x.clamp(0.0, 5.999), r.y.clamp(0.0, 5.999)))
+                .collect::<Vec<_>>();
+            let vel = random_vecs(&mut rng, n, 4.0, -2.0);
+            let mut force = random_vecs(&mut rng, n, 2.0, -1.0);
+            if n == 101 {
+                force[60].y = f64::NAN;
+            }
+            let disp = random_vecs(&mut rng, n, 0.1, -0.05);
+            let run = |simd: bool| {
+                let (mut p, mut v, mut d) = (pos.clone(), vel.clone(), disp.clone());
+                let args = (&cell, 0.025, 0.05, 0.3);
+                let out = if simd {
+                    kick_drift_on::<true>(
+                        &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
+                    )
+                } else {
+                    kick_drift_on::<false>(
+                        &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
+                    )
+                };
+                (out.0.to_bits(), out.1, bits(&p), bits(&v), bits(&d))
+            };
+            let (a, b) = (run(true), run(false));
+            assert_eq!(a, b, "loop 1, n = {n}");
+            assert_eq!(a.1, (n == 101).then_some(60));
+            // Loop 2, every law, with and without the kick and for LF.
+            let fd = random_vecs(&mut rng, n, 0.2, -0.1);
+            let laws = [
+                Power {
+                    zeta: 0.3,
+                    exp: Exponent::MinusThird,
+                },
+                Power {
+                    zeta: 0.3,
+                    exp: Exponent::PlusThird,
+                },
+                Power {
+                    zeta: 0.3,
+                    exp: Exponent::General(0.1),
+                },
+            ];
+            let loop2 = |kind: usize, simd: bool| {
+                let (mut v, mut f, mut buf) = (vel.clone(), force.clone(), Vec::new());
+                let a = Loop2 {
+                    pos: &pos,
+                    vel: &mut v,
+                    force: &mut f,
+                    fd: &fd,
+                    buf: &mut buf,
+                    rate: 0.3,
+                    half_dt: 0.025,
+                };
+                let k = match (kind, simd) {
+                    (0, true) => finish::<_, false, true, true>(Linear(0.3), a),
+                    (0, false) => finish::<_, false, true, false>(Linear(0.3), a),
+                    (1, true) => finish::<_, true, true, true>(NoDrag, a),
+                    (1, false) => finish::<_, true, true, false>(NoDrag, a),
+                    (2, true) => finish::<_, false, false, true>(NoDrag, a),
+                    (2, false) => finish::<_, false, false, false>(NoDrag, a),
+                    (k, true) => finish::<_, false, true, true>(laws[k - 3], a),
+                    (k, false) => finish::<_, false, true, false>(laws[k - 3], a),
+                };
+                let s = [k.kxx, k.kxy, k.kyy, k.c_fd, k.pow_sum, k.max_c2].map(f64::to_bits);
+                (s, bits(&v), bits(&f))
+            };
+            for kind in 0..6 {
+                assert_eq!(
+                    loop2(kind, true),
+                    loop2(kind, false),
+                    "loop 2, law {kind}, n = {n}"
+                );
+            }
+            if n == 101 {
+                continue; // a NaN force: NaN sums
+            }
+            // The sums are the plain sums (to rounding): ν = 1 from its outputs.
+            let (s, v, _) = loop2(0, true);
+            let v: Vec<Vec2> = v
+                .iter()
+                .map(|b| Vec2::new(f64::from_bits(b[0]), f64::from_bits(b[1])))
+                .collect();
+            let c: Vec<Vec2> = pos
+                .iter()
+                .zip(&v)
+                .map(|(r, v)| Vec2::new(v.x - 0.3 * r.y, v.y))
+                .collect();
+            let ct: Vec<Vec2> = pos
+                .iter()
+                .zip(&vel)
+                .map(|(r, v)| Vec2::new(v.x - 0.3 * r.y, v.y))
+                .collect();
+            let want = [
+                c.iter().map(|c| c.x * c.x).sum::<f64>(),
+                c.iter().map(|c| c.x * c.y).sum::<f64>(),
+                c.iter().map(|c| c.y * c.y).sum::<f64>(),
+                c.iter().zip(&ct).map(|(c, t)| -0.3 * c.dot(t)).sum::<f64>(),
+                ct.iter().map(|t| t.norm_squared()).sum::<f64>(),
+                c.iter().map(|c| c.norm_squared()).fold(0.0, f64::max),
+            ];
+            for (got, want) in s.iter().map(|b| f64::from_bits(*b)).zip(want) {
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "{got} vs {want}"
+                );
+            }
+        }
+    }
 
     fn factor(law: Power, c: Vec2) -> f64 {
         let mut b = vec![c.norm_squared()];

@@ -94,8 +94,27 @@ impl Cg {
         Ok(out)
     }
 
-    /// Surrogate phase, then (unless the target reached exactly zero) the target.
+    /// [`Cg::run_phases`], compiled for AVX2 when the CPU has it (the same code:
+    /// Rust neither reassociates nor contracts to FMA, so the bits are those of
+    /// the baseline build; the vector updates and reductions run 4 wide).
     fn run<O: Objective>(&self, obj: &mut O, x: &mut Vec<f64>) -> Outcome {
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2")]
+            fn avx2<O: Objective>(cg: &Cg, obj: &mut O, x: &mut Vec<f64>) -> Outcome {
+                cg.run_phases(obj, x)
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is available (checked just above).
+                return unsafe { avx2(self, obj, x) };
+            }
+        }
+        self.run_phases(obj, x)
+    }
+
+    /// Surrogate phase, then (unless the target reached exactly zero) the target.
+    #[inline(always)]
+    fn run_phases<O: Objective>(&self, obj: &mut O, x: &mut Vec<f64>) -> Outcome {
         let first = self.run_once(obj, x, &self.criteria);
         if matches!(first.stop, Stop::ZeroEnergy | Stop::Diverged) || !obj.drop_surrogate() {
             return first;
@@ -110,6 +129,7 @@ impl Cg {
         out
     }
 
+    #[inline(always)]
     fn run_once<O: Objective>(&self, obj: &mut O, x: &mut Vec<f64>, crit: &Criteria) -> Outcome {
         let n = x.len();
         let mut f = vec![0.0; n];

@@ -33,6 +33,7 @@
 //!   NaN (the minimiser stops on [`super::Stop::Diverged`]) and is returned by
 //!   [`DiskObjective::finish`].
 
+use super::frozen::{curvature, pair_loop, Contact, Frame, PairEnergy};
 use super::{max_pair_distance, Objective};
 use crate::dynamics::verlet::interleave;
 use crate::error::{Error, Result};
@@ -57,7 +58,7 @@ struct Frozen {
     x_ref: Vec<f64>,
     /// The pairs in (surrogate) contact at the last evaluation, with
     /// `(a, b, r̂_x, r̂_y)` ([`Objective::curvature`]).
-    contacts: Vec<([u32; 2], [f64; 4])>,
+    contacts: Vec<Contact>,
     rebuilds: u64,
     /// Whether the pairs were frozen for the current margin (the first
     /// evaluation freezes them, at its own positions).
@@ -253,57 +254,18 @@ impl<'a> DiskObjective<'a> {
             }
             fr.valid = true;
         }
-        force.fill(0.0);
-        fr.contacts.clear();
-        fr.contacts.reserve(fr.ij.len());
-        let eps = self.pot.epsilon;
-        let mut energy = 0.0;
-        let mut true_energy = 0.0;
         let surrogate = fr.margin > 0.0;
-        let (xs, _) = x.as_chunks::<2>();
-        let (fs, _) = force.as_chunks_mut::<2>();
-        for (&[i, j], g) in fr.ij.iter().zip(&fr.geo) {
-            let (xi, xj) = (xs[i as usize], xs[j as usize]);
-            let dx = xi[0] - xj[0] - g[0];
-            let dy = xi[1] - xj[1] - g[1];
-            let r2 = dx * dx + dy * dy;
-            if !(r2 < g[2] * g[2]) {
-                continue; // out of contact: no force, no curvature
-            }
-            let inv_sigma = g[3];
-            // sqrt and the division are independent (they overlap in the pipeline).
-            let r = r2.sqrt();
-            let q = 1.0 / r2;
-            let t = 1.0 - r * inv_sigma;
-            energy += eps * t * t;
-            if surrogate {
-                // Branch-free: near E = 0 many pairs sit between σ and σ'.
-                let tt = (1.0 - r * g[5]).max(0.0);
-                true_energy += eps * tt * tt;
-            }
-            let e2 = 2.0 * eps * inv_sigma * inv_sigma;
-            let (fx, fy, cur);
-            if r2 > 0.0 {
-                let inv_r = r * q;
-                // |f| = (2ε/σ) t; f = |f| d/r; E'(r)/r = −|f|/r = −m.
-                let m = 2.0 * eps * inv_sigma * t * inv_r;
-                fx = m * dx;
-                fy = m * dy;
-                cur = [e2 + m, -m, dx * inv_r, dy * inv_r];
-            } else {
-                let m = 2.0 * eps * inv_sigma;
-                fx = m;
-                fy = 0.0;
-                cur = [0.0, e2, 1.0, 0.0];
-            }
-            fr.contacts.push(([i, j], cur));
-            let fi = &mut fs[i as usize];
-            fi[0] += fx;
-            fi[1] += fy;
-            let fj = &mut fs[j as usize];
-            fj[0] -= fx;
-            fj[1] -= fy;
-        }
+        let frame = Frame {
+            ij: &fr.ij,
+            geo: &fr.geo,
+            x,
+            eps: self.pot.epsilon,
+            surrogate,
+        };
+        let PairEnergy {
+            energy,
+            true_energy,
+        } = pair_loop(&frame, force, &mut fr.contacts);
         fr.true_energy = if surrogate { true_energy } else { energy };
         (fr, energy)
     }
@@ -410,23 +372,7 @@ impl Objective for DiskObjective<'_> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
         if let Some(fr) = &self.fast {
-            // Four interleaved partial sums (independent add chains), then combined.
-            let (hs, _) = h.as_chunks::<2>();
-            let term = |&([i, j], [a, b, ux, uy]): &([u32; 2], [f64; 4])| {
-                let (hi, hj) = (hs[i as usize], hs[j as usize]);
-                let (wx, wy) = (hi[0] - hj[0], hi[1] - hj[1]);
-                let ru = ux * wx + uy * wy;
-                a * ru * ru + b * (wx * wx + wy * wy)
-            };
-            let mut s = [0.0; 4];
-            let mut c = fr.contacts.chunks_exact(4);
-            for p in &mut c {
-                for l in 0..4 {
-                    s[l] += term(&p[l]);
-                }
-            }
-            k = (s[0] + s[1]) + (s[2] + s[3]) + c.remainder().iter().map(term).sum::<f64>();
-            return Some(k);
+            return Some(curvature(&fr.contacts, h));
         }
         let contacts = self.ev.contact_list.as_ref()?;
         for c in contacts {

@@ -127,6 +127,7 @@ impl LineSearch {
     /// point, which is the objective's last evaluated point. `budget` caps the
     /// evaluations of this search.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)] // into the AVX2 build of CG (Cg::run)
     pub(crate) fn search<O: Objective>(
         &self,
         obj: &mut O,

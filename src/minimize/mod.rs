@@ -46,6 +46,7 @@
 pub mod cg;
 pub mod disk;
 pub mod fire;
+mod frozen;
 pub mod linesearch;
 
 pub use cg::Cg;
@@ -291,23 +292,25 @@ pub(crate) fn max_pair_norm(a: &[f64]) -> f64 {
 pub(crate) fn max_pair_distance(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let mut m = [0.0f64; 2];
-    let mut nan = 0.0; // Σ of all differences: NaN iff one of them is
+    // |d|² is NaN iff a component of d is (squares are never −∞): an OR of
+    // compares, no loop-carried add.
+    let mut nan = false;
     let (mut ca, mut cb) = (a.chunks_exact(4), b.chunks_exact(4));
     for (x, y) in (&mut ca).zip(&mut cb) {
         for k in 0..2 {
             let (dx, dy) = (x[2 * k] - y[2 * k], x[2 * k + 1] - y[2 * k + 1]);
-            nan += dx + dy;
             let v = dx * dx + dy * dy;
+            nan |= v.is_nan();
             m[k] = if v > m[k] { v } else { m[k] };
         }
     }
     let mut t = m[0].max(m[1]);
     for (x, y) in ca.remainder().chunks(2).zip(cb.remainder().chunks(2)) {
         let v: f64 = x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum();
-        nan += v;
+        nan |= v.is_nan();
         t = t.max(v);
     }
-    if nan.is_nan() {
+    if nan {
         f64::NAN
     } else {
         t.sqrt()
@@ -335,7 +338,7 @@ pub(crate) fn max_abs(a: &[f64]) -> f64 {
 
 /// The CG direction update in one pass: `g ← F`, `h ← F + β h`; returns `(F·h,
 /// max_k |h_k|)`, summed and maximised over four lanes (the order of [`dot4`]).
-#[inline]
+#[inline(always)] // into the AVX2 build of CG (Cg::run)
 pub(crate) fn new_direction(h: &mut [f64], g: &mut [f64], f: &[f64], beta: f64) -> (f64, f64) {
     assert!(h.len() == f.len() && g.len() == f.len());
     let (mut s, mut m) = ([0.0f64; 4], [0.0f64; 4]);

@@ -1,0 +1,102 @@
+//! AVX2 building blocks shared by the pair loops over 2-vector arrays (the MD
+//! kernel, [`crate::dynamics`], and the QS fast path, [`crate::minimize`]).
+//!
+//! Contract:
+//! - Arrays of 2-vectors are flat `f64` pairs (`Vec2` or `[x0, y0, x1, y1, …]`).
+//! - Four pairs ("lanes" `0..4`, in memory order) are held transposed as two
+//!   vectors `(x, y)` whose slots hold the lanes in the order [`LANE_OF_SLOT`]
+//!   (`[0, 2, 1, 3]`: what the unpack-based transpose produces without a lane
+//!   crossing); [`scatter`] undoes it, so scattering happens in lane order.
+//! - Only correctly rounded IEEE operations: a value computed here has the bits of
+//!   the same scalar expression.
+//!
+//! Every function needs AVX2 (callers detect it at run time) and raw pointers whose
+//! offsets the caller has checked.
+
+use std::arch::x86_64::*;
+
+/// Lane held by each vector slot.
+pub(crate) const LANE_OF_SLOT: [usize; 4] = [0, 2, 1, 3];
+
+/// `(a_k − b_k)` for four 2-vectors `a_k = p[2 i_k ..]`, `b_k = p[2 j_k ..]`,
+/// transposed into `(x, y)` vectors (slot order [`LANE_OF_SLOT`]).
+///
+/// # Safety
+/// AVX2; `p` holds at least `2 max(i, j) + 2` values.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn diff_t(p: *const f64, i: [usize; 4], j: [usize; 4]) -> (__m256d, __m256d) {
+    let d = |k: usize| _mm_sub_pd(_mm_loadu_pd(p.add(2 * i[k])), _mm_loadu_pd(p.add(2 * j[k])));
+    let d01 = _mm256_set_m128d(d(1), d(0));
+    let d23 = _mm256_set_m128d(d(3), d(2));
+    (_mm256_unpacklo_pd(d01, d23), _mm256_unpackhi_pd(d01, d23))
+}
+
+/// The 2-vectors at `p[k]` (`k = 0..4`, two values each) transposed into
+/// `(first, second)` vectors (slot order [`LANE_OF_SLOT`]).
+///
+/// # Safety
+/// AVX2; each `p[k]` points at two readable values.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn load_t(p: [*const f64; 4]) -> (__m256d, __m256d) {
+    let a01 = _mm256_set_m128d(_mm_loadu_pd(p[1]), _mm_loadu_pd(p[0]));
+    let a23 = _mm256_set_m128d(_mm_loadu_pd(p[3]), _mm_loadu_pd(p[2]));
+    (_mm256_unpacklo_pd(a01, a23), _mm256_unpackhi_pd(a01, a23))
+}
+
+/// Scatters `(fx, fy)` (slot order) in lane order: `p[i_k] += f_k`, `p[j_k] −= f_k`.
+///
+/// # Safety
+/// AVX2; `p` holds at least `2 max(i, j) + 2` values and no other live borrow.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn scatter(p: *mut f64, i: [usize; 4], j: [usize; 4], fx: __m256d, fy: __m256d) {
+    let f = lanes(fx, fy);
+    for k in 0..4 {
+        let a = p.add(2 * i[k]);
+        _mm_storeu_pd(a, _mm_add_pd(_mm_loadu_pd(a), f[k]));
+        let b = p.add(2 * j[k]);
+        _mm_storeu_pd(b, _mm_sub_pd(_mm_loadu_pd(b), f[k]));
+    }
+}
+
+/// `(x, y)` (slot order) as four `(x_k, y_k)` 2-vectors in lane order.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn lanes(x: __m256d, y: __m256d) -> [__m128d; 4] {
+    let lo = _mm256_unpacklo_pd(x, y); // lanes 0, 1
+    let hi = _mm256_unpackhi_pd(x, y); // lanes 2, 3
+    [
+        _mm256_castpd256_pd128(lo),
+        _mm256_extractf128_pd::<1>(lo),
+        _mm256_castpd256_pd128(hi),
+        _mm256_extractf128_pd::<1>(hi),
+    ]
+}
+
+/// A vector's slots in lane order.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn to_lanes(x: __m256d) -> [f64; 4] {
+    let mut t = [0.0; 4];
+    // SAFETY: `t` holds four f64.
+    unsafe { _mm256_storeu_pd(t.as_mut_ptr(), x) };
+    let mut a = [0.0; 4];
+    for (s, &k) in LANE_OF_SLOT.iter().enumerate() {
+        a[k] = t[s];
+    }
+    a
+}
+
+/// Four lane values as a vector (slot order).
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn from_lanes(a: &[f64; 4]) -> __m256d {
+    _mm256_setr_pd(
+        a[LANE_OF_SLOT[0]],
+        a[LANE_OF_SLOT[1]],
+        a[LANE_OF_SLOT[2]],
+        a[LANE_OF_SLOT[3]],
+    )
+}
