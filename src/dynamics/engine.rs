@@ -400,7 +400,7 @@ impl Md {
         let (max_d2, bad) = {
             let st = &mut self.st;
             let (pos, vel) = (st.sys.pos.as_mut_slice(), st.sys.vel.as_mut_slice());
-            kick_drift(pos, vel, &st.force, &mut st.list.disp, &cell, h, dt, rate)
+            kick_drift::<true>(pos, vel, &st.force, &mut st.list.disp, &cell, h, dt, rate)
         };
         let next = self.st.step + 1;
         if let Some(i) = bad {

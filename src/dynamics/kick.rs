@@ -186,24 +186,10 @@ impl Law for Power {
 /// AVX2, detected at run time, two particles per vector) with a running maximum
 /// (`max` is exact in any order: the bits of a serial loop), then, only when some
 /// coordinate left `[0, L)`, a pass that wraps exactly the particles outside the
-/// box, in slot order.
+/// box, in slot order. `SIMD = false` turns the AVX2 body off (tests compare
+/// both).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn kick_drift(
-    pos: &mut [Vec2],
-    vel: &mut [Vec2],
-    force: &[Vec2],
-    disp: &mut [Vec2],
-    cell: &ShearBox,
-    half_dt: f64,
-    dt: f64,
-    rate: f64,
-) -> (f64, Option<usize>) {
-    kick_drift_on::<true>(pos, vel, force, disp, cell, half_dt, dt, rate)
-}
-
-/// [`kick_drift`], with the AVX2 body only if `SIMD` (tests compare both).
-#[allow(clippy::too_many_arguments)]
-fn kick_drift_on<const SIMD: bool>(
+pub(super) fn kick_drift<const SIMD: bool>(
     pos: &mut [Vec2],
     vel: &mut [Vec2],
     force: &[Vec2],
@@ -492,11 +478,11 @@ mod tests {
                 let (mut p, mut v, mut d) = (pos.clone(), vel.clone(), disp.clone());
                 let args = (&cell, 0.025, 0.05, 0.3);
                 let out = if simd {
-                    kick_drift_on::<true>(
+                    kick_drift::<true>(
                         &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
                     )
                 } else {
-                    kick_drift_on::<false>(
+                    kick_drift::<false>(
                         &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
                     )
                 };
