@@ -61,6 +61,46 @@ pub(crate) unsafe fn scatter(p: *mut f64, i: [usize; 4], j: [usize; 4], fx: __m2
     }
 }
 
+/// Four vectors (slot order) as four rows `(a_k, b_k, c_k, d_k)` in lane order.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn rows(a: __m256d, b: __m256d, c: __m256d, d: __m256d) -> [__m256d; 4] {
+    let (ab_lo, ab_hi) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+    let (cd_lo, cd_hi) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+    [
+        _mm256_permute2f128_pd::<0x20>(ab_lo, cd_lo),
+        _mm256_permute2f128_pd::<0x31>(ab_lo, cd_lo),
+        _mm256_permute2f128_pd::<0x20>(ab_hi, cd_hi),
+        _mm256_permute2f128_pd::<0x31>(ab_hi, cd_hi),
+    ]
+}
+
+/// Scatters four rows in lane order into an array of 4-vectors:
+/// `p[i_k] += (a_k, b_k, c_k, d_k)`, `p[j_k] −= (…)` (vectors in slot order).
+///
+/// # Safety
+/// AVX2; `p` holds at least `4 max(i, j) + 4` values and no other live borrow.
+#[inline]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn scatter_rows(
+    p: *mut f64,
+    i: [usize; 4],
+    j: [usize; 4],
+    a: __m256d,
+    b: __m256d,
+    c: __m256d,
+    d: __m256d,
+) {
+    let r = rows(a, b, c, d);
+    for k in 0..4 {
+        let x = p.add(4 * i[k]);
+        _mm256_storeu_pd(x, _mm256_add_pd(_mm256_loadu_pd(x), r[k]));
+        let y = p.add(4 * j[k]);
+        _mm256_storeu_pd(y, _mm256_sub_pd(_mm256_loadu_pd(y), r[k]));
+    }
+}
+
 /// `(x, y)` (slot order) as four `(x_k, y_k)` 2-vectors in lane order.
 #[inline]
 #[target_feature(enable = "avx2")]

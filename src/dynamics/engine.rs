@@ -119,7 +119,9 @@ pub struct MdState {
 #[derive(Clone, Debug)]
 pub struct Md {
     st: MdState,
-    fd: Vec<Vec2>,
+    /// LF only: per slot, the pair force and its dissipative part (the kernel's
+    /// output rows; loop 2 copies the totals into the force array).
+    lf_rows: Vec<[f64; 4]>,
     perm: Vec<u32>,
     scratch_v: Vec<Vec2>,
     scratch_f: Vec<f64>,
@@ -165,11 +167,7 @@ impl Md {
         let n = st.sys.len();
         let lf = matches!(st.params.dissipation, Dissipation::Lf { .. });
         Self {
-            fd: if lf {
-                vec![Vec2::zeros(); n]
-            } else {
-                Vec::new()
-            },
+            lf_rows: if lf { vec![[0.0; 4]; n] } else { Vec::new() },
             perm: Vec::with_capacity(n),
             scratch_v: Vec::with_capacity(n),
             scratch_f: Vec::with_capacity(n),
@@ -323,15 +321,15 @@ impl Md {
             zeta,
         };
         let pair = if lf {
-            pair_forces::<true>(&inp, &mut st.force, &mut self.fd)
+            pair_forces::<true>(&inp, bytemuck::cast_slice_mut(&mut self.lf_rows))
         } else {
-            pair_forces::<false>(&inp, &mut st.force, &mut [])
+            pair_forces::<false>(&inp, bytemuck::cast_slice_mut(&mut st.force))
         };
         let a = Loop2 {
             pos: &st.sys.pos,
             vel: &mut st.sys.vel,
             force: &mut st.force,
-            fd: &self.fd,
+            lf_rows: &self.lf_rows,
             buf: &mut self.drag_buf,
             rate: p.rate,
             half_dt: 0.5 * p.dt,

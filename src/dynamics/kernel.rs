@@ -12,7 +12,8 @@
 //!   `v_ij = v_i − v_j − n_y γ̇L x̂`, `n_y` the image index of the minimum image
 //!   ([`crate::ShearBox::relative_velocity`]'s rule). The dissipative pair force is
 //!   added to the forces *and* to the virial (as LAMMPS's granular pair style
-//!   does); it is also accumulated alone into `fd` and `W^d_xy`, and
+//!   does); it is also accumulated alone (the second half of each LF output row,
+//!   see [`pair_forces`]) and into `W^d_xy`, and
 //!   `Σ (r̂·v_ij)²` is returned (the formula value of Γ·A/ζ).
 //! - Coincident centres (`r = 0`): `r̂ = +x̂` for the pair member with the smaller
 //!   id (the rule of [`crate::potential`], stated on ids so that it does not depend
@@ -131,9 +132,19 @@ impl Acc {
     }
 }
 
-fn check_lengths<const LF: bool>(inp: &PairInput<'_>, force: &[Vec2], fd: &[Vec2]) {
+/// Values per particle of the output array: `(F_x, F_y)`, or with LF
+/// `(F_x, F_y, F^d_x, F^d_y)` (total pair force, then its dissipative part).
+pub(crate) const fn stride(lf: bool) -> usize {
+    if lf {
+        4
+    } else {
+        2
+    }
+}
+
+fn check_lengths<const LF: bool>(inp: &PairInput<'_>, out: &[f64]) {
     let n = inp.pos.len();
-    assert!(inp.vel.len() == n && force.len() == n && inp.id.len() == n && (!LF || fd.len() == n));
+    assert!(inp.vel.len() == n && inp.id.len() == n && out.len() == stride(LF) * n);
     assert!(inp.pi.len() == inp.pj.len() && inp.pi.len() == inp.sigma.len());
 }
 
@@ -146,8 +157,7 @@ fn chunk_scalar<const LF: bool>(
     c: &Consts,
     base: usize,
     len: usize,
-    force: &mut [Vec2],
-    fd: &mut [Vec2],
+    out: &mut [f64],
     acc: &mut Acc,
 ) {
     let mut g = [[0.0f64; 5]; 4]; // dx, dy, n_y, r², σ
@@ -205,57 +215,53 @@ fn chunk_scalar<const LF: bool>(
         acc.wxy[k] += dx * f[k].y;
         acc.wyy[k] += dy * f[k].y;
     }
+    let s = stride(LF);
     for k in 0..len {
-        let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
-        force[i] += f[k];
-        force[j] -= f[k];
+        let (i, j) = (s * inp.pi[base + k] as usize, s * inp.pj[base + k] as usize);
+        out[i] += f[k].x;
+        out[i + 1] += f[k].y;
+        out[j] -= f[k].x;
+        out[j + 1] -= f[k].y;
         if LF {
-            fd[i] += fdl[k];
-            fd[j] -= fdl[k];
+            out[i + 2] += fdl[k].x;
+            out[i + 3] += fdl[k].y;
+            out[j + 2] -= fdl[k].x;
+            out[j + 3] -= fdl[k].y;
         }
     }
 }
 
 /// The lane-by-lane path (any target).
-pub(crate) fn pair_forces_scalar<const LF: bool>(
-    inp: &PairInput<'_>,
-    force: &mut [Vec2],
-    fd: &mut [Vec2],
-) -> PairSums {
-    check_lengths::<LF>(inp, force, fd);
-    force.fill(Vec2::zeros());
-    if LF {
-        fd.fill(Vec2::zeros());
-    }
+pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
+    check_lengths::<LF>(inp, out);
+    out.fill(0.0);
     let c = Consts::new(inp);
     let mut acc = Acc::default();
     let np = inp.pi.len();
     let mut base = 0;
     while base < np {
         let len = (np - base).min(4);
-        chunk_scalar::<LF>(inp, &c, base, len, force, fd, &mut acc);
+        chunk_scalar::<LF>(inp, &c, base, len, out, &mut acc);
         base += 4;
     }
     acc.finish()
 }
 
-/// One pass over the pairs: writes the pair forces into `force` (overwritten), the
-/// LF dissipative part into `fd` (overwritten, LF only), returns the sums.
-pub(crate) fn pair_forces<const LF: bool>(
-    inp: &PairInput<'_>,
-    force: &mut [Vec2],
-    fd: &mut [Vec2],
-) -> PairSums {
+/// One pass over the pairs: writes the pair forces into `out` (overwritten;
+/// [`stride`] values per particle: with LF the total pair force and its
+/// dissipative part side by side, one 32-byte row per particle, so that a pair
+/// updates each of its particles with one vector add), returns the sums.
+pub(crate) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
-            check_lengths::<LF>(inp, force, fd);
+            check_lengths::<LF>(inp, out);
             // SAFETY: AVX2 is available (checked just above); the lengths were
             // checked, and the AVX2 path checks every slot index before use.
-            return unsafe { avx2::pair_forces::<LF>(inp, force, fd) };
+            return unsafe { avx2::pair_forces::<LF>(inp, out) };
         }
     }
-    pair_forces_scalar::<LF>(inp, force, fd)
+    pair_forces_scalar::<LF>(inp, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -266,7 +272,7 @@ mod avx2 {
     //! the scalar path takes over.
     use super::{chunk_scalar, Acc, Consts, PairInput, PairSums};
     use crate::geometry::Vec2;
-    use crate::simd::{diff_t, from_lanes, scatter, to_lanes};
+    use crate::simd::{diff_t, from_lanes, scatter, scatter_rows, to_lanes};
     use std::arch::x86_64::*;
 
     #[derive(Clone, Copy)]
@@ -307,23 +313,15 @@ mod avx2 {
     }
 
     #[target_feature(enable = "avx2")]
-    pub(super) fn pair_forces<const LF: bool>(
-        inp: &PairInput<'_>,
-        force: &mut [Vec2],
-        fd: &mut [Vec2],
-    ) -> PairSums {
+    pub(super) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
         const _: () = assert!(std::mem::size_of::<Vec2>() == 16);
-        force.fill(Vec2::zeros());
-        if LF {
-            fd.fill(Vec2::zeros());
-        }
+        out.fill(0.0);
         let c = Consts::new(inp);
         let n = inp.pos.len();
         let np = inp.pi.len();
         let pos = inp.pos.as_ptr() as *const f64;
         let vel = inp.vel.as_ptr() as *const f64;
-        let fp = force.as_mut_ptr() as *mut f64;
-        let fdp = fd.as_mut_ptr() as *mut f64;
+        let fp = out.as_mut_ptr();
         let k = K {
             vl: _mm256_set1_pd(c.l),
             vhalf: _mm256_set1_pd(c.half),
@@ -341,13 +339,7 @@ mod avx2 {
         let top = inp.pi.iter().chain(inp.pj).fold(0u32, |a, &b| a.max(b));
         assert!(np == 0 || (top as usize) < n, "pair list slot out of range");
         let full = np / 4;
-        let ptrs = Ptrs {
-            pos,
-            vel,
-            fp,
-            fdp,
-            n,
-        };
+        let ptrs = Ptrs { pos, vel, fp, n };
         // Two chunks per iteration, each statement for both (their dependency
         // chains then run side by side), then a last odd chunk.
         let mut b = 0;
@@ -362,9 +354,9 @@ mod avx2 {
         }
         spill(&v, &mut acc);
         if full * 4 < np {
-            // SAFETY: the slices are rebuilt from the exclusive borrows held above.
-            let (f, d) = unsafe { (force_slice(fp, n), force_slice(fdp, if LF { n } else { 0 })) };
-            chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, f, d, &mut acc);
+            // SAFETY: the slice is rebuilt from the exclusive borrow held above.
+            let o = unsafe { out_slice::<LF>(fp, n) };
+            chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, o, &mut acc);
         }
         acc.finish()
     }
@@ -386,8 +378,8 @@ mod avx2 {
     struct Ptrs {
         pos: *const f64,
         vel: *const f64,
+        /// The output array ([`super::stride`] values per slot).
         fp: *mut f64,
-        fdp: *mut f64,
         n: usize,
     }
 
@@ -474,15 +466,7 @@ mod avx2 {
             // Coincident centres: these chunks lane by lane.
             spill(v, acc);
             for h in 0..H {
-                chunk_scalar::<LF>(
-                    inp,
-                    c,
-                    b + 4 * h,
-                    4,
-                    force_slice(p.fp, p.n),
-                    force_slice(p.fdp, if LF { p.n } else { 0 }),
-                    acc,
-                );
+                chunk_scalar::<LF>(inp, c, b + 4 * h, 4, out_slice::<LF>(p.fp, p.n), acc);
             }
             *v = load(acc);
             return;
@@ -508,6 +492,7 @@ mod avx2 {
             v.energy = _mm256_add_pd(v.energy, _mm256_mul_pd(_mm256_mul_pd(k.veps, x[h]), x[h]));
             v.maxx = _mm256_max_pd(x[h], v.maxx);
         }
+        let mut lf_parts = ([vzero; H], [vzero; H]);
         if LF {
             let mut fdx = [vzero; H];
             let mut fdy = [vzero; H];
@@ -531,9 +516,7 @@ mod avx2 {
                 v.wdxy = _mm256_add_pd(v.wdxy, _mm256_mul_pd(dx[h], fdy[h]));
                 fsum[h] = _mm256_add_pd(fsum[h], fds);
             }
-            for h in 0..H {
-                scatter(p.fdp, i[h], j[h], fdx[h], fdy[h]);
-            }
+            lf_parts = (fdx, fdy);
         }
         let mut fx = [vzero; H];
         let mut fy = [vzero; H];
@@ -545,15 +528,20 @@ mod avx2 {
             v.wyy = _mm256_add_pd(v.wyy, _mm256_mul_pd(dy[h], fy[h]));
         }
         for h in 0..H {
-            scatter(p.fp, i[h], j[h], fx[h], fy[h]);
+            if LF {
+                let (fdx, fdy) = lf_parts;
+                scatter_rows(p.fp, i[h], j[h], fx[h], fy[h], fdx[h], fdy[h]);
+            } else {
+                scatter(p.fp, i[h], j[h], fx[h], fy[h]);
+            }
         }
     }
 
-    /// Re-borrows a force buffer from its raw pointer (the kernel holds the only
+    /// Re-borrows the output array from its raw pointer (the kernel holds the only
     /// borrow of it for the whole pass).
     #[inline(always)]
-    unsafe fn force_slice<'a>(p: *mut f64, n: usize) -> &'a mut [Vec2] {
-        std::slice::from_raw_parts_mut(p as *mut Vec2, n)
+    unsafe fn out_slice<'a, const LF: bool>(p: *mut f64, n: usize) -> &'a mut [f64] {
+        std::slice::from_raw_parts_mut(p, super::stride(LF) * n)
     }
 }
 
@@ -565,6 +553,24 @@ mod tests {
     use crate::system::System;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// One pass through `pair_forces` (or the lane path if `scalar`): the sums,
+    /// the pair forces and (LF) their dissipative parts, per slot.
+    fn run<const LF: bool>(inp: &PairInput<'_>, scalar: bool) -> (PairSums, Vec<Vec2>, Vec<Vec2>) {
+        let s = stride(LF);
+        let mut out = vec![f64::NAN; s * inp.pos.len()];
+        let sums = if scalar {
+            pair_forces_scalar::<LF>(inp, &mut out)
+        } else {
+            pair_forces::<LF>(inp, &mut out)
+        };
+        let row = |k: usize| {
+            out.chunks(s)
+                .map(|c| Vec2::new(c[k], c[k + 1]))
+                .collect::<Vec<_>>()
+        };
+        (sums, row(0), if LF { row(2) } else { Vec::new() })
+    }
 
     #[test]
     fn min_image_matches_the_box_rule() {
@@ -625,8 +631,7 @@ mod tests {
             let mut sys = System::bidisperse(256, phi, 9).unwrap();
             sys.shear_affinely(strain);
             let fx = Fixture::new(sys);
-            let mut force = vec![Vec2::zeros(); fx.sys.len()];
-            let sums = pair_forces::<false>(&fx.input(0.0, 0.0), &mut force, &mut []);
+            let (sums, force, _) = run::<false>(&fx.input(0.0, 0.0), false);
             let ev = evaluate(&fx.sys, Pairs::AllImages, Harmonic::default(), false);
             assert_eq!(sums.contacts as usize, ev.contacts);
             let tol = 1e-13 * (1.0 + ev.energy.abs());
@@ -681,20 +686,10 @@ mod tests {
                 .count();
             odd_chunk |= full % 2 == 1;
             for lf in [false, true] {
-                let mut fa = vec![Vec2::zeros(); n];
-                let mut fb = vec![Vec2::zeros(); n];
-                let mut da = vec![Vec2::zeros(); n];
-                let mut db = vec![Vec2::zeros(); n];
-                let (a, b) = if lf {
-                    (
-                        pair_forces::<true>(&inp, &mut fa, &mut da),
-                        pair_forces_scalar::<true>(&inp, &mut fb, &mut db),
-                    )
+                let ((a, fa, da), (b, fb, db)) = if lf {
+                    (run::<true>(&inp, false), run::<true>(&inp, true))
                 } else {
-                    (
-                        pair_forces::<false>(&inp, &mut fa, &mut []),
-                        pair_forces_scalar::<false>(&inp, &mut fb, &mut []),
-                    )
+                    (run::<false>(&inp, false), run::<false>(&inp, true))
                 };
                 assert_eq!(a, b, "sums, lf = {lf}, case {k}");
                 assert_eq!(fa, fb, "forces, lf = {lf}, case {k}");
@@ -739,9 +734,7 @@ mod tests {
             rate,
             zeta,
         };
-        let mut force = vec![Vec2::zeros(); 2];
-        let mut fd = vec![Vec2::zeros(); 2];
-        let s = pair_forces::<true>(&inp, &mut force, &mut fd);
+        let (s, force, fd) = run::<true>(&inp, false);
         assert!((fd[0] - want_fd).norm() < 1e-15);
         assert!((fd[1] + want_fd).norm() < 1e-15);
         assert!((force[0] - want_fc - want_fd).norm() < 1e-15);
@@ -769,8 +762,7 @@ mod tests {
                 rate: 0.0,
                 zeta: 0.0,
             };
-            let mut force = vec![Vec2::zeros(); 2];
-            let s = pair_forces::<false>(&inp, &mut force, &mut []);
+            let (s, force, _) = run::<false>(&inp, false);
             assert_eq!(force[0], Vec2::new(2.0 * sign, 0.0));
             assert_eq!(s.energy, 1.0);
         }

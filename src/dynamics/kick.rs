@@ -296,10 +296,11 @@ pub(super) struct KickSums {
 pub(super) struct Loop2<'a> {
     pub pos: &'a [Vec2],
     pub vel: &'a mut [Vec2],
-    /// In: pair forces; out: total forces.
+    /// In: pair forces (except LF); out: total forces.
     pub force: &'a mut [Vec2],
-    /// LF pair dissipation (LF only).
-    pub fd: &'a [Vec2],
+    /// LF only: per slot the pair force and its dissipative part,
+    /// `(F_x, F_y, F^d_x, F^d_y)` (the kernel's output).
+    pub lf_rows: &'a [[f64; 4]],
     /// Scratch for the drag factors.
     pub buf: &'a mut Vec<f64>,
     pub rate: f64,
@@ -318,13 +319,13 @@ fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
         pos,
         vel,
         force,
-        fd,
+        lf_rows,
         buf,
         rate,
         half_dt,
     } = a;
     let n = pos.len();
-    assert!(vel.len() == n && force.len() == n && (!LF || fd.len() == n));
+    assert!(vel.len() == n && force.len() == n && (!LF || lf_rows.len() == n));
     let peculiar = |r: Vec2, v: Vec2| Vec2::new(v.x - rate * r.y, v.y);
     if L::FACTORS {
         buf.clear();
@@ -343,7 +344,7 @@ fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
             pos: bytemuck::cast_slice(pos),
             vel: bytemuck::cast_slice_mut(vel),
             force: bytemuck::cast_slice_mut(force),
-            fd: bytemuck::cast_slice(fd),
+            lf_rows: bytemuck::cast_slice(lf_rows),
             buf,
             rate,
             half_dt,
@@ -355,8 +356,17 @@ fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
         let v = vel[i];
         let ct = peculiar(pos[i], v);
         let p = if L::FACTORS { buf[i] } else { 0.0 };
-        let (fdi, pw) = if LF { (fd[i], 0.0) } else { law.drag(ct, p) };
-        let f = if LF { force[i] } else { force[i] + fdi };
+        let row = if LF { lf_rows[i] } else { [0.0; 4] };
+        let (fdi, pw) = if LF {
+            (Vec2::new(row[2], row[3]), 0.0)
+        } else {
+            law.drag(ct, p)
+        };
+        let f = if LF {
+            Vec2::new(row[0], row[1])
+        } else {
+            force[i] + fdi
+        };
         force[i] = f;
         let v = if KICK { v + f * half_dt } else { v };
         vel[i] = v;
@@ -492,7 +502,11 @@ mod tests {
             assert_eq!(a, b, "loop 1, n = {n}");
             assert_eq!(a.1, (n == 101).then_some(60));
             // Loop 2, every law, with and without the kick and for LF.
-            let fd = random_vecs(&mut rng, n, 0.2, -0.1);
+            let lf_rows: Vec<[f64; 4]> = force
+                .iter()
+                .zip(random_vecs(&mut rng, n, 0.2, -0.1))
+                .map(|(f, d)| [f.x + d.x, f.y + d.y, d.x, d.y])
+                .collect();
             let laws = [
                 Power {
                     zeta: 0.3,
@@ -513,7 +527,7 @@ mod tests {
                     pos: &pos,
                     vel: &mut v,
                     force: &mut f,
-                    fd: &fd,
+                    lf_rows: &lf_rows,
                     buf: &mut buf,
                     rate: 0.3,
                     half_dt: 0.025,

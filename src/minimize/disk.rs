@@ -19,7 +19,9 @@
 //!   rounding. Exact for the same reason as the Verlet list (no pair outside
 //!   `σ + skin` can enter `σ` before a rebuild). Boxes too small for a cell list
 //!   (brute force over all images) use the reference path.
-//!   The two paths agree to rounding (tested).
+//!   The pass over the frozen pairs is [`super::frozen`] (4-wide AVX2 when the
+//!   CPU has it, bit-identical to its scalar form). The two paths agree to
+//!   rounding (tested).
 //! - [`Objective::curvature`] is the exact second directional derivative at the
 //!   last evaluated point, over the pairs that overlap there:
 //!   `hᵀ∇²E h = Σ_contacts [a (r̂·u)² + b |u|²]`, `u = h_i − h_j`,

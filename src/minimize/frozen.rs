@@ -186,7 +186,7 @@ pub(super) fn curvature(contacts: &[Contact], h: &[f64]) -> f64 {
 mod avx2 {
     //! [`super::pair`] four pairs at a time (module doc).
     use super::{pair, Contact, Frame, PairEnergy};
-    use crate::simd::{diff_t, load_t, scatter, to_lanes, LANE_OF_SLOT};
+    use crate::simd::{diff_t, load_t, rows, scatter, to_lanes, LANE_OF_SLOT};
     use std::arch::x86_64::*;
 
     /// # Safety
@@ -267,14 +267,7 @@ mod avx2 {
             // (a, b, r̂_x, r̂_y) of each lane, transposed into one vector per lane.
             let (ka, kb) = (_mm256_add_pd(e2, m), _mm256_xor_pd(m, _mm256_set1_pd(-0.0)));
             let (ku, kw) = (_mm256_mul_pd(dx, inv_r), _mm256_mul_pd(dy, inv_r));
-            let (ab_lo, ab_hi) = (_mm256_unpacklo_pd(ka, kb), _mm256_unpackhi_pd(ka, kb));
-            let (uw_lo, uw_hi) = (_mm256_unpacklo_pd(ku, kw), _mm256_unpackhi_pd(ku, kw));
-            let rows = [
-                _mm256_permute2f128_pd::<0x20>(ab_lo, uw_lo),
-                _mm256_permute2f128_pd::<0x31>(ab_lo, uw_lo),
-                _mm256_permute2f128_pd::<0x20>(ab_hi, uw_hi),
-                _mm256_permute2f128_pd::<0x31>(ab_hi, uw_hi),
-            ];
+            let rows = rows(ka, kb, ku, kw);
             // Contacts in pair order, written branch-free: every lane is written
             // at the end, and the length advances only for lanes in contact.
             let mut len = contacts.len();

@@ -82,7 +82,8 @@ pub(super) struct Io<'a> {
     pub pos: &'a [f64],
     pub vel: &'a mut [f64],
     pub force: &'a mut [f64],
-    pub fd: &'a [f64],
+    /// LF rows `(F_x, F_y, F^d_x, F^d_y)`, flat.
+    pub lf_rows: &'a [f64],
     pub buf: &'a [f64],
     pub rate: f64,
     pub half_dt: f64,
@@ -114,7 +115,7 @@ unsafe fn run<const LF: bool, const KICK: bool, const LAW: u8>(
     let m = io.pos.len();
     let n = m / 2;
     assert!(io.vel.len() == m && io.force.len() == m);
-    assert!((!LF || io.fd.len() == m) && (LAW != 2 || io.buf.len() == n));
+    assert!((!LF || io.lf_rows.len() == 2 * m) && (LAW != 2 || io.buf.len() == n));
     let body = m - m % 4;
     let vz = _mm256_setzero_pd();
     let xmask = _mm256_castsi256_pd(_mm256_setr_epi64x(-1, 0, -1, 0));
@@ -154,13 +155,23 @@ unsafe fn run<const LF: bool, const KICK: bool, const LAW: u8>(
             }
             _ => (vz, vz),
         };
-        let (fdi, pw) = if LF {
-            (_mm256_loadu_pd(io.fd.as_ptr().add(k)), vz)
+        // LF: the rows of the two particles, (F₀, F^d₀) and (F₁, F^d₁).
+        let (f_lf, fd_lf) = if LF {
+            let r0 = _mm256_loadu_pd(io.lf_rows.as_ptr().add(2 * k));
+            let r1 = _mm256_loadu_pd(io.lf_rows.as_ptr().add(2 * k + 4));
+            (
+                _mm256_permute2f128_pd::<0x20>(r0, r1),
+                _mm256_permute2f128_pd::<0x31>(r0, r1),
+            )
         } else {
-            (fdi, pw)
+            (vz, vz)
         };
-        let f0 = _mm256_loadu_pd(fp.add(k));
-        let f = if LF { f0 } else { _mm256_add_pd(f0, fdi) };
+        let (fdi, pw) = if LF { (fd_lf, vz) } else { (fdi, pw) };
+        let f = if LF {
+            f_lf
+        } else {
+            _mm256_add_pd(_mm256_loadu_pd(fp.add(k)), fdi)
+        };
         _mm256_storeu_pd(fp.add(k), f);
         let v = if KICK {
             _mm256_add_pd(v, _mm256_mul_pd(f, vh))
