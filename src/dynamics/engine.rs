@@ -415,6 +415,9 @@ impl Md {
         }
         // 4–6. Forces at x(t+dt) in the old box, dissipation with v(t+dt/2), kick.
         let (pair, kick) = self.evaluate::<true>();
+        if needs_repack(&pair) {
+            self.st.list.repack(&self.st.sys);
+        }
         // 7. Box.
         self.st.step = next;
         let strain = self.st.strain_origin + rate * dt * (next - self.st.step_origin) as f64;
@@ -537,6 +540,16 @@ impl Md {
 }
 
 /// The configuration of a state in id order.
+/// Whether the contacts are spread over so many chunks of the pair list that a
+/// [`crate::dynamics::verlet::PairList::repack`] pays: more than 1/4 (and 16)
+/// above the `⌈contacts/4⌉` chunks they would fill packed. A function of the
+/// state alone (the kernel's counts agree on every path), so runs and restarts
+/// repack at the same steps.
+fn needs_repack(pair: &PairSums) -> bool {
+    let packed = pair.contacts.div_ceil(4);
+    pair.live_chunks > packed + (packed / 4).max(16)
+}
+
 pub(crate) fn state_system(st: &MdState) -> System {
     let n = st.sys.len();
     let mut out = st.sys.clone();

@@ -54,6 +54,9 @@ pub(crate) struct PairSums {
     pub lf_sq: f64,
     /// Overlapping pairs.
     pub contacts: u64,
+    /// Chunks of four list pairs holding at least one overlapping pair (the
+    /// chunks the kernel evaluates in full; the same on every path).
+    pub live_chunks: u64,
     /// Largest `1 − r/σ` (0 without contacts).
     pub max_overlap: f64,
 }
@@ -112,6 +115,7 @@ struct Acc {
     lfsq: [f64; 4],
     maxx: [f64; 4],
     contacts: u64,
+    live_chunks: u64,
 }
 
 impl Acc {
@@ -127,6 +131,7 @@ impl Acc {
             wd_xy: red(&self.wdxy),
             lf_sq: red(&self.lfsq),
             contacts: self.contacts,
+            live_chunks: self.live_chunks,
             max_overlap: mx(mx(m[0], m[1]), mx(m[2], m[3])),
         }
     }
@@ -174,6 +179,7 @@ fn chunk_scalar<const LF: bool>(
     if !any {
         return;
     }
+    acc.live_chunks += 1;
     let mut f = [Vec2::zeros(); 4];
     let mut fdl = [Vec2::zeros(); 4];
     for k in 0..len {
@@ -477,6 +483,7 @@ mod avx2 {
         let mut m = [vzero; H];
         for h in 0..H {
             acc.contacts += mask[h].count_ones() as u64;
+            acc.live_chunks += (mask[h] != 0) as u64;
             m[h] = _mm256_and_pd(inside[h], k.vone);
             let r = _mm256_sqrt_pd(r2[h]);
             let q = _mm256_div_pd(k.vone, _mm256_mul_pd(sg[h], r2[h]));

@@ -14,7 +14,11 @@
 //!   [`SEGMENTS`] contiguous segments, so that chunks evaluated one after the other
 //!   touch different, distant particles (no store→load dependency between their
 //!   force scatters), while each segment still sweeps space in cell order; the
-//!   partial chunks of both groups come last.
+//!   partial chunks of both groups come last. Between builds, [`PairList::repack`]
+//!   moves the pairs overlapping *now* to the front again (a stable partition of
+//!   the current order); the MD engine calls it when the contacts occupy more
+//!   than 1/4 more chunks than they would packed (with LF every ≈ 10–20 steps at
+//!   γ̇ = 10⁻⁴: its contacts change fast).
 //! - Validity: between builds the list still contains every pair with
 //!   `r < σ_ij` as long as `2 max_i |Δr_i| + L |γ − γ_build| < skin`, with `Δr_i` the
 //!   *true* displacement since the build (accumulated `Σ dt v`, unaffected by
@@ -31,7 +35,7 @@
 //!   the same pairs in the same order.
 
 use crate::error::Result;
-use crate::geometry::Vec2;
+use crate::geometry::{min_image_in_box, Vec2};
 use crate::neighbors::CellList;
 use crate::system::System;
 use serde::{Deserialize, Serialize};
@@ -54,6 +58,7 @@ pub struct PairList {
     /// Strain of the box at the build.
     ref_strain: f64,
     builds: u64,
+
     /// Candidate pairs of the last build, in cell order (scratch, kept to avoid
     /// re-allocating).
     #[serde(skip)]
@@ -76,6 +81,7 @@ impl PairList {
             disp: vec![Vec2::zeros(); n],
             ref_strain: 0.0,
             builds: 0,
+
             scratch: Vec::new(),
             order: Vec::new(),
             seq: Vec::new(),
@@ -130,6 +136,39 @@ impl PairList {
         self.ref_strain = sys.cell.strain();
         self.builds += 1;
         Ok(())
+    }
+
+    /// Moves the pairs that overlap now (`r < σ_ij`, minimum image in `sys.cell`)
+    /// to the front, both groups in their current relative order (a stable
+    /// partition: the same pairs, so the list stays valid; the kernel's all-gap
+    /// chunks become common again once contacts have changed since the build).
+    pub fn repack(&mut self, sys: &System) {
+        let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
+        self.order.clear();
+        self.seq.clear();
+        for p in 0..self.pi.len() {
+            let (ri, rj) = (sys.pos[self.pi[p] as usize], sys.pos[self.pj[p] as usize]);
+            let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
+            let s = self.sigma[p];
+            if dx * dx + dy * dy < s * s {
+                &mut self.order
+            } else {
+                &mut self.seq
+            }
+            .push(p as u32);
+        }
+        self.order.append(&mut self.seq);
+        let take = |v: &[u32], out: &mut Vec<u32>, order: &[u32]| {
+            out.clear();
+            out.extend(order.iter().map(|&p| v[p as usize]));
+        };
+        let mut buf = std::mem::take(&mut self.seq);
+        take(&self.pi, &mut buf, &self.order);
+        std::mem::swap(&mut self.pi, &mut buf);
+        take(&self.pj, &mut buf, &self.order);
+        std::mem::swap(&mut self.pj, &mut buf);
+        self.seq = buf;
+        self.sigma = self.order.iter().map(|&p| self.sigma[p as usize]).collect();
     }
 
     /// The pairs as `(i, j, σ_ij)` arrays.
@@ -300,6 +339,51 @@ mod tests {
                 assert_eq!(out, g, "block {block}, len {len}");
             }
         }
+    }
+
+    #[test]
+    fn repack_moves_the_current_contacts_first_and_keeps_every_pair() {
+        let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
+        sys.shear_affinely(0.21);
+        let mut list = PairList::new(sys.len(), 0.3);
+        list.build(&sys).unwrap();
+        // Move the particles a little (within the skin): the contact set changes.
+        for (k, r) in sys.pos.iter_mut().enumerate() {
+            let t = k as f64 * 0.7;
+            *r += Vec2::new(0.06 * t.sin(), 0.06 * t.cos());
+        }
+        sys.wrap_all(0.0);
+        let triples = |l: &PairList| {
+            let (pi, pj, sg) = l.pairs();
+            (0..pi.len())
+                .map(|k| (pi[k], pj[k], sg[k].to_bits()))
+                .collect::<Vec<_>>()
+        };
+        let before = triples(&list);
+        list.repack(&sys);
+        let after = triples(&list);
+        let overlap: Vec<bool> = after
+            .iter()
+            .map(|&(i, j, s)| {
+                let (d, _) = sys
+                    .cell
+                    .separation(sys.pos[i as usize], sys.pos[j as usize]);
+                d.norm() < f64::from_bits(s)
+            })
+            .collect();
+        let n_near = overlap.iter().filter(|&&o| o).count();
+        assert!(n_near > 100 && n_near < after.len(), "test setup");
+        assert!(overlap[..n_near].iter().all(|&o| o) && overlap[n_near..].iter().all(|&o| !o));
+        // A stable partition of the same pairs.
+        let (mut a, mut b) = (before.clone(), after.clone());
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+        let near: Vec<_> = before
+            .iter()
+            .filter(|p| after[..n_near].contains(p))
+            .collect();
+        assert_eq!(near, after[..n_near].iter().collect::<Vec<_>>());
     }
 
     #[test]
