@@ -158,17 +158,10 @@ impl PairList {
             .push(p as u32);
         }
         self.order.append(&mut self.seq);
-        let take = |v: &[u32], out: &mut Vec<u32>, order: &[u32]| {
-            out.clear();
-            out.extend(order.iter().map(|&p| v[p as usize]));
-        };
-        let mut buf = std::mem::take(&mut self.seq);
-        take(&self.pi, &mut buf, &self.order);
-        std::mem::swap(&mut self.pi, &mut buf);
-        take(&self.pj, &mut buf, &self.order);
-        std::mem::swap(&mut self.pj, &mut buf);
-        self.seq = buf;
-        self.sigma = self.order.iter().map(|&p| self.sigma[p as usize]).collect();
+        let order = &self.order;
+        self.pi = order.iter().map(|&p| self.pi[p as usize]).collect();
+        self.pj = order.iter().map(|&p| self.pj[p as usize]).collect();
+        self.sigma = order.iter().map(|&p| self.sigma[p as usize]).collect();
     }
 
     /// The pairs as `(i, j, σ_ij)` arrays.

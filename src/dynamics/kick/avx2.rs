@@ -69,12 +69,9 @@ pub(super) unsafe fn kick_drift(
     }
     let mut t = [0.0; 4];
     _mm256_storeu_pd(t.as_mut_ptr(), mx);
-    let sel = |a: f64, b: f64| if a > b { a } else { b };
-    (
-        sel(sel(t[0], t[2]), 0.0),
-        _mm256_movemask_pd(out) != 0,
-        body,
-    )
+    // Lanes 0/1 and 2/3 hold the same values (even and odd particles).
+    let max_d2 = if t[2] > t[0] { t[2] } else { t[0] };
+    (max_d2, _mm256_movemask_pd(out) != 0, body)
 }
 
 /// Flat views of the loop-2 arrays.
