@@ -21,14 +21,23 @@
 # single rounds ranged over a factor of 2 and `best` was no steadier than `cpu`).
 # All three are recorded. Static ratios are wall-clock medians only (the codes' own
 # timers).
-# Exits 1 if any ratio is more than TOLERANCE (20 %) below its baseline, naming it.
+# Exits 1 if any ratio is more than TOLERANCE (20 %) below its baseline, naming it,
+# and the regression is confirmed: the flagged ratios (only those) are measured a
+# second time, independently (CONFIRM=1, the default), and the check fails only if
+# that measurement is below the same bound too. On the noisy machine of 2026-12-16
+# single measurements of a ratio moved by up to 30 % (a burst of load from
+# elsewhere), a real regression persists; both measurements are printed and kept
+# (PERF_OUT and PERF_OUT with .confirm.json).
 # Usage: benches/perf_check.sh [--update]   (--update rewrites the baseline from
 #        this measurement instead of checking; the old note is kept unless NOTE is set)
 # Env: ROUNDS (3), STEPS_1K (5000), STEPS_16K (500) MD steps, QS_STEPS (20),
 #      STATIC_ROUNDS (max(ROUNDS, 5)), TOLERANCE (0.2), METRIC (best | cpu | wall), BASELINE
 #      (benches/baseline.json), PERF_OUT (target/perf_check.json), NOTE (baseline note),
+#      ONLY (measure and check only these ratios, e.g. "md_lf_n1024 qs_cg_n1024"),
+#      CONFIRM (1: re-measure flagged ratios before failing; 0: fail at once),
 #      JAMFLOW_LMP (lmp), JAMFLOW_PYTHON (.venv/bin/python, for the QS table).
-# Run time with the defaults: ≈ 2 minutes on an idle machine, more when shared.
+# Run time with the defaults: ≈ 2 minutes on an idle machine, more when shared
+# (≈ 7 minutes on the 2026-12-16 machine), plus the confirmation if one is needed.
 set -euo pipefail
 shopt -s inherit_errexit
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -54,6 +63,26 @@ export OMP_NUM_THREADS=1 RAYON_NUM_THREADS=1
 command -v "$LMP" >/dev/null || { echo "LAMMPS ($LMP) not found: run reference/setup.sh" >&2; exit 1; }
 case "$METRIC" in best|wall|cpu) ;; *) echo "METRIC must be best, cpu or wall" >&2; exit 2 ;; esac
 [ "$QS_STEPS" -ge 2 ] || { echo "QS_STEPS must be ≥ 2" >&2; exit 2; }
+CONFIRM="${CONFIRM:-1}"
+ALL="md_nu1_n1024 md_nu1_n16384 md_nu23_n1024 md_nu23_n16384 md_lf_n1024 md_lf_n16384"
+ALL="$ALL qs_cg_n1024 static_pair_n1024 static_pair_n16384"
+ONLY="${ONLY:-$ALL}"
+if [ "$update" = 1 ] && [ "$(tr ' ' '\n' <<< "$ONLY" | sort | xargs)" != "$(tr ' ' '\n' <<< "$ALL" | sort | xargs)" ]; then
+  echo "--update needs every ratio measured (unset ONLY)" >&2; exit 2
+fi
+# What ONLY needs measured: MD cases × sizes, static replications, QS or not.
+md_cases="" md_sizes="" static_k="" do_qs=0
+for key in $ONLY; do
+  case "$key" in
+    md_*_n*) c="${key#md_}"; c="${c%_n*}"; n="${key##*_n}"
+      [[ " $md_cases " == *" $c "* ]] || md_cases="$md_cases $c"
+      [[ " $md_sizes " == *" $n "* ]] || md_sizes="$md_sizes $n" ;;
+    static_pair_n1024) static_k="$static_k 1" ;;
+    static_pair_n16384) static_k="$static_k 4" ;;
+    qs_cg_n1024) do_qs=1 ;;
+    *) echo "ONLY: unknown ratio $key (known: $ALL)" >&2; exit 2 ;;
+  esac
+done
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 t_start=$(date +%s)
@@ -63,15 +92,21 @@ cargo build --release --quiet --bin jamflow --manifest-path "$repo/Cargo.toml"
 cp "$repo/target/release/jamflow" "$work/jamflow"   # immune to concurrent rebuilds
 jf="$work/jamflow"
 
-echo "== MD (benches/md_side_by_side.sh) =="
-JAMFLOW_BIN="$jf" JSON_OUT="$work/md.json" bash "$repo/benches/md_side_by_side.sh"
+if [ -n "$md_cases" ]; then
+  echo "== MD (benches/md_side_by_side.sh; cases$md_cases, N$md_sizes) =="
+  CASES="$md_cases" SIZES="$md_sizes" JAMFLOW_BIN="$jf" JSON_OUT="$work/md.json" \
+    bash "$repo/benches/md_side_by_side.sh"
+fi
 
-echo
-echo "== static pair computation (benches/lammps_side_by_side.sh 1 4, $STATIC_ROUNDS rounds) =="
-ROUNDS="$STATIC_ROUNDS" bash "$repo/benches/lammps_side_by_side.sh" 1 4 | tee "$work/static.txt"
+: > "$work/static.txt"
+if [ -n "$static_k" ]; then
+  echo
+  echo "== static pair computation (benches/lammps_side_by_side.sh$static_k, $STATIC_ROUNDS rounds) =="
+  # shellcheck disable=SC2086 # the replication factors are separate arguments
+  ROUNDS="$STATIC_ROUNDS" bash "$repo/benches/lammps_side_by_side.sh" $static_k | tee "$work/static.txt"
+fi
 
-echo
-echo "== QS, N = 1024, $QS_STEPS steps of gamma0 = 5e-5 (logic of reference/qs/bench_qs.sh, CG only) =="
+[ "$do_qs" = 0 ] || printf '\n%s\n' "== QS, N = 1024, $QS_STEPS steps of gamma0 = 5e-5 (logic of reference/qs/bench_qs.sh, CG only) =="
 cfg="$repo/golden/qs/n1024_phi0.836_seed1.data"
 "$py" "$repo/reference/qs/make_tables.py" "$work/harm.table"
 qs_lammps() {
@@ -105,6 +140,7 @@ qs_jamflow() {
 }
 : > "$work/qs.txt"
 for r in $(seq "$ROUNDS"); do
+  [ "$do_qs" = 1 ] || break
   if [ $((r % 2)) = 1 ]; then
     out=$(qs_lammps); read -r lt lc le <<< "$out"
     out=$(qs_jamflow); read -r ct cc ce <<< "$out"
@@ -117,15 +153,18 @@ for r in $(seq "$ROUNDS"); do
 done
 
 echo
+status=0
 python3 - "$work" "$BASELINE" "$PERF_OUT" "$update" "$TOLERANCE" "$METRIC" "$("$jf" --version)" \
   "$(git -C "$repo" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$repo" diff --quiet HEAD 2>/dev/null || echo '+dirty')" \
-  "$load0" "$(cut -d' ' -f1-3 /proc/loadavg)" "$(( $(date +%s) - t_start ))" "$QS_STEPS" "${NOTE:-}" <<'EOF'
+  "$load0" "$(cut -d' ' -f1-3 /proc/loadavg)" "$(( $(date +%s) - t_start ))" "$QS_STEPS" "${NOTE:-}" \
+  "$ONLY" <<'EOF' || status=$?
 import datetime, json, os, statistics, sys
 (work, baseline_path, out_path, update, tol, metric, jver, commit, load0, load1, secs,
- qs_steps, note) = sys.argv[1:14]
+ qs_steps, note, only) = sys.argv[1:15]
 update, tol = update == "1", float(tol)
 med = statistics.median
-md = json.load(open(f"{work}/md.json"))
+md = json.load(open(f"{work}/md.json")) if os.path.exists(f"{work}/md.json") else \
+    {"results": {}, "lammps_version": None}
 ratios, raw, ratios_wall, ratios_cpu, ratios_best = {}, {}, {}, {}, {}
 for key, d in md["results"].items():
     ratios[key] = {"wall": d["ratio"], "cpu": d["ratio_cpu"], "best": d["ratio_best_cpu"]}[metric]
@@ -157,20 +196,21 @@ for n, d in sorted(st.items()):
                 **{f"{k}_median": v for k, v in m.items()}, "per_round": d,
                 "build_ratio_lmp_over_jf": m["lmp_neigh_s"] / m["jf_build_s"]}
 q = [list(map(float, l.split())) for l in open(f"{work}/qs.txt")]
-lq, jq = med(r[0] for r in q), med(r[2] for r in q)
-lqc, jqc = med(r[4] for r in q), med(r[5] for r in q)
-ratios_wall["qs_cg_n1024"], ratios_cpu["qs_cg_n1024"] = lq / jq, lqc / jqc
-ratios_best["qs_cg_n1024"] = min(r[4] for r in q) / min(r[5] for r in q)
-ratios["qs_cg_n1024"] = {"wall": lq / jq, "cpu": lqc / jqc, "best": ratios_best["qs_cg_n1024"]}[metric]
-raw["qs_cg_n1024"] = {"n": 1024, "steps": int(qs_steps), "gamma0": 5e-5,
-                      "units": "seconds per QS step (medians)",
-                      "lammps_form": "min_style cg, line forcezero, ftol 1e-12, table linear 131072",
-                      "lmp_s_per_step": lq, "jf_cg_s_per_step": jq,
-                      "lmp_cpu_s_per_step": lqc, "jf_cg_cpu_s_per_step": jqc,
-                      "lmp_evals_per_step": med(r[1] for r in q),
-                      "jf_evals_per_step": med(r[3] for r in q), "per_round": q}
-expected = [f"md_{c}_n{n}" for c in ("nu1", "nu23", "lf") for n in (1024, 16384)] + \
-           ["qs_cg_n1024", "static_pair_n1024", "static_pair_n16384"]
+if q:  # QS measured
+    lq, jq = med(r[0] for r in q), med(r[2] for r in q)
+    lqc, jqc = med(r[4] for r in q), med(r[5] for r in q)
+    ratios_wall["qs_cg_n1024"], ratios_cpu["qs_cg_n1024"] = lq / jq, lqc / jqc
+    ratios_best["qs_cg_n1024"] = min(r[4] for r in q) / min(r[5] for r in q)
+    ratios["qs_cg_n1024"] = {"wall": lq / jq, "cpu": lqc / jqc,
+                             "best": ratios_best["qs_cg_n1024"]}[metric]
+    raw["qs_cg_n1024"] = {"n": 1024, "steps": int(qs_steps), "gamma0": 5e-5,
+                          "units": "seconds per QS step (medians)",
+                          "lammps_form": "min_style cg, line forcezero, ftol 1e-12, table linear 131072",
+                          "lmp_s_per_step": lq, "jf_cg_s_per_step": jq,
+                          "lmp_cpu_s_per_step": lqc, "jf_cg_cpu_s_per_step": jqc,
+                          "lmp_evals_per_step": med(r[1] for r in q),
+                          "jf_evals_per_step": med(r[3] for r in q), "per_round": q}
+expected = only.split()
 missing = [k for k in expected if k not in ratios]
 measured = {
     "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
@@ -224,6 +264,16 @@ for k in expected:
     if flag:
         bad.append(k)
 if bad:
+    open(f"{work}/flagged", "w").write(" ".join(bad))
     print(f"FAIL: more than {100*tol:.0f} % below baseline: " + ", ".join(bad)); sys.exit(1)
 print(f"OK: every ratio within {100*tol:.0f} % of its baseline (or above)")
 EOF
+if [ "$status" != 0 ] && [ "$update" = 0 ] && [ "$CONFIRM" = 1 ] && [ -s "$work/flagged" ]; then
+  flagged="$(cat "$work/flagged")"
+  echo
+  echo "== confirming: re-measuring $flagged (an independent measurement; the check fails only if it is below too) =="
+  rm -rf "$work"
+  trap - EXIT
+  ONLY="$flagged" CONFIRM=0 PERF_OUT="${PERF_OUT%.json}.confirm.json" exec bash "$0"
+fi
+exit "$status"
