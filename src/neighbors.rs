@@ -92,6 +92,12 @@ impl CellList {
         (self.nx, self.ny)
     }
 
+    /// The particle indices cell by cell (row-major over `(c_y, c_x)`, by index
+    /// within a cell): a permutation of `0..N`.
+    pub fn order(&self) -> &[u32] {
+        &self.atoms
+    }
+
     fn cell(&self, cx: usize, cy: usize) -> &[u32] {
         let c = cy * self.nx + cx;
         &self.atoms[self.start[c] as usize..self.start[c + 1] as usize]
@@ -142,9 +148,18 @@ impl CellList {
 
 /// Cell index of a fractional coordinate, wrapped into `0..n`.
 #[inline]
-fn cell_index(s: f64, n: usize) -> usize {
+pub(crate) fn cell_index(s: f64, n: usize) -> usize {
     let w = s - s.floor();
     ((w * n as f64) as usize).min(n - 1)
+}
+
+/// The Verlet criterion (module contract): whether a list built with `skin` may
+/// miss a pair after the largest displacement `√max_disp2` and the strain change
+/// `strain_change` of a box of side `side`: `2·max|Δr| + L|Δγ| ≥ skin`. True for
+/// a NaN displacement.
+#[inline]
+pub fn verlet_stale(max_disp2: f64, strain_change: f64, side: f64, skin: f64) -> bool {
+    !(2.0 * max_disp2.sqrt() + strain_change.abs() * side < skin)
 }
 
 /// How the pairs are found.
@@ -221,7 +236,8 @@ impl NeighborList {
         Ok(())
     }
 
-    /// True when the list may have missed a pair (see the module contract).
+    /// True when the list may have missed a pair (see the module contract; the
+    /// criterion is [`verlet_stale`]).
     pub fn needs_rebuild(&self, sys: &System) -> bool {
         if self.brute {
             return false;
@@ -233,8 +249,12 @@ impl NeighborList {
         for (r, r0) in sys.pos.iter().zip(&self.ref_pos) {
             max2 = max2.max(sys.cell.minimum_image(r - r0).norm_squared());
         }
-        let dtilt = (sys.cell.strain() - self.ref_strain).abs() * sys.cell.side();
-        !(2.0 * max2.sqrt() + dtilt < self.skin)
+        verlet_stale(
+            max2,
+            sys.cell.strain() - self.ref_strain,
+            sys.cell.side(),
+            self.skin,
+        )
     }
 
     /// Rebuilds if needed; returns whether it did.

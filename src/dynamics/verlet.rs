@@ -36,7 +36,7 @@
 
 use crate::error::Result;
 use crate::geometry::{min_image_in_box, Vec2};
-use crate::neighbors::CellList;
+use crate::neighbors::{verlet_stale, CellList};
 use crate::system::System;
 use serde::{Deserialize, Serialize};
 
@@ -202,10 +202,8 @@ impl PairList {
     /// Whether the list may miss a pair, given `max_i |Δr_i|²` and the strain of
     /// the box the next forces are evaluated in (the contract's criterion).
     #[inline]
-    #[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN displacement must count as stale
     pub fn stale(&self, max_disp2: f64, strain: f64, side: f64) -> bool {
-        let dtilt = (strain - self.ref_strain).abs() * side;
-        !(2.0 * max_disp2.sqrt() + dtilt < self.skin)
+        verlet_stale(max_disp2, strain - self.ref_strain, side, self.skin)
     }
 }
 
@@ -228,38 +226,13 @@ pub(crate) fn interleave(group: &[u32], block: usize, out: &mut Vec<u32>, tail: 
 }
 
 /// The slot permutation that sorts `sys` by cell of the grid of reach `reach`:
-/// new slot `k` takes old slot `perm[k]`. Row-major over `(c_y, c_x)`, stable.
+/// new slot `k` takes old slot `perm[k]`. Row-major over `(c_y, c_x)`, stable
+/// (the cell list's order, [`CellList::order`]).
 pub fn spatial_order(sys: &System, reach: f64, perm: &mut Vec<u32>) -> Result<()> {
-    let (nx, ny) = CellList::grid(sys.cell.side(), reach)?;
-    let n = sys.len();
-    let mut count = vec![0u32; nx * ny + 1];
-    let mut key = Vec::with_capacity(n);
-    for &r in &sys.pos {
-        let s = sys.cell.to_fractional(r);
-        let cx = cell_index(s.x, nx);
-        let cy = cell_index(s.y, ny);
-        let c = cy * nx + cx;
-        key.push(c as u32);
-        count[c + 1] += 1;
-    }
-    for c in 0..nx * ny {
-        count[c + 1] += count[c];
-    }
+    let cells = CellList::build(sys, reach)?;
     perm.clear();
-    perm.resize(n, 0);
-    for (i, &c) in key.iter().enumerate() {
-        let slot = &mut count[c as usize];
-        perm[*slot as usize] = i as u32;
-        *slot += 1;
-    }
+    perm.extend_from_slice(cells.order());
     Ok(())
-}
-
-/// Cell index of a fractional coordinate, wrapped into `0..n` (as the cell list).
-#[inline]
-fn cell_index(s: f64, n: usize) -> usize {
-    let w = s - s.floor();
-    ((w * n as f64) as usize).min(n - 1)
 }
 
 /// Applies `perm` (new slot `k` ← old slot `perm[k]`) to `v`, using `scratch`.
@@ -272,6 +245,7 @@ pub(crate) fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbors::cell_index;
     use crate::potential::brute_pairs;
 
     #[test]
