@@ -21,19 +21,7 @@ trap 'rm -rf "$work"' EXIT
 "$jf" init --n 1024 --phi 0.836 --seed 1 --strain 0.3 -o "$work/cfg.data" 2>/dev/null
 
 # Pair tables in r² spacing from the exact formula (timing only: 2000 points).
-python3 - "$work" <<'PY'
-import sys
-work = sys.argv[1]
-n = 2000
-with open(f"{work}/harmonic.table", "w") as f:
-    for name, s in (("S11", 1.0), ("S12", 1.2), ("S22", 1.4)):
-        lo = 0.05 * s
-        f.write(f"{name}\nN {n} RSQ {lo!r} {s!r}\n\n")
-        for k in range(n):
-            r = (lo * lo + (s * s - lo * lo) * k / (n - 1)) ** 0.5
-            x = 1 - r / s
-            f.write(f"{k+1} {r!r} {x*x!r} {2*x/s!r}\n")
-PY
+python3 "$repo/benches/harmonic_table.py" "$work/harmonic.table" 2000
 
 header='units lj
 dimension 2

@@ -68,18 +68,7 @@ else
 fi
 
 # Pair table in r² spacing from the exact formula: E = (1 − r/σ)², F = (2/σ)(1 − r/σ).
-python3 - "$work/harmonic.table" "$NTAB" <<'PY'
-import sys
-path, n = sys.argv[1], int(sys.argv[2])
-with open(path, "w") as f:
-    for name, s in (("S11", 1.0), ("S12", 1.2), ("S22", 1.4)):
-        lo = 0.05 * s
-        f.write(f"{name}\nN {n} RSQ {lo!r} {s!r}\n\n")
-        for k in range(n):
-            r = (lo * lo + (s * s - lo * lo) * k / (n - 1)) ** 0.5
-            x = 1 - r / s
-            f.write(f"{k+1} {r!r} {x*x!r} {2*x/s!r}\n")
-PY
+python3 "$repo/benches/harmonic_table.py" "$work/harmonic.table" "$NTAB"
 
 # Data files: N = 1024 as is; N = 16384 replicated 4×4 by LAMMPS, read by both codes.
 cat > "$work/in.replicate" <<'EOF'

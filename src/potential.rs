@@ -97,8 +97,9 @@ pub enum Pairs<'a> {
     AllImages,
 }
 
-/// Result of one pair sum.
-#[derive(Clone, Debug, PartialEq)]
+/// Result of one pair sum (`Default`: empty, zero energy and virial, no forces;
+/// what [`evaluate_into`] starts from).
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Evaluation {
     /// Total potential energy `Σ_pairs E_ij`.
     pub energy: f64,
@@ -250,14 +251,7 @@ pub fn for_each_image_pair(sys: &System, extra: f64, mut visit: impl FnMut(usize
 
 /// Energy, forces, virial and contacts of `sys` over `pairs`, in one pass.
 pub fn evaluate(sys: &System, pairs: Pairs<'_>, pot: Harmonic, contact_list: bool) -> Evaluation {
-    let mut ev = Evaluation {
-        energy: 0.0,
-        forces: Vec::new(),
-        virial: Matrix2::zeros(),
-        contacts: 0,
-        contact_list: None,
-        max_overlap: 0.0,
-    };
+    let mut ev = Evaluation::default();
     evaluate_into(sys, pairs, pot, contact_list, &mut ev);
     ev
 }

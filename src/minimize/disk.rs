@@ -43,7 +43,6 @@ use crate::geometry::Vec2;
 use crate::neighbors::{CellList, Method, NeighborList};
 use crate::potential::{evaluate_into, Evaluation, Harmonic};
 use crate::system::System;
-use nalgebra::Matrix2;
 
 /// Pairs with frozen images (the fast path).
 #[derive(Default)]
@@ -139,14 +138,7 @@ impl<'a> DiskObjective<'a> {
             sys,
             list,
             pot,
-            ev: Evaluation {
-                energy: 0.0,
-                forces: Vec::new(),
-                virial: Matrix2::zeros(),
-                contacts: 0,
-                contact_list: None,
-                max_overlap: 0.0,
-            },
+            ev: Evaluation::default(),
             fast: None,
             true_radius: None,
             ref_true_energy: 0.0,

@@ -39,7 +39,6 @@ use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Outcome, St
 use crate::neighbors::{Method, NeighborList};
 use crate::potential::{evaluate_into, for_each_image_pair, Evaluation, Harmonic, Pairs};
 use crate::system::System;
-use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
 
 /// Default strain step of the paper, `γ₀ = 5·10⁻⁵`.
@@ -286,17 +285,6 @@ pub struct StepResult {
     pub lf: Vec<LfPair>,
 }
 
-fn new_evaluation() -> Evaluation {
-    Evaluation {
-        energy: 0.0,
-        forces: Vec::new(),
-        virial: Matrix2::zeros(),
-        contacts: 0,
-        contact_list: None,
-        max_overlap: 0.0,
-    }
-}
-
 /// The LF pair set `S` at the current configuration (module doc of [`LfPairs`]).
 pub fn lf_pair_set(sys: &System, sel: LfPairs) -> Result<Vec<LfPair>> {
     let h = sel.gap();
@@ -352,7 +340,7 @@ pub fn step(sys: &mut System, params: &QsParams, index: u64) -> Result<StepResul
     let gamma0 = params.gamma0;
     sys.shear_affinely(gamma0);
     let mut list = NeighborList::new(sys, Method::Auto { skin: params.skin })?;
-    let mut ev = new_evaluation();
+    let mut ev = Evaluation::default();
     evaluate_into(sys, list.pairs(), pot, false, &mut ev);
     let (energy_affine, contacts_affine, max_overlap_affine) =
         (ev.energy, ev.contacts as u64, ev.max_overlap);
