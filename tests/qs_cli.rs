@@ -126,6 +126,11 @@ fn resume_refuses_other_parameters_or_configuration() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("another configuration"));
     let o = qs(&[cfg, "--steps", "3", "--gamma0", "0", "-o", d]);
     assert!(!o.status.success());
+    let fresh = tmp.path().join("zero");
+    let o = qs(&[cfg, "--steps", "0", "-o", fresh.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--steps must be ≥ 1"));
+    assert!(!fresh.exists(), "nothing written for --steps 0");
     std::fs::write(Path::new(d).join("checkpoint.bin"), b"garbage").unwrap();
     let o = qs(&[cfg, "--steps", "6", "--resume", "-o", d]);
     assert!(!o.status.success());

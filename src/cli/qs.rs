@@ -12,7 +12,7 @@
 //! - `checkpoint.bin`: the complete run state (postcard, magic `JAMFLOWQ`, version);
 //! - `timing.json`: wall-clock seconds (the only output that is not reproducible).
 //!
-//! `--steps K` is the total number of steps. `--resume` continues the run in `DIR`
+//! `--steps K` is the total number of steps (≥ 1). `--resume` continues the run in `DIR`
 //! from its checkpoint up to `K` steps; it refuses a checkpoint made from another
 //! configuration file (FNV-1a fingerprint of its bytes) or with other parameters.
 //! Steps depend only on the configuration (the neighbour list is rebuilt at every
@@ -247,6 +247,9 @@ fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
 
 /// Runs `jamflow qs`.
 pub fn run(a: &QsArgs) -> anyhow::Result<()> {
+    if a.steps == 0 {
+        anyhow::bail!("--steps must be ≥ 1 (the total number of QS steps), got 0");
+    }
     let (params, observe) = params(a)?;
     let bytes = std::fs::read(&a.config).map_err(|e| Error::io(&a.config, e))?;
     let fingerprint = fnv1a(&bytes);
