@@ -596,6 +596,23 @@ pub struct Analysis {
     pub provenance: Provenance,
 }
 
+/// The result: `doc` (a summary object) with the provenance added under `analyze`.
+fn analysis(
+    mut doc: serde_json::Value,
+    histogram: Histogram,
+    prov: Provenance,
+) -> Result<Analysis> {
+    let prov_doc = serde_json::to_value(&prov).map_err(json_err)?;
+    doc.as_object_mut()
+        .expect("a struct serialises to an object")
+        .insert("analyze".into(), prov_doc);
+    Ok(Analysis {
+        summary: doc,
+        histogram,
+        provenance: prov,
+    })
+}
+
 /// Analyses `files` (module doc). `progress` is called with the bytes read so
 /// far after every frame.
 pub fn analyze(
@@ -850,15 +867,7 @@ fn analyze_md(
             map.remove(k);
         }
     }
-    map.insert(
-        "analyze".into(),
-        serde_json::to_value(&prov).map_err(json_err)?,
-    );
-    Ok(Analysis {
-        summary: doc,
-        histogram: obs.histogram().clone(),
-        provenance: prov,
-    })
+    analysis(doc, obs.histogram().clone(), prov)
 }
 
 fn json_err(e: serde_json::Error) -> Error {
@@ -1040,15 +1049,7 @@ fn analyze_qs(
         }
         .into(),
     );
-    map.insert(
-        "analyze".into(),
-        serde_json::to_value(&prov).map_err(json_err)?,
-    );
-    Ok(Analysis {
-        summary: doc,
-        histogram: obs.histogram().clone(),
-        provenance: prov,
-    })
+    analysis(doc, obs.histogram().clone(), prov)
 }
 
 #[cfg(test)]
