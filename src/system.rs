@@ -9,7 +9,8 @@
 //!   N/2 of diameter 1.4 (type 2), uniform positions, `L = √(Σπr²/φ)`. It uses only
 //!   IEEE-exact operations (`+ − × ÷ √`), so the same seed gives a bitwise-identical
 //!   configuration on every machine.
-//! - Construction validates everything: finite values, positive radii, even N > 0,
+//! - Construction validates everything: finite values, positive radii, even N > 0
+//!   and `N ≤` [`MAX_PARTICLES`],
 //!   `0 < φ < 1`.
 
 use crate::error::{finite, Error, Result};
@@ -21,6 +22,22 @@ use rand_chacha::ChaCha8Rng;
 pub const SMALL_RADIUS: f64 = 0.5;
 /// Radius of the large disks (diameter 1.4).
 pub const LARGE_RADIUS: f64 = 0.7;
+/// Largest number of particles: slots are 32-bit indices in the pair lists.
+pub const MAX_PARTICLES: usize = u32::MAX as usize;
+
+/// Refuses `n > MAX_PARTICLES`.
+fn check_count(n: usize) -> Result<()> {
+    if n > MAX_PARTICLES {
+        return Err(Error::param(
+            "N",
+            n,
+            format!(
+                "exceeds the largest supported N = {MAX_PARTICLES} (particle indices are 32-bit)"
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// Particles in a Lees–Edwards box.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -50,6 +67,7 @@ impl System {
         if n == 0 {
             return Err(Error::param("N", 0, "a system needs at least one particle"));
         }
+        check_count(n)?;
         for (name, len) in [
             ("velocities", vel.len()),
             ("radii", radius.len()),
@@ -108,6 +126,7 @@ impl System {
                 "must be even and positive (N/2 small, N/2 large disks)",
             ));
         }
+        check_count(n)?;
         finite("phi", phi)?;
         if !(phi > 0.0 && phi < 1.0) {
             return Err(Error::param("phi", phi, "must lie in (0, 1)"));
@@ -157,14 +176,28 @@ impl System {
         if k == 0 {
             return Err(Error::param("replicate", k, "must be ≥ 1"));
         }
+        let total = k
+            .checked_mul(k)
+            .and_then(|k2| k2.checked_mul(self.len()))
+            .unwrap_or(usize::MAX);
+        if total > MAX_PARTICLES {
+            return Err(Error::param(
+                "replicate",
+                k,
+                format!(
+                    "N k² = {} × {k}² exceeds the largest supported N = {MAX_PARTICLES} (particle indices are 32-bit)",
+                    self.len()
+                ),
+            ));
+        }
         let (a, b) = self.cell.lattice();
         let cell = ShearBox::new(self.cell.side() * k as f64, self.cell.strain())?;
         let mut out = Self {
             cell,
-            pos: Vec::with_capacity(self.len() * k * k),
-            vel: Vec::with_capacity(self.len() * k * k),
-            radius: Vec::with_capacity(self.len() * k * k),
-            kind: Vec::with_capacity(self.len() * k * k),
+            pos: Vec::with_capacity(total),
+            vel: Vec::with_capacity(total),
+            radius: Vec::with_capacity(total),
+            kind: Vec::with_capacity(total),
         };
         for q in 0..k {
             for p in 0..k {
@@ -213,6 +246,17 @@ pub fn side_for_packing_fraction(radius: &[f64], phi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn too_many_particles_are_refused_before_allocating() {
+        let e = System::bidisperse(MAX_PARTICLES + 1, 0.5, 1).unwrap_err();
+        assert!(e.to_string().contains("32-bit"), "{e}");
+        let sys = System::bidisperse(8, 0.5, 1).unwrap();
+        for k in [1 << 15, 1 << 32, usize::MAX] {
+            let e = sys.replicate(k).unwrap_err();
+            assert!(e.to_string().contains("32-bit"), "k = {k}: {e}");
+        }
+    }
 
     #[test]
     fn generator_is_deterministic_and_has_requested_phi() {

@@ -127,6 +127,26 @@ fn init_rejects_bad_parameters_and_writes_nothing() {
         &jamflow(&["init", "--n", "eight", "--phi", "0.8", "-o", o]),
         &["--n"],
     );
+    // Far too many disks: refused before any allocation (memory estimate, or the
+    // 32-bit index limit where /proc/meminfo is not readable), not an abort.
+    let huge = jamflow(&[
+        "init",
+        "--n",
+        "18446744073709551614",
+        "--phi",
+        "0.8",
+        "-o",
+        o,
+    ]);
+    let msg = stderr(&huge);
+    assert!(
+        !huge.status.success() && huge.status.code() == Some(1),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("--n") && (msg.contains("GiB") || msg.contains("32-bit")),
+        "{msg}"
+    );
     let missing_dir = dir.path().join("no/such/dir/x.data");
     fails_with(
         &jamflow(&[

@@ -39,6 +39,7 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
     if !a.strain.is_finite() {
         return Err(Error::param("--strain", a.strain, "must be finite").into());
     }
+    check_memory(a.n)?;
     let mut sys = System::bidisperse(a.n, a.phi, a.seed)?;
     let fire = Fire {
         ftol: a.ftol,
@@ -71,4 +72,36 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
         out.energy
     );
     Ok(())
+}
+
+/// Working memory of `init` per disk, an upper estimate (system, FIRE vectors,
+/// cell and neighbour lists: peak resident 17 MB at N = 65536, ≈ 260 B per disk
+/// with the binary, 2026-12-16).
+const BYTES_PER_DISK: f64 = 400.0;
+
+/// Refuses an `N` whose estimated working memory exceeds the memory available
+/// now (Linux `MemAvailable`; no check where that is not readable), instead of
+/// letting the allocation abort the process.
+fn check_memory(n: usize) -> anyhow::Result<()> {
+    let Ok(info) = std::fs::read_to_string("/proc/meminfo") else {
+        return Ok(());
+    };
+    let avail_kib = info
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok());
+    let need = n as f64 * BYTES_PER_DISK;
+    match avail_kib {
+        Some(kib) if need > 1024.0 * kib => Err(Error::param(
+            "--n",
+            n,
+            format!(
+                "needs ≈ {:.1} GiB of memory (≈ {BYTES_PER_DISK} B per disk), {:.1} GiB are available",
+                need / (1u64 << 30) as f64,
+                kib / (1u64 << 20) as f64
+            ),
+        )
+        .into()),
+        _ => Ok(()),
+    }
 }
