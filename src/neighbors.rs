@@ -46,8 +46,7 @@ impl CellList {
             return Err(Error::BoxTooSmall {
                 method: "cell/Verlet",
                 reason: format!(
-                    "side L = {side} with reach 2·r_max + skin = {reach} gives {nx}×{ny} cells; 3×3 are needed \
-                     (use the brute-force all-images method for such boxes)"
+                    "side L = {side} with reach 2·r_max + skin = {reach} gives {nx}×{ny} cells; 3×3 are needed"
                 ),
             });
         }
@@ -207,6 +206,14 @@ impl NeighborList {
             || match (method, CellList::grid(sys.cell.side(), reach)) {
                 (_, Ok(_)) => false,
                 (Method::Auto { .. }, Err(_)) => true,
+                (_, Err(Error::BoxTooSmall { method, reason })) => {
+                    return Err(Error::BoxTooSmall {
+                        method,
+                        reason: format!(
+                            "{reason} (use the brute-force all-images method for such boxes)"
+                        ),
+                    })
+                }
                 (_, Err(e)) => return Err(e),
             };
         let mut list = Self {

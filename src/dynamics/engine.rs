@@ -155,7 +155,14 @@ impl Md {
             sys,
         };
         let mut md = Self::from_parts(st);
-        md.rebuild()?;
+        md.rebuild().map_err(|e| match e {
+            // The MD list has no all-images fallback: say what to do instead.
+            Error::BoxTooSmall { reason, .. } => Error::BoxTooSmall {
+                method: "MD",
+                reason: format!("{reason}; MD has no all-images fallback (use a larger N)"),
+            },
+            e => e,
+        })?;
         let (pair, kick) = md.evaluate::<false>();
         md.st.sample = md.make_sample(&pair, &kick, strain);
         md.check(&pair, &kick)?;
@@ -577,6 +584,14 @@ mod tests {
     use crate::dynamics::set_streaming_velocities;
     use crate::minimize::Fire;
     use crate::potential::{evaluate, Pairs};
+
+    #[test]
+    fn a_box_too_small_for_the_pair_list_is_refused_clearly() {
+        let sys = System::bidisperse(4, 0.5, 1).unwrap();
+        let p = MdParams::new(0.05, 1e-4, Dissipation::Drag { zeta: 0.1, nu: 1.0 });
+        let e = Md::new(sys, p).unwrap_err().to_string();
+        assert!(e.contains("too small") && e.contains("larger N"), "{e}");
+    }
 
     fn quenched(n: usize, phi: f64, seed: u64) -> System {
         let mut sys = System::bidisperse(n, phi, seed).unwrap();
