@@ -270,12 +270,18 @@ mod tests {
         }
     }
 
-    #[test]
-    fn overlapping_pairs_come_first_and_interleaving_keeps_every_element() {
+    /// A dense sheared system (a mix of contacts and gaps) and its built list.
+    fn dense_sheared_list() -> (System, PairList) {
         let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
         sys.shear_affinely(0.21);
         let mut list = PairList::new(sys.len(), 0.3);
         list.build(&sys).unwrap();
+        (sys, list)
+    }
+
+    #[test]
+    fn overlapping_pairs_come_first_and_interleaving_keeps_every_element() {
+        let (sys, list) = dense_sheared_list();
         let (pi, pj, sg) = list.pairs();
         let overlap: Vec<bool> = (0..pi.len())
             .map(|k| {
@@ -310,10 +316,7 @@ mod tests {
 
     #[test]
     fn repack_moves_the_current_contacts_first_and_keeps_every_pair() {
-        let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
-        sys.shear_affinely(0.21);
-        let mut list = PairList::new(sys.len(), 0.3);
-        list.build(&sys).unwrap();
+        let (mut sys, mut list) = dense_sheared_list();
         // Move the particles a little (within the skin): the contact set changes.
         for (k, r) in sys.pos.iter_mut().enumerate() {
             let t = k as f64 * 0.7;
