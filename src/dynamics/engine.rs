@@ -546,7 +546,6 @@ impl Md {
     }
 }
 
-/// The configuration of a state in id order.
 /// Whether the contacts are spread over so many chunks of the pair list that a
 /// [`crate::dynamics::verlet::PairList::repack`] pays: more than 1/4 (and 16)
 /// above the `⌈contacts/4⌉` chunks they would fill packed. A function of the
@@ -557,6 +556,7 @@ fn needs_repack(pair: &PairSums) -> bool {
     pair.live_chunks > packed + (packed / 4).max(16)
 }
 
+/// The configuration of a state in id order.
 pub(crate) fn state_system(st: &MdState) -> System {
     let n = st.sys.len();
     let mut out = st.sys.clone();

@@ -29,6 +29,7 @@ use clap::Parser;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Pair set `S` of the QS-LF prediction: "neighbouring" pairs (the paper's word),
 /// taken as surface gap `r − σ_ij < 0.1` after the affine move. Minimised states
@@ -43,7 +44,11 @@ pub enum Preset {
     Tiny,
     /// The default: every figure and the table in ≲ 15 minutes on 2 cores.
     Quick,
-    /// The paper's scale (γ̇ = 10⁻⁶ for Fig. 1): days of CPU time.
+    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 35–60
+    /// CPU-hours (1–1.5 days with 2 workers; the longest job ≈ 3–5 h), estimated
+    /// from the measured costs per particle-step (MD ν = 1 ≈ 48 ns, LF 25–57 ns
+    /// depending on its contacts; a QS step ≈ 0.04 s at N = 1024) on a 2.0 GHz
+    /// Xeon. Checkpointed: a rerun continues.
     Full,
 }
 
@@ -114,6 +119,19 @@ pub struct Job {
     pub kind: Kind,
 }
 
+/// Rate and run length of the η(φ) jobs of one dissipation family (Fig. 1 and
+/// Fig. 3), with the smaller rate of the plateau check at the largest φ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Regime {
+    /// γ̇ of Fig. 1 and Fig. 3.
+    pub rate: f64,
+    /// A smaller γ̇ run at the largest φ of Fig. 1 to show the plateau.
+    pub plateau_rate: f64,
+    /// MD strain (total) and discarded transient.
+    pub strain: f64,
+    pub transient: f64,
+}
+
 /// Sizes and parameters of a preset.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
@@ -126,19 +144,19 @@ pub struct Plan {
     pub zeta_small: f64,
     /// φ of Fig. 1 (η vs φ).
     pub phis: Vec<f64>,
-    /// γ̇ of Fig. 1 and Fig. 3.
-    pub rate: f64,
-    /// A smaller γ̇ run at the largest φ of Fig. 1 to show the plateau.
-    pub plateau_rate: f64,
+    /// Drag models: Fig. 1, Fig. 3 and the run length of every drag job (the
+    /// flow curves too).
+    pub drag: Regime,
+    /// LF: its small-rate plateau lies at smaller γ̇ than the drag models' (with
+    /// dissipation only in contacts, η_LF falls ≈ 10× from γ̇ = 10⁻⁴ to 10⁻⁵ at
+    /// N = 256, φ = 0.83), so it has its own rate.
+    pub lf: Regime,
     /// φ of the flow curves and of Fig. 2b–c.
     pub flow_phi: f64,
     /// γ̇ of the flow curves.
     pub flow_rates: Vec<f64>,
     /// φ of Fig. 3.
     pub fig3_phis: Vec<f64>,
-    /// MD strain (total) and discarded transient.
-    pub md_strain: f64,
-    pub md_transient: f64,
     /// Time step.
     pub dt: f64,
     /// QS steps and strain step.
@@ -150,58 +168,91 @@ impl Plan {
     /// The plan of a preset.
     pub fn new(preset: Preset) -> Self {
         match preset {
-            Preset::Tiny => Self {
-                preset,
-                n: 64,
-                zeta: 0.1,
-                zeta_small: 1e-3,
-                phis: vec![0.78, 0.80, 0.82],
-                rate: 1e-2,
-                plateau_rate: 5e-3,
-                flow_phi: 0.82,
-                flow_rates: vec![1e-2, 1e-1],
-                fig3_phis: vec![0.80, 0.82],
-                md_strain: 0.4,
-                md_transient: 0.1,
-                dt: 0.05,
-                qs_steps: 60,
-                qs_gamma0: 5e-4,
-            },
+            Preset::Tiny => {
+                let drag = Regime {
+                    rate: 1e-2,
+                    plateau_rate: 5e-3,
+                    strain: 0.4,
+                    transient: 0.1,
+                };
+                Self {
+                    preset,
+                    n: 64,
+                    zeta: 0.1,
+                    zeta_small: 1e-3,
+                    phis: vec![0.78, 0.80, 0.82],
+                    drag,
+                    lf: drag,
+                    flow_phi: 0.82,
+                    flow_rates: vec![1e-2, 1e-1],
+                    fig3_phis: vec![0.80, 0.82],
+                    dt: 0.05,
+                    qs_steps: 60,
+                    qs_gamma0: 5e-4,
+                }
+            }
             Preset::Quick => Self {
                 preset,
                 n: 256,
                 zeta: 0.1,
                 zeta_small: 1e-3,
                 phis: vec![0.78, 0.80, 0.81, 0.82, 0.83],
-                rate: 1e-4,
-                plateau_rate: 3e-5,
+                drag: Regime {
+                    rate: 1e-4,
+                    plateau_rate: 3e-5,
+                    strain: 2.0,
+                    transient: 0.5,
+                },
+                lf: Regime {
+                    rate: 3e-6,
+                    plateau_rate: 1e-6,
+                    strain: 1.0,
+                    transient: 0.3,
+                },
                 flow_phi: 0.836,
                 flow_rates: vec![1e-4, 1e-3, 1e-2, 1e-1],
                 fig3_phis: vec![0.80, 0.82, 0.836],
-                md_strain: 2.0,
-                md_transient: 0.5,
                 dt: 0.05,
                 qs_steps: 4000,
                 qs_gamma0: 5e-5,
             },
-            Preset::Full => Self {
-                preset,
-                n: 1024,
-                zeta: 0.1,
-                zeta_small: 1e-3,
-                phis: vec![0.78, 0.79, 0.80, 0.81, 0.82, 0.825, 0.83, 0.835],
-                rate: 1e-6,
-                plateau_rate: 3e-7,
-                flow_phi: 0.836,
-                flow_rates: vec![1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1],
-                fig3_phis: vec![0.80, 0.82, 0.836],
-                md_strain: 5.0,
-                md_transient: 1.0,
-                dt: 0.05,
-                qs_steps: 100_000,
-                qs_gamma0: 5e-5,
-            },
+            Preset::Full => {
+                let paper = Regime {
+                    rate: 1e-6,
+                    plateau_rate: 3e-7,
+                    strain: 5.0,
+                    transient: 1.0,
+                };
+                Self {
+                    preset,
+                    n: 1024,
+                    zeta: 0.1,
+                    zeta_small: 1e-3,
+                    phis: vec![0.78, 0.79, 0.80, 0.81, 0.82, 0.825, 0.83, 0.835],
+                    drag: paper,
+                    lf: paper,
+                    flow_phi: 0.836,
+                    flow_rates: vec![1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1],
+                    fig3_phis: vec![0.80, 0.82, 0.836],
+                    dt: 0.05,
+                    qs_steps: 100_000,
+                    qs_gamma0: 5e-5,
+                }
+            }
         }
+    }
+
+    /// The regime of a model's jobs.
+    pub fn regime(&self, model: Model) -> &Regime {
+        match model {
+            Model::Drag(_) => &self.drag,
+            Model::Lf => &self.lf,
+        }
+    }
+
+    /// γ̇ of a model in Fig. 1 and Fig. 3.
+    pub fn rate(&self, model: Model) -> f64 {
+        self.regime(model).rate
     }
 
     /// Every job of the study, without duplicates, in a fixed order.
@@ -237,7 +288,7 @@ impl Plan {
                     phi,
                     model,
                     zeta,
-                    rate: self.rate,
+                    rate: self.rate(model),
                 });
             }
             add(Kind::Qs { phi });
@@ -248,7 +299,7 @@ impl Plan {
                 phi: top,
                 model,
                 zeta,
-                rate: self.plateau_rate,
+                rate: self.regime(model).plateau_rate,
             });
         }
         // Fig. 2: flow curves and P(Δ_y) at flow_phi.
@@ -281,7 +332,7 @@ impl Plan {
                     phi,
                     model,
                     zeta,
-                    rate: self.rate,
+                    rate: self.rate(model),
                 });
             }
             add(Kind::Qs { phi });
@@ -325,15 +376,16 @@ impl Job {
                 zeta,
                 rate,
             } => {
-                let steps = (plan.md_strain / (rate * plan.dt)).ceil() as u64;
+                let reg = plan.regime(*model);
+                let steps = (reg.strain / (rate * plan.dt)).ceil() as u64;
                 let mut a = vec![
                     "md".to_string(),
                     config_path(dir, *phi).display().to_string(),
                     format!("--rate={rate:e}"),
                     format!("--zeta={zeta:e}"),
                     format!("--dt={}", plan.dt),
-                    format!("--strain={}", plan.md_strain),
-                    format!("--transient={}", plan.md_transient),
+                    format!("--strain={}", reg.strain),
+                    format!("--transient={}", reg.transient),
                     format!("--checkpoint-every={}", (steps / 20).max(1000)),
                     format!("--sample-every={}", (steps / 20_000).max(10)),
                 ];
@@ -361,7 +413,7 @@ impl Job {
     pub fn cost(&self, plan: &Plan) -> u64 {
         match &self.kind {
             Kind::Md { rate, model, .. } => {
-                let steps = plan.md_strain / (rate * plan.dt);
+                let steps = plan.regime(*model).strain / (rate * plan.dt);
                 let w = if matches!(model, Model::Drag(nu) if (*nu - 1.0).abs() > 1e-12) {
                     2.0
                 } else {
@@ -435,6 +487,14 @@ pub fn make_config(dir: &Path, plan: &Plan, phi: f64, seed: u64) -> anyhow::Resu
     Ok(())
 }
 
+/// Indices of `jobs` by decreasing [`Job::cost`] (ties in plan order): the order
+/// in which the workers start them.
+pub fn longest_first(jobs: &[Job], plan: &Plan) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(jobs[k].cost(plan)));
+    order
+}
+
 /// Runs the whole study into `dir` with `jobs` worker threads, then the report.
 pub fn run_study(
     preset: Preset,
@@ -465,7 +525,19 @@ pub fn run_study(
         plan.config_phis()
             .par_iter()
             .try_for_each(|&phi| make_config(dir, &plan, phi, seed))?;
-        all.par_iter().try_for_each(|job| -> anyhow::Result<()> {
+        Ok(())
+    })?;
+    // Longest jobs first, each worker pulling the next one from a single queue,
+    // so that the study's wall time is not set by a long job started last.
+    let order = longest_first(&all, &plan);
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let results = pool.broadcast(|_| -> anyhow::Result<()> {
+        while !failed.load(Ordering::Relaxed) {
+            let Some(&k) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                break;
+            };
+            let job = &all[k];
             let bar = multi.add(ProgressBar::no_length());
             if let Ok(s) = ProgressStyle::with_template(
                 "{prefix:>44} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})",
@@ -477,9 +549,14 @@ pub fn run_study(
             bar.finish_and_clear();
             multi.remove(&bar);
             study.inc(job.cost(&plan));
-            r.with_context(|| format!("job {}", job.name))
-        })
-    })?;
+            if let Err(e) = r {
+                failed.store(true, Ordering::Relaxed);
+                return Err(e.context(format!("job {}", job.name)));
+            }
+        }
+        Ok(())
+    });
+    results.into_iter().collect::<anyhow::Result<Vec<()>>>()?;
     study.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     let rep = report::build(&plan, dir)?;
@@ -490,6 +567,20 @@ pub fn run_study(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn jobs_start_longest_first() {
+        let plan = Plan::new(Preset::Quick);
+        let jobs = plan.jobs();
+        let order = longest_first(&jobs, &plan);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..jobs.len()).collect::<Vec<_>>());
+        let costs: Vec<u64> = order.iter().map(|&k| jobs[k].cost(&plan)).collect();
+        assert!(costs.windows(2).all(|w| w[0] >= w[1]), "{costs:?}");
+        // The longest job of the quick preset: the LF plateau check.
+        assert_eq!(jobs[order[0]].name, "md_lf_phi0.8300_zeta0.1_rate1e-6");
+    }
 
     #[test]
     fn plans_have_unique_jobs_and_valid_arguments() {

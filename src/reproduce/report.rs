@@ -6,8 +6,9 @@
 //!   run with the same ζ).
 //! - Fits: [`crate::fit`], weights from the jobs' block-average errors; α from
 //!   η/ζ, β from `√⟨Δ_y²⟩`; φ_c fixed at 0.843, or free.
-//! - Shoulder of P(Δ_y): the hinge of a broken-stick fit to `ln P(|Δ_y|)`, where
-//!   the decay steepens, with a profile-likelihood error ([`super::shoulder`]).
+//! - Shoulder of P(Δ_y): where `ln P(|Δ_y|)` falls fastest, on slopes smoothed by
+//!   local regression, with the width of that extremum as its error
+//!   ([`super::shoulder`], the one definition).
 //! - Z: the MD run's mean over the steady state; QS: after minimisation.
 
 use super::shoulder::shoulder;
@@ -225,7 +226,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             .phis
             .iter()
             .map(|&p| {
-                est(&md(p, model, zeta, plan.rate)?, "eta")
+                est(&md(p, model, zeta, plan.rate(model))?, "eta")
                     .map(scale)
                     .ok_or_else(|| anyhow!("no eta"))
             })
@@ -258,8 +259,9 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     ));
     let mut fig1 = Figure {
         title: format!(
-            "Fig. 1: η/ζ vs φ (N = {}, ζ = {zeta}, MD γ̇ = {:e})",
-            plan.n, plan.rate
+            "Fig. 1: η/ζ vs φ (N = {}, ζ = {zeta}, MD γ̇ = {})",
+            plan.n,
+            rates_label(plan)
         ),
         x_label: "φ".into(),
         y_label: "η/ζ".into(),
@@ -333,15 +335,16 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     // Plateau check at the largest φ.
     let top = *plan.phis.last().expect("phis");
     for model in [Model::Drag(1.0), Model::Lf] {
-        let a = est(&md(top, model, zeta, plan.rate)?, "eta");
-        let b = est(&md(top, model, zeta, plan.plateau_rate)?, "eta");
+        let reg = plan.regime(model);
+        let a = est(&md(top, model, zeta, reg.rate)?, "eta");
+        let b = est(&md(top, model, zeta, reg.plateau_rate)?, "eta");
         if let (Some(a), Some(b)) = (a, b) {
             rows.push(row(
                 &format!(
                     "plateau check, MD {}: η(γ̇ = {:e}) / η(γ̇ = {:e}) at φ = {top}",
                     model.label(),
-                    plan.rate,
-                    plan.plateau_rate
+                    reg.rate,
+                    reg.plateau_rate
                 ),
                 Some(ratio(a, b)),
                 "1 on the plateau",
@@ -367,7 +370,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         .phis
         .iter()
         .map(|&p| {
-            let s = md(p, Model::Drag(1.0), zeta, plan.rate)?;
+            let s = md(p, Model::Drag(1.0), zeta, plan.drag.rate)?;
             let e = est(&s, "delta_y2").ok_or_else(|| anyhow!("no delta_y2"))?;
             let r = e.value.sqrt();
             Ok(Est {
@@ -520,8 +523,8 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     for &phi in &plan.fig3_phis {
         let mut f = Figure {
             title: format!(
-                "Fig. 3: P(Δ_y) at φ = {phi} (MD γ̇ = {:e}, ζ = {zeta})",
-                plan.rate
+                "Fig. 3: P(Δ_y) at φ = {phi} (MD γ̇ = {}, ζ = {zeta})",
+                rates_label(plan)
             ),
             x_label: "Δ_y".into(),
             y_label: "P(Δ_y)".into(),
@@ -542,7 +545,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
                     phi,
                     model,
                     zeta,
-                    rate: plan.rate,
+                    rate: plan.rate(model),
                 },
             )?;
             f.series.push(Series::line(
@@ -590,9 +593,10 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         Model::Drag(4.0 / 3.0),
         Model::Lf,
     ] {
-        let s = md(fphi, model, zeta, plan.rate)?;
+        let rate = plan.rate(model);
+        let s = md(fphi, model, zeta, rate)?;
         rows.push(row(
-            &format!("Z, MD {}, φ = {fphi}, γ̇ = {:e}", model.label(), plan.rate),
+            &format!("Z, MD {}, φ = {fphi}, γ̇ = {rate:e}", model.label()),
             est(&s, "z"),
             "≲ 4 … < 1 (model-dependent)",
             None,
@@ -629,6 +633,15 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
 }
 
 /// Histogram points with positive density (for a log axis).
+/// The MD rates of Fig. 1 and Fig. 3: one value, or the drag and LF ones.
+fn rates_label(plan: &Plan) -> String {
+    if plan.drag.rate == plan.lf.rate {
+        format!("{:e}", plan.drag.rate)
+    } else {
+        format!("{:e} (drag), {:e} (LF)", plan.drag.rate, plan.lf.rate)
+    }
+}
+
 fn positive(h: &[(f64, f64, f64)]) -> Vec<(f64, f64)> {
     h.iter().filter(|p| p.1 > 0.0).map(|p| (p.0, p.1)).collect()
 }
@@ -671,13 +684,16 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
     let _ = writeln!(md, "# jamflow reproduce — preset {:?}\n", plan.preset);
     let _ = writeln!(
         md,
-        "N = {}, ζ = {}, MD dt = {}, MD strain {} (first {} discarded), QS {} steps of γ₀ = {:e}. \
+        "N = {}, ζ = {}, MD dt = {}, MD strain {} (first {} discarded; LF: {} and {}), \
+         QS {} steps of γ₀ = {:e}. \
          Wall time of this invocation: {:.0} s (jobs already finished are not rerun).\n",
         plan.n,
         plan.zeta,
         plan.dt,
-        plan.md_strain,
-        plan.md_transient,
+        plan.drag.strain,
+        plan.drag.transient,
+        plan.lf.strain,
+        plan.lf.transient,
         plan.qs_steps,
         plan.qs_gamma0,
         seconds
@@ -687,7 +703,8 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
         md,
         "Deviations are (jamflow − paper)/paper and, where jamflow has an error bar, in units of it. \
          Nothing is tuned to the paper; see `reproduce/report.rs` for the definitions (fits weighted by \
-         block-average errors; shoulder = hinge of a broken-stick fit to ln P(|Δ_y|), where its decay steepens).\n"
+         block-average errors; shoulder = where ln P(|Δ_y|) falls fastest, on locally regressed slopes, \
+         `reproduce/shoulder.rs`).\n"
     );
     let _ = writeln!(md, "## Figures\n");
     for f in &rep.figures {
