@@ -1,7 +1,8 @@
 //! `jamflow reproduce --preset tiny` end to end (seconds): every figure as PNG,
 //! SVG and CSV, the table in markdown and CSV, `report.md`; finite values; η/ζ
 //! rising with φ; results bitwise independent of the number of worker threads;
-//! a rerun skips finished jobs; an insta snapshot of the table guards the numbers.
+//! a rerun skips finished jobs; an insta snapshot of the table guards the numbers;
+//! a failing job stops the study with its name and leaves finished jobs intact.
 
 use jamflow::reproduce::{run_study, Plan, Preset};
 use std::path::Path;
@@ -84,4 +85,37 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
     assert_eq!(before, after, "finished job was rerun");
 
     insta::assert_snapshot!("tiny_table", read(&a.path().join("table.md")));
+}
+
+#[test]
+fn a_failing_job_stops_the_study_with_its_name_and_keeps_the_finished_ones() {
+    let a = tempfile::tempdir().unwrap();
+    // A malformed starting configuration at one φ (configs that exist are reused).
+    std::fs::create_dir_all(a.path().join("configs")).unwrap();
+    std::fs::write(
+        a.path().join("configs/phi_0.8200.data"),
+        "not a data file\n",
+    )
+    .unwrap();
+    let err = run_study(Preset::Tiny, a.path(), 2, 1).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("phi0.8200"), "the error names the job: {msg}");
+    assert!(msg.contains("phi_0.8200.data"), "and the file: {msg}");
+    assert!(
+        !a.path().join("table.md").exists(),
+        "no report from a failed study"
+    );
+    // Jobs that finished before the failure stay complete and readable; the
+    // study stopped before running everything.
+    let mut done = 0;
+    for e in std::fs::read_dir(a.path().join("jobs")).unwrap() {
+        let s = e.unwrap().path().join("summary.json");
+        if s.exists() {
+            let v: serde_json::Value = serde_json::from_str(&read(&s)).unwrap();
+            assert!(v.is_object(), "{}", s.display());
+            done += 1;
+        }
+    }
+    eprintln!("{done} jobs had finished before the failure stopped the study");
+    assert!(done < Plan::new(Preset::Tiny).jobs().len());
 }
