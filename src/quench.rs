@@ -1,6 +1,6 @@
 //! Quench of a configuration to the nearest energy minimum: overlap-free
 //! (`E = 0`) below jamming, force-balanced above it. Uses [`Fire`]; a quench
-//! that ends on anything but a converged [`Stop`] is an error.
+//! that ends on anything but a converged [`crate::minimize::Stop`] is an error.
 
 use crate::error::{Error, Result};
 use crate::minimize::{Fire, Outcome};

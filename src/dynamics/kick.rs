@@ -267,7 +267,7 @@ fn component(
     (*d, !((rn >= 0.0) & (rn < l)))
 }
 
-/// `|u|² → |u|^(ν−1)` in place (0 at `u = 0`), by the method of [`Exponent::of`]:
+/// `|u|² → |u|^(ν−1)` in place (0 at `u = 0`), by the method `Exponent::of` picks:
 /// the one place that evaluates powers of the drag exponent (the drag itself and
 /// the `⟨|Δ|^(1+ν)⟩` observable).
 pub fn power_factors(nu: f64, u2: &mut [f64]) {

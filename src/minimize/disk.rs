@@ -19,7 +19,7 @@
 //!   rounding. Exact for the same reason as the Verlet list (no pair outside
 //!   `σ + skin` can enter `σ` before a rebuild). Boxes too small for a cell list
 //!   (brute force over all images) use the reference path.
-//!   The pass over the frozen pairs is [`super::frozen`] (4-wide AVX2 when the
+//!   The pass over the frozen pairs is `minimize/frozen.rs` (4-wide AVX2 when the
 //!   CPU has it, bit-identical to its scalar form). The two paths agree to
 //!   rounding (tested).
 //! - [`Objective::curvature`] is the exact second directional derivative at the
