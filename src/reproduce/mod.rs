@@ -11,7 +11,9 @@
 //!   `table.csv` and `report.md` ([`report`]).
 //! - A job whose `summary.json` exists is finished and skipped when the study is
 //!   rerun; an interrupted job resumes from its checkpoint. Jobs are independent
-//!   and deterministic, so the results do not depend on `--jobs` (bitwise).
+//!   and deterministic, so the results do not depend on `--jobs` (bitwise); the
+//!   workers start them longest first ([`longest_first`]). A failing job stops
+//!   the study (no new jobs start) with an error naming it.
 //! - Nothing is tuned to the paper: the same analysis runs on whatever the jobs
 //!   produce, and the report prints the paper's numbers beside jamflow's.
 
