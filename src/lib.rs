@@ -15,6 +15,7 @@ pub mod export;
 pub mod fit;
 pub mod fuzzing;
 pub mod geometry;
+pub mod interrupt;
 pub mod io;
 pub mod minimize;
 pub mod neighbors;

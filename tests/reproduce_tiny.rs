@@ -2,9 +2,11 @@
 //! SVG and CSV, the table in markdown and CSV, `report.md`; finite values; η/ζ
 //! rising with φ; results bitwise independent of the number of worker threads;
 //! a rerun skips finished jobs; an insta snapshot of the table guards the numbers;
-//! a failing job stops the study with its name and leaves finished jobs intact.
+//! a failing job stops the study with its name and leaves finished jobs intact;
+//! an unfinished job (checkpoint, no `summary.json`: what an interrupted run
+//! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one.
 
-use jamflow::reproduce::{run_study, Plan, Preset};
+use jamflow::reproduce::{run_study, Kind, Plan, Preset};
 use std::path::Path;
 
 fn read(p: &Path) -> String {
@@ -118,4 +120,66 @@ fn a_failing_job_stops_the_study_with_its_name_and_keeps_the_finished_ones() {
     }
     eprintln!("{done} jobs had finished before the failure stopped the study");
     assert!(done < Plan::new(Preset::Tiny).jobs().len());
+}
+
+#[test]
+fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
+    let a = tempfile::tempdir().unwrap();
+    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    let plan = Plan::new(Preset::Tiny);
+    let jobs = plan.jobs();
+    let qs = jobs
+        .iter()
+        .find(|j| matches!(j.kind, Kind::Qs { .. }))
+        .unwrap();
+    let md = jobs
+        .iter()
+        .find(|j| matches!(j.kind, Kind::Md { .. }))
+        .unwrap();
+    let mut expected = Vec::new();
+    for (job, files, cut) in [
+        (
+            qs,
+            &["steps.csv", "p_delta_y.csv", "summary.json"][..],
+            "--steps=",
+        ),
+        (md, &["timeseries.csv", "p_delta_y.csv"][..], "--strain="),
+    ] {
+        let jd = a.path().join("jobs").join(&job.name);
+        for f in files {
+            expected.push((jd.join(f), read(&jd.join(f))));
+        }
+        // The state an interrupted run leaves: the job's own command run to half
+        // its length (checkpoint and state files), without summary.json.
+        std::fs::remove_dir_all(&jd).unwrap();
+        let args: Vec<String> = job
+            .args(&plan, a.path())
+            .into_iter()
+            .map(|x| match x.strip_prefix(cut) {
+                Some(v) if cut == "--steps=" => format!("{cut}{}", v.parse::<u64>().unwrap() / 2),
+                Some(v) => format!("{cut}{}", v.parse::<f64>().unwrap() / 2.0),
+                None => x,
+            })
+            .collect();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_jamflow"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::remove_file(jd.join("summary.json")).unwrap();
+        assert!(jd.join("checkpoint.bin").exists());
+    }
+    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    for (path, before) in expected {
+        assert_eq!(
+            read(&path),
+            before,
+            "{} differs after the resume",
+            path.display()
+        );
+    }
 }

@@ -13,6 +13,9 @@
 //!   [`FLOWCURVE_HEADER`].
 //! - Progress: one indicatif bar per rate on stderr, hidden when stderr is not a
 //!   terminal.
+//! - A termination signal ([`crate::interrupt`]) stops every rate with a
+//!   checkpoint (rates not yet started checkpoint their step 0); the same command
+//!   with `--resume` continues them all bit for bit.
 
 use super::md::{execute, progress_bar, InitVelocity, RunArgs, RunConfig};
 use crate::io::atomic::write_atomic;
@@ -160,13 +163,27 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
     let mut csv = String::from(FLOWCURVE_HEADER);
     csv.push('\n');
     let mut failures = Vec::new();
+    let mut interrupted = None;
     for (cfg, r) in configs.iter().zip(results) {
         match r {
             Ok(s) => row(&mut csv, cfg.params.rate, &s),
+            Err(e) if crate::interrupt::is_interrupted(&e) => {
+                failures.push(format!("{e:#}"));
+                interrupted.get_or_insert(e);
+            }
             Err(e) => failures.push(format!("{e:#}")),
         }
     }
     write_atomic(&a.output.join("flowcurve.csv"), csv.as_bytes())?;
+    if let Some(e) = interrupted {
+        // Every rate not finished has a checkpoint (a run not yet started
+        // checkpoints its step 0), so --resume continues all of them.
+        return Err(e.context(format!(
+            "{} of {} rates stopped early",
+            failures.len(),
+            configs.len()
+        )));
+    }
     if !failures.is_empty() {
         bail!(
             "{} of {} rates failed:\n{}",

@@ -14,6 +14,9 @@
 //! - `--resume` continues from `DIR/checkpoint.bin` bit for bit (the parameters
 //!   must agree with the checkpoint's; `--strain` may extend the run). The time
 //!   series on disk is cut back to the checkpoint's step before appending.
+//! - A termination signal ([`crate::interrupt`]) stops the run before its next
+//!   step: the checkpoint and the time series are written for the step reached,
+//!   `summary.json` is not written, and the error is [`crate::interrupt::Interrupted`].
 //! - A blow-up ([`crate::Error::Blowup`]) writes the newest state that passed the
 //!   guard to `DIR/last_good.data`, then fails naming step and particle.
 
@@ -325,6 +328,15 @@ pub fn execute(
         p.set_position(md.step_count().min(total));
     }
     while md.step_count() < total {
+        if crate::interrupt::requested() {
+            save_checkpoint(dir, cfg, &md, &obs, &series)?;
+            return Err(crate::interrupt::Interrupted {
+                step: md.step_count(),
+                total,
+                checkpoint: ckpt_path.display().to_string(),
+            }
+            .into());
+        }
         if let Err(e) = md.step() {
             if let Some(good) = md.last_good() {
                 let title = format!(

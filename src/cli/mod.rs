@@ -1,6 +1,7 @@
 //! The `jamflow` command line: one subcommand per file. Every subcommand returns
-//! an error (printed by `main` with its chain, exit status 1) instead of
-//! panicking; clap rejects unknown flags with exit status 2.
+//! an error (printed by `main` with its chain, exit status 1; 130 for a run
+//! stopped by a signal, [`crate::interrupt`]) instead of panicking; clap rejects
+//! unknown flags with exit status 2.
 
 use clap::{Parser, Subcommand};
 
@@ -49,14 +50,16 @@ pub enum Command {
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    const RESUME: &str = "rerun the same command with --resume to continue";
+    let hint = |e| crate::interrupt::with_hint(e, RESUME);
     match &cli.command {
         Command::Init(a) => init::run(a),
         Command::Forces(a) => forces::run(a),
         Command::BenchForces(a) => bench::run(a),
-        Command::Md(a) => md::run(a),
-        Command::Flowcurve(a) => flowcurve::run(a),
+        Command::Md(a) => md::run(a).map_err(hint),
+        Command::Flowcurve(a) => flowcurve::run(a).map_err(hint),
         Command::ExportLammps(a) => export::run(a),
-        Command::Qs(a) => qs::run(a),
+        Command::Qs(a) => qs::run(a).map_err(hint),
         Command::Analyze(a) => analyze::run(a),
         Command::Reproduce(a) => reproduce::run(a),
     }

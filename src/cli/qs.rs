@@ -5,7 +5,7 @@
 //! Outputs in `DIR`, each written atomically ([`write_atomic`]):
 //! - `steps.csv`: one row per step ([`crate::qs::observe::CSV_HEADER`]);
 //! - `p_delta_y.csv`: the histogram `P(Δ_y)` ([`crate::observe::Histogram::to_csv`]);
-//! - `summary.json`: run parameters and [`crate::qs::observe::QsSummary`]
+//! - `summary.json` (only when the run is complete, written last): run parameters and [`crate::qs::observe::QsSummary`]
 //!   (`eta_qs` keyed by ν as `"0.6667"`, `"1"`, `"1.3333"`, each `{mean, err}`;
 //!   `eta_qs_lf`, `delta_y_rms`, `unconverged_steps`, `force_evaluations`, …);
 //! - `final.data`: the configuration after the last step;
@@ -18,7 +18,10 @@
 //! Steps depend only on the configuration (the neighbour list is rebuilt at every
 //! step), so "2n steps" and "n steps, resume, n more" give identical bytes in every
 //! output except `timing.json`. A step that does not converge is recorded and
-//! counted (`unconverged_steps`); the run goes on.
+//! counted (`unconverged_steps`); the run goes on. Checkpoints (`--checkpoint-every`)
+//! write every output but `summary.json` for the step reached; so does a
+//! termination signal ([`crate::interrupt`]) before the next step, which then
+//! ends the run with [`crate::interrupt::Interrupted`].
 
 use crate::error::Error;
 use crate::io::atomic::write_atomic;
@@ -57,7 +60,7 @@ pub struct QsArgs {
     /// Friction coefficient ζ of the η_QS predictions.
     #[arg(long, default_value_t = 1.0)]
     pub zeta: f64,
-    /// Write the checkpoint (and the outputs) every K steps (0: at the end only).
+    /// Write the checkpoint (and every output but summary.json) every K steps (0: at the end only).
     #[arg(long, default_value_t = 0)]
     pub checkpoint_every: u64,
     /// Continue the run in DIR from its checkpoint.
@@ -198,7 +201,9 @@ pub struct SummaryFile<'a> {
     pub summary: QsSummary,
 }
 
-fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
+/// The state at the current step: `steps.csv`, `p_delta_y.csv`, `final.data` and
+/// `checkpoint.bin` (written at every checkpoint, at an interruption and at the end).
+fn write_state(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
     let dir = &a.output;
     let n = st.system.len();
     let mut csv = String::with_capacity(200 * (st.records.len() + 1));
@@ -213,6 +218,25 @@ fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
         &dir.join("p_delta_y.csv"),
         st.observer.histogram().to_csv().as_bytes(),
     )?;
+    let title = format!(
+        "LAMMPS data file (jamflow {} qs: {} steps of gamma0 = {} from {})",
+        env!("CARGO_PKG_VERSION"),
+        st.step,
+        st.params.gamma0,
+        a.config.display()
+    );
+    write_atomic(
+        &dir.join("final.data"),
+        write_data_string(&st.system, &title).as_bytes(),
+    )?;
+    write_atomic(&dir.join("checkpoint.bin"), &st.to_bytes()?)?;
+    Ok(())
+}
+
+/// The outputs of a finished run: [`write_state`], then `summary.json` last (its
+/// presence marks the run as complete, e.g. for `reproduce`).
+fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
+    write_state(a, st)?;
     let doc = SummaryFile {
         config: a.config.display().to_string(),
         phi: st.system.packing_fraction(),
@@ -229,19 +253,7 @@ fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
     };
     let mut json = serde_json::to_string_pretty(&doc)?;
     json.push('\n');
-    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
-    let title = format!(
-        "LAMMPS data file (jamflow {} qs: {} steps of gamma0 = {} from {})",
-        env!("CARGO_PKG_VERSION"),
-        st.step,
-        st.params.gamma0,
-        a.config.display()
-    );
-    write_atomic(
-        &dir.join("final.data"),
-        write_data_string(&st.system, &title).as_bytes(),
-    )?;
-    write_atomic(&dir.join("checkpoint.bin"), &st.to_bytes()?)?;
+    write_atomic(&a.output.join("summary.json"), json.as_bytes())?;
     Ok(())
 }
 
@@ -300,6 +312,15 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     let start_step = st.step;
     let t0 = Instant::now();
     while st.step < a.steps {
+        if crate::interrupt::requested() {
+            write_state(a, &st)?;
+            return Err(crate::interrupt::Interrupted {
+                step: st.step,
+                total: a.steps,
+                checkpoint: ckpt.display().to_string(),
+            }
+            .into());
+        }
         let k = st.step + 1;
         let r = step(&mut st.system, &st.params, k).with_context(|| format!("QS step {k}"))?;
         st.observer.observe(&r);
@@ -312,7 +333,7 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
             );
         }
         if a.checkpoint_every > 0 && k % a.checkpoint_every == 0 && k < a.steps {
-            write_outputs(a, &st)?;
+            write_state(a, &st)?;
         }
     }
     let wall = t0.elapsed().as_secs_f64();

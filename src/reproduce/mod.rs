@@ -13,7 +13,9 @@
 //!   rerun; an interrupted job resumes from its checkpoint. Jobs are independent
 //!   and deterministic, so the results do not depend on `--jobs` (bitwise); the
 //!   workers start them longest first ([`longest_first`]). A failing job stops
-//!   the study (no new jobs start) with an error naming it.
+//!   the study (no new jobs start) with an error naming it. A termination signal
+//!   ([`crate::interrupt`]) stops every running job at its next step with a
+//!   checkpoint; rerunning the same command continues the study.
 //! - Nothing is tuned to the paper: the same analysis runs on whatever the jobs
 //!   produce, and the report prints the paper's numbers beside jamflow's.
 
@@ -558,7 +560,16 @@ pub fn run_study(
         }
         Ok(())
     });
-    results.into_iter().collect::<anyhow::Result<Vec<()>>>()?;
+    results
+        .into_iter()
+        .collect::<anyhow::Result<Vec<()>>>()
+        .map_err(|e| {
+            crate::interrupt::with_hint(
+                e,
+                "rerun the same reproduce command to continue: finished jobs are \
+                 skipped, interrupted ones resume from their checkpoints",
+            )
+        })?;
     study.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
     let rep = report::build(&plan, dir)?;

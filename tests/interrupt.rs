@@ -1,0 +1,173 @@
+//! A termination signal stops `jamflow md`, `qs` and `flowcurve` gracefully: exit
+//! status 130, a message naming the step and `--resume`, the checkpoint written
+//! for the step reached and no `summary.json`; `--resume` then ends bit for bit
+//! as the uninterrupted run (checked on every output but the timing).
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn jamflow() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jamflow"))
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn ok(cmd: &mut Command) {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn config(dir: &Path) -> std::path::PathBuf {
+    let cfg = dir.join("start.data");
+    ok(jamflow()
+        .args(["init", "--n", "64", "--phi", "0.82", "--seed", "3", "-o"])
+        .arg(&cfg));
+    cfg
+}
+
+/// Starts `args` into `out`, waits for its first checkpoint (`out/ckpt`), sends
+/// SIGINT and returns the exit status and stderr.
+fn interrupt(args: &[&str], out: &Path, ckpt: &str) -> (Option<i32>, String) {
+    let mut child = jamflow()
+        .args(args)
+        .arg("-o")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !out.join(ckpt).exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no checkpoint after 60 s"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before the signal"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run ended before the signal"
+    );
+    ok(Command::new("kill").args(["-INT", &child.id().to_string()]));
+    let res = child.wait_with_output().unwrap();
+    (
+        res.status.code(),
+        String::from_utf8_lossy(&res.stderr).into(),
+    )
+}
+
+/// Runs `args` uninterrupted and interrupted + resumed; `ckpt` is the checkpoint
+/// to wait for and `files` the outputs compared (paths relative to `-o`).
+fn check(args: &[&str], ckpt: &str, files: &[&str]) {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(d.path());
+    let mut full_args: Vec<&str> = vec![args[0], cfg.to_str().unwrap()];
+    full_args.extend(&args[1..]);
+    let (full, cut) = (d.path().join("full"), d.path().join("cut"));
+    ok(jamflow().args(&full_args).arg("-o").arg(&full));
+
+    let (code, err) = interrupt(&full_args, &cut, ckpt);
+    assert_eq!(
+        code,
+        Some(130),
+        "exit status of an interrupted run; stderr: {err}"
+    );
+    assert!(
+        err.contains("interrupted by a signal at step") && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(cut.join(ckpt).exists());
+    let summary = Path::new(ckpt).with_file_name("summary.json");
+    assert!(
+        !cut.join(&summary).exists(),
+        "an interrupted run has no {}",
+        summary.display()
+    );
+    eprintln!("{}", err.trim());
+
+    let mut resume = full_args.clone();
+    resume.push("--resume");
+    ok(jamflow().args(&resume).arg("-o").arg(&cut));
+    for f in files {
+        assert_eq!(
+            read(&cut.join(f)),
+            read(&full.join(f)),
+            "{f}: interrupted + resumed differs from the uninterrupted run"
+        );
+    }
+}
+
+#[test]
+fn an_interrupted_md_run_checkpoints_and_resumes_bit_for_bit() {
+    check(
+        &[
+            "md",
+            "--rate",
+            "1e-3",
+            "--zeta",
+            "0.1",
+            "--nu",
+            "1",
+            "--strain",
+            "20",
+            "--checkpoint-every",
+            "20000",
+        ],
+        "checkpoint.bin",
+        &[
+            "timeseries.csv",
+            "p_delta_y.csv",
+            "summary.json",
+            "final.data",
+        ],
+    );
+}
+
+#[test]
+fn an_interrupted_qs_run_checkpoints_and_resumes_bit_for_bit() {
+    check(
+        &["qs", "--steps", "4000", "--checkpoint-every", "50"],
+        "checkpoint.bin",
+        &["steps.csv", "p_delta_y.csv", "summary.json", "final.data"],
+    );
+}
+
+#[test]
+fn an_interrupted_flowcurve_checkpoints_every_rate_and_resumes_bit_for_bit() {
+    check(
+        &[
+            "flowcurve",
+            "--rates",
+            "1e-3,2e-3,4e-3",
+            "--zeta",
+            "0.1",
+            "--nu",
+            "1",
+            "--strain",
+            "20",
+            "--checkpoint-every",
+            "20000",
+            "--threads",
+            "2",
+        ],
+        "rate_1e-3/checkpoint.bin",
+        &[
+            "flowcurve.csv",
+            "rate_1e-3/timeseries.csv",
+            "rate_2e-3/summary.json",
+            "rate_4e-3/p_delta_y.csv",
+        ],
+    );
+}
