@@ -1,7 +1,8 @@
 //! Graceful interruption of long runs (Ctrl-C, `kill`, a batch system's SIGTERM).
 //!
 //! Contract:
-//! - [`install`] (called once by the `jamflow` binary) makes the first SIGINT,
+//! - [`install`] (called by the `jamflow` commands whose loops poll the flag:
+//!   `md`, `qs`, `flowcurve`, `reproduce`) makes the first SIGINT,
 //!   SIGTERM or SIGQUIT set a process-wide flag instead of killing the process; a
 //!   second one ends the process at once with exit status 130 (for a run that is
 //!   stuck in its shutdown).

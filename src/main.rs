@@ -5,10 +5,6 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    if let Err(e) = jamflow::interrupt::install() {
-        eprintln!("jamflow: error: cannot install the signal handlers: {e}");
-        return ExitCode::FAILURE;
-    }
     match jamflow::cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -3,6 +3,7 @@
 //! stopped by a signal, [`crate::interrupt`]) instead of panicking; clap rejects
 //! unknown flags with exit status 2.
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 pub mod analyze;
@@ -50,6 +51,14 @@ pub enum Command {
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    // Only the commands whose loops poll the flag take over the termination
+    // signals; every other command keeps their default action (Ctrl-C ends it).
+    if matches!(
+        cli.command,
+        Command::Md(_) | Command::Qs(_) | Command::Flowcurve(_) | Command::Reproduce(_)
+    ) {
+        crate::interrupt::install().context("installing the signal handlers")?;
+    }
     const RESUME: &str = "rerun the same command with --resume to continue";
     let hint = |e| crate::interrupt::with_hint(e, RESUME);
     match &cli.command {
