@@ -27,7 +27,10 @@
 # that measurement is below the same bound too. On the noisy machine of 2026-12-16
 # single measurements of a ratio moved by up to 30 % (a burst of load from
 # elsewhere), a real regression persists; both measurements are printed and kept
-# (PERF_OUT and PERF_OUT with .confirm.json).
+# (PERF_OUT and PERF_OUT with .confirm.json). Ratios also move between machines
+# of one kind (same code: ν = 1 at N = 1024 5.6x on one, 4.0–5.1x on another), so the
+# check prints LAMMPS's MD speed relative to the baseline's run and says when it
+# differs by more than 1.5x (another machine: re-baseline there with --update).
 # Usage: benches/perf_check.sh [--update]   (--update rewrites the baseline from
 #        this measurement instead of checking; the old note is kept unless NOTE is set)
 # Env: ROUNDS (3), STEPS_1K (5000), STEPS_16K (500) MD steps, QS_STEPS (20),
@@ -158,7 +161,7 @@ python3 - "$work" "$BASELINE" "$PERF_OUT" "$update" "$TOLERANCE" "$METRIC" "$("$
   "$(git -C "$repo" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$repo" diff --quiet HEAD 2>/dev/null || echo '+dirty')" \
   "$load0" "$(cut -d' ' -f1-3 /proc/loadavg)" "$(( $(date +%s) - t_start ))" "$QS_STEPS" "${NOTE:-}" \
   "$ONLY" <<'EOF' || status=$?
-import datetime, json, os, statistics, sys
+import datetime, json, math, os, statistics, sys
 (work, baseline_path, out_path, update, tol, metric, jver, commit, load0, load1, secs,
  qs_steps, note, only) = sys.argv[1:15]
 update, tol = update == "1", float(tol)
@@ -263,6 +266,18 @@ for k in expected:
           + ("  REGRESSION" if flag else ""))
     if flag:
         bad.append(k)
+# Ratios move between machines of one kind (README: 5.6x on one, 4.0-5.1x on another
+# for the same code), so say when this machine is not the baseline's: LAMMPS's own
+# MD speed, same deck and configuration, is its fingerprint.
+speed = [raw[k]["lmp_median"] / bj["raw"][k]["lmp_median"] for k in expected
+         if k.startswith("md_") and k in bj.get("raw", {})]
+if speed:
+    g = math.exp(sum(math.log(x) for x in speed) / len(speed))
+    print(f"LAMMPS MD here runs {g:.2f}x its speed when the baseline was measured")
+    if not 1 / 1.5 < g < 1.5:
+        print("note: a different machine from the baseline's; its jamflow/LAMMPS ratios may "
+              "differ without any code change (re-baseline here with --update before "
+              "reading a flag as a regression)")
 if bad:
     open(f"{work}/flagged", "w").write(" ".join(bad))
     print(f"FAIL: more than {100*tol:.0f} % below baseline: " + ", ".join(bad)); sys.exit(1)
