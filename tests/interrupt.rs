@@ -109,22 +109,23 @@ fn check(args: &[&str], ckpt: &str, files: &[&str]) {
     }
 }
 
+/// The MD part shared by the `md` and `flowcurve` cases (≈ 2 s per rate).
+const DRAG: [&str; 8] = [
+    "--zeta",
+    "0.1",
+    "--nu",
+    "1",
+    "--strain",
+    "20",
+    "--checkpoint-every",
+    "20000",
+];
+
 #[test]
 fn an_interrupted_md_run_checkpoints_and_resumes_bit_for_bit() {
+    let args = [&["md", "--rate", "1e-3"][..], &DRAG].concat();
     check(
-        &[
-            "md",
-            "--rate",
-            "1e-3",
-            "--zeta",
-            "0.1",
-            "--nu",
-            "1",
-            "--strain",
-            "20",
-            "--checkpoint-every",
-            "20000",
-        ],
+        &args,
         "checkpoint.bin",
         &[
             "timeseries.csv",
@@ -146,22 +147,10 @@ fn an_interrupted_qs_run_checkpoints_and_resumes_bit_for_bit() {
 
 #[test]
 fn an_interrupted_flowcurve_checkpoints_every_rate_and_resumes_bit_for_bit() {
+    let rates = ["flowcurve", "--rates", "1e-3,2e-3,4e-3", "--threads", "2"];
+    let args = [&rates[..], &DRAG].concat();
     check(
-        &[
-            "flowcurve",
-            "--rates",
-            "1e-3,2e-3,4e-3",
-            "--zeta",
-            "0.1",
-            "--nu",
-            "1",
-            "--strain",
-            "20",
-            "--checkpoint-every",
-            "20000",
-            "--threads",
-            "2",
-        ],
+        &args,
         "rate_1e-3/checkpoint.bin",
         &[
             "flowcurve.csv",
