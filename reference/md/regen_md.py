@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Regenerates golden/md/: MD reference data from LAMMPS on decks exported by jamflow.
 
-    python3 reference/md/regen_md.py [--only GROUP ...] [--keep-work]
+    python3 reference/md/regen_md.py [--only GROUP ...] [--jobs J] [--keep-work]
 
 GROUP is one of: traj (four trajectory cases), flipbug (the flip/remap-v case),
-eta (the η(φ) and statistics runs). Default: all. With --only the other groups'
-stored results are kept and the index is merged.
+eta (the η(φ) and statistics runs at γ̇ = 3e-4), etalf (the LF η(φ) on its
+small-rate plateau, γ̇ = 3e-6, with a plateau check at 1e-6). Default: all. With
+--only the other groups' stored results are kept and the index is merged.
+--jobs J runs up to J LAMMPS long runs at once (serial LAMMPS each; default 1).
 
 Pipeline, every command run from the repository root (or, for lmp, from the deck
 directory) and recorded in each case's provenance.json:
@@ -31,6 +33,7 @@ are removed unless --keep-work.
 Needs only the Python standard library, LAMMPS ($JAMFLOW_LMP or `lmp`) and cargo.
 """
 import argparse
+import concurrent.futures
 import datetime
 import hashlib
 import json
@@ -74,6 +77,12 @@ ETA_PHIS = [0.78, 0.79, 0.80, 0.81, 0.82]
 ETA_RATE = 3e-4
 ETA_PLATEAU = [1e-4, 1e-3]
 ETA_MODELS = [("nu1", "nu=1"), ("lf", "lf")]
+# LF on its small-rate plateau (σ ∝ γ̇ below ≈ 1e-5 at N = 256; at 3e-4 it is in
+# the inertial regime, σ ∝ γ̇²): the same packings, γ̇ = 3e-6 for every φ, strain 1
+# (the first 0.3 discarded), and 1e-6 at the highest φ (plateau check).
+ETALF = dict(n=256, seed=11, strain=1.0, transient=0.3, frames=500, windows=1000)
+ETALF_RATE = 3e-6
+ETALF_PLATEAU = [1e-6]
 # Histogram of Δ_y for the KS test: the jamflow test uses the same spec.
 HIST = dict(lo=-20.0, hi=20.0, bins=4000)
 
@@ -87,6 +96,11 @@ def eta_cases():
         for tag, model in ETA_MODELS:
             out.append((ETA_PHIS[-1], rate, tag, model))
     return out
+
+
+def etalf_cases():
+    return [(phi, ETALF_RATE, "lf", "lf") for phi in ETA_PHIS] + \
+        [(ETA_PHIS[-1], rate, "lf", "lf") for rate in ETALF_PLATEAU]
 
 
 def eta_name(phi, rate, tag):
@@ -415,29 +429,34 @@ def regen_flipbug(tools):
             "lammps_seconds": round(seconds, 2)}
 
 
-def regen_eta(tools, phi, rate, tag, model, inputs_done):
+def eta_input(tools, phi, spec, inputs_done):
+    """The quenched packing of a long run (`jamflow init`), made once per φ; returns
+    its path and the commands that made it."""
+    inputs = os.path.join(GOLDEN, "eta", "inputs")
+    os.makedirs(os.path.join(REPO, inputs), exist_ok=True)
+    data = os.path.join(inputs, f"n{spec['n']}_phi{phi:.2f}.data")
+    if data not in inputs_done:
+        log = []
+        run([tools["jamflow"], "init", "--n", str(spec["n"]), "--phi", repr(phi), "--seed", str(spec["seed"]),
+             "-o", data], log)
+        inputs_done[data] = log
+    return data, list(inputs_done[data])
+
+
+def regen_eta(tools, phi, rate, tag, model, inputs_done, spec=ETA, group="eta"):
     name = eta_name(phi, rate, tag)
     gdir = os.path.join(GOLDEN, "eta", name)
     fresh_dir(gdir)
-    log = []
-    inputs = os.path.join(GOLDEN, "eta", "inputs")
-    os.makedirs(os.path.join(REPO, inputs), exist_ok=True)
-    data = os.path.join(inputs, f"n{ETA['n']}_phi{phi:.2f}.data")
-    if data not in inputs_done:
-        run([tools["jamflow"], "init", "--n", str(ETA["n"]), "--phi", repr(phi), "--seed", str(ETA["seed"]),
-             "-o", data], log)
-        inputs_done[data] = list(log)
-    else:
-        log.extend(inputs_done[data])
-    steps = math.ceil(ETA["strain"] / (rate * DT) - 1e-9)
-    dump_every = max(1, steps // ETA["frames"])
-    thermo_every = max(1, steps // ETA["windows"])
+    data, log = eta_input(tools, phi, spec, inputs_done)
+    steps = math.ceil(spec["strain"] / (rate * DT) - 1e-9)
+    dump_every = max(1, steps // spec["frames"])
+    thermo_every = max(1, steps // spec["windows"])
     deck = os.path.join(WORK, name)
     seconds = export_and_run(tools, data, model, rate, steps, dump_every, thermo_every, "streaming", deck, log)
     shutil.copyfile(os.path.join(REPO, deck, "in.jamflow"), os.path.join(REPO, gdir, "in.jamflow"))
     # Steady state: jamflow's Observer starts at the first step whose strain has grown
     # by `transient` (strain after step n = γ0 + γ̇ dt n).
-    steady = math.ceil(ETA["transient"] / (rate * DT) - 1e-9)
+    steady = math.ceil(spec["transient"] / (rate * DT) - 1e-9)
     header, rows = read_thermo(os.path.join(REPO, deck, "log.lammps"))
     ist, iv, it = header.index("Step"), header.index("f_avg[3]"), header.index("f_avg[4]")
     sig, sig_el = Block(), Block()
@@ -487,8 +506,8 @@ def regen_eta(tools, phi, rate, tag, model, inputs_done):
                 fh.write(f"{k},{c}\n")
     nu = 1.0
     summary = {
-        "phi": phi, "rate": rate, "model": model, "zeta": ZETA, "dt": DT, "n": ETA["n"], "steps": steps,
-        "strain": ETA["strain"], "transient": ETA["transient"], "steady_from_step": steady,
+        "phi": phi, "rate": rate, "model": model, "zeta": ZETA, "dt": DT, "n": spec["n"], "steps": steps,
+        "strain": spec["strain"], "transient": spec["transient"], "steady_from_step": steady,
         "dump_every": dump_every, "thermo_every": thermo_every, "windows": sig.n, "frames": len(frames),
         "shear_stress": sig.mean(), "shear_stress_err": sig.error(),
         "shear_stress_el": sig_el.mean(), "shear_stress_el_err": sig_el.error(),
@@ -497,9 +516,9 @@ def regen_eta(tools, phi, rate, tag, model, inputs_done):
         "histogram": {**HIST, "under": under, "over": over},
     }
     write_json(os.path.join(gdir, "summary.json"), summary)
-    prov = provenance(tools, name, f"long run: N = {ETA['n']}, φ = {phi}, {model}, ζ = {ZETA}, γ̇ = {rate}, "
-                      f"strain {ETA['strain']} (transient {ETA['transient']}), from the streaming profile",
-                      {"phi": phi, "rate": rate, "model": model, **ETA}, log, {
+    prov = provenance(tools, name, f"long run: N = {spec['n']}, φ = {phi}, {model}, ζ = {ZETA}, γ̇ = {rate}, "
+                      f"strain {spec['strain']} (transient {spec['transient']}), from the streaming profile",
+                      {"phi": phi, "rate": rate, "model": model, **spec}, log, {
                           "lammps_seconds": round(seconds, 2),
                           "lammps_warnings": lammps_warnings(os.path.join(REPO, deck, "log.lammps")),
                           "sha256": {os.path.basename(data): sha256(data),
@@ -518,16 +537,17 @@ def regen_eta(tools, phi, rate, tag, model, inputs_done):
     write_json(os.path.join(gdir, "provenance.json"), prov)
     print(f"regen_md: {name}: η = {summary['eta']:.4g} ± {summary['eta_err']:.2g}, "
           f"{steps} steps, LAMMPS {seconds:.1f} s", file=sys.stderr)
-    return {"name": name, "group": "eta", "phi": phi, "rate": rate, "model": model,
+    return {"name": name, "group": group, "phi": phi, "rate": rate, "model": model,
             "eta": summary["eta"], "eta_err": summary["eta_err"], "lammps_seconds": round(seconds, 2)}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", nargs="*", choices=["traj", "flipbug", "eta"])
+    ap.add_argument("--only", nargs="*", choices=["traj", "flipbug", "eta", "etalf"])
+    ap.add_argument("--jobs", type=int, default=1, help="LAMMPS long runs at once")
     ap.add_argument("--keep-work", action="store_true", help="keep target/reference-md/")
     a = ap.parse_args(argv)
-    groups = set(a.only) if a.only else {"traj", "flipbug", "eta"}
+    groups = set(a.only) if a.only else {"traj", "flipbug", "eta", "etalf"}
 
     lmp = find_lmp()
     helptext = subprocess.run([lmp, "-h"], capture_output=True, text=True).stdout
@@ -553,21 +573,32 @@ def main(argv=None):
             print(f"regen_md: {name} done", file=sys.stderr)
     if "flipbug" in groups:
         done.append(regen_flipbug(tools))
+    long_runs = []
     if "eta" in groups:
-        if os.path.isdir(os.path.join(REPO, GOLDEN, "eta")):
-            shutil.rmtree(os.path.join(REPO, GOLDEN, "eta"))
-        inputs_done = {}
-        for phi, rate, tag, model in eta_cases():
-            done.append(regen_eta(tools, phi, rate, tag, model, inputs_done))
-            if not a.keep_work:
-                shutil.rmtree(os.path.join(REPO, WORK, eta_name(phi, rate, tag)), ignore_errors=True)
+        long_runs += [(c, ETA, "eta") for c in eta_cases()]
+    if "etalf" in groups:
+        long_runs += [(c, ETALF, "etalf") for c in etalf_cases()]
+    inputs_done = {}
+    for (phi, _, _, _), spec, _ in long_runs:
+        eta_input(tools, phi, spec, inputs_done)  # serially, before any parallel run
+
+    def long_run(item):
+        (phi, rate, tag, model), spec, group = item
+        r = regen_eta(tools, phi, rate, tag, model, inputs_done, spec, group)
+        if not a.keep_work:
+            shutil.rmtree(os.path.join(REPO, WORK, eta_name(phi, rate, tag)), ignore_errors=True)
+        return r
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+        done += list(pool.map(long_run, long_runs))
     cases = sorted(old + done, key=lambda c: (c["group"], c["name"]))
     total = sum(c["lammps_seconds"] for c in cases)
     write_json(os.path.join(GOLDEN, "index.json"), {
         "cases": cases, "lammps": lammps_version, "lammps_seconds_total": round(total, 1),
         "wall_seconds_this_run": round(time.time() - t0, 1), "jamflow_git": git,
         "histogram": HIST, "traj": TRAJ, "flipbug": FLIPBUG, "eta": {**ETA, "phis": ETA_PHIS, "rate": ETA_RATE,
-                                                                     "plateau_rates": ETA_PLATEAU}})
+                                                                     "plateau_rates": ETA_PLATEAU},
+        "etalf": {**ETALF, "phis": ETA_PHIS, "rate": ETALF_RATE, "plateau_rates": ETALF_PLATEAU}})
     if not a.keep_work:
         for name, _ in TRAJ_MODELS:
             shutil.rmtree(os.path.join(REPO, WORK, name), ignore_errors=True)
