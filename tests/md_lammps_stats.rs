@@ -2,7 +2,9 @@
 //! P(Δ_y), and the η(φ) curve (golden/md/eta/, made by
 //! `reference/md/regen_md.py`; N = 256, ζ = 0.1, dt = 0.05, strain 8 of which the
 //! first 1 is discarded, drag ν = 1 and LF at φ = 0.78…0.82 and γ̇ = 3·10⁻⁴, plus
-//! γ̇ = 10⁻⁴ and 10⁻³ at φ = 0.82).
+//! γ̇ = 10⁻⁴ and 10⁻³ at φ = 0.82; and LF on its own small-rate plateau, where
+//! γ̇ = 3·10⁻⁴ is not: γ̇ = 3·10⁻⁶ at φ = 0.78…0.82, strain 1 of which the first
+//! 0.3 is discarded, plus 10⁻⁶ at φ = 0.82 — 20 runs).
 //!
 //! jamflow reruns a case from the same initial state (the quenched packing with
 //! the streaming profile, as the exported deck) with the same steps, sampling
@@ -29,10 +31,12 @@
 //!
 //! `golden_eta_curve_is_consistent` (stored data only) checks the LAMMPS side:
 //! the stored summaries equal a recomputation from the stored series, η grows with
-//! φ, and the plateau: at φ = 0.82, ν = 1, η(10⁻⁴) and η(3·10⁻⁴) agree within
-//! errors. `jamflow_matches_lammps_subset` reruns two cases on every `cargo test`
-//! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 14 behind
-//! `cargo test --test md_lammps_stats -- --ignored` (≈ 3 min on 2 busy cores; CI runs it).
+//! φ (at γ̇ = 3·10⁻⁴), and the plateaus: at φ = 0.82, ν = 1, η(10⁻⁴) and
+//! η(3·10⁻⁴) agree within errors, and LF's η(10⁻⁶) and η(3·10⁻⁶) too.
+//! `jamflow_matches_lammps_subset` reruns two cases on every `cargo test`
+//! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 20 behind
+//! `cargo test --test md_lammps_stats -- --ignored` (≈ 1.5 min on machine C, more on
+//! slower ones; CI runs it).
 
 #[path = "common/md_ref.rs"]
 mod md_ref;
@@ -281,7 +285,7 @@ fn compare_case(c: &EtaCase, j: &JamflowRun) -> Vec<String> {
         .find(|(a, b)| (-a.2 - b.1).abs() > 0.01 * eta_l.0 * c.rate)
         .map(|(a, _)| a.0 as f64 * c.rate * c.dt);
     println!(
-        "{}: η LAMMPS {:.5} ± {:.5}, jamflow {:.5} ± {:.5} (z = {ze:.2}); ⟨Δ_y²⟩ {:.4} ± {:.4} vs {:.4} ± {:.4} (z = {zd:.2}); KS D = {d:.4}, n_eff {nl:.0} / {nj:.0} (of {raw:.0} samples), p = {pks:.3}; runs decorrelate (1 % in σ) at strain {}; jamflow {:.1} s",
+        "{}: η LAMMPS {:.4e} ± {:.2e}, jamflow {:.4e} ± {:.2e} (z = {ze:.2}); ⟨Δ_y²⟩ {:.4} ± {:.4} vs {:.4} ± {:.4} (z = {zd:.2}); KS D = {d:.4}, n_eff {nl:.0} / {nj:.0} (of {raw:.0} samples), p = {pks:.3}; runs decorrelate (1 % in σ) at strain {}; jamflow {:.1} s",
         c.name,
         eta_l.0,
         eta_l.1,
@@ -319,7 +323,7 @@ fn compare_case(c: &EtaCase, j: &JamflowRun) -> Vec<String> {
 #[test]
 fn golden_eta_curve_is_consistent() {
     let cases = all_cases();
-    assert_eq!(cases.len(), 14, "14 long runs in golden/md/eta");
+    assert_eq!(cases.len(), 20, "20 long runs in golden/md/eta");
     let mut fails = Vec::new();
     for c in &cases {
         let [eta, d2, _] = lammps_estimates(c);
@@ -391,6 +395,40 @@ fn golden_eta_curve_is_consistent() {
             ));
         }
     }
+    // LF on its own small-rate plateau: the η(φ) curve at γ̇ = 3e-6 and the check
+    // that 1e-6 gives the same η at the highest φ.
+    let lf = curve("lf", 3e-6);
+    println!(
+        "LAMMPS η(φ), LF, γ̇ = 3e-6: {}",
+        lf.iter()
+            .map(|p| format!("φ {:.2}: {:.3e} ± {:.1e}", p.0, p.1, p.2))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    assert!(
+        lf.len() >= 4,
+        "LF plateau curve: {} packing fractions",
+        lf.len()
+    );
+    let lf_at = |rate: f64| {
+        let c = cases
+            .iter()
+            .find(|c| c.model == "lf" && c.rate == rate && c.phi == 0.82)
+            .unwrap_or_else(|| panic!("LF at φ = 0.82, γ̇ = {rate:e}"));
+        let [e, ..] = lammps_estimates(c);
+        e
+    };
+    let (lo, mid) = (lf_at(1e-6), lf_at(3e-6));
+    let zp = (lo.0 - mid.0).abs() / (lo.1 * lo.1 + mid.1 * mid.1).sqrt();
+    println!(
+        "LAMMPS plateau check, LF, φ = 0.82: η(1e-6) = {:.3e} ± {:.1e}, η(3e-6) = {:.3e} ± {:.1e}; {zp:.2} σ",
+        lo.0, lo.1, mid.0, mid.1
+    );
+    if !(zp <= 3.0) {
+        fails.push(format!(
+            "LF at φ = 0.82: γ̇ = 3e-6 is off the plateau ({zp:.2} σ from γ̇ = 1e-6)"
+        ));
+    }
     // Power of the KS test as used here: the LAMMPS distributions of neighbouring
     // packing fractions (ν = 1, γ̇ = 3e-4) must be told apart.
     for (a, b) in [(0.81, 0.82), (0.78, 0.80)] {
@@ -450,10 +488,10 @@ fn jamflow_matches_lammps_subset() {
     check(cases);
 }
 
-/// All 14 cases: ignored by a plain `cargo test` (reported as ignored, not as
+/// All 20 cases: ignored by a plain `cargo test` (reported as ignored, not as
 /// passed); `.ci/run` runs it with `cargo test --test md_lammps_stats -- --ignored`.
 #[test]
-#[ignore = "expensive: reruns 14 long MD runs (≈ 3 min); run with -- --ignored (CI does)"]
+#[ignore = "expensive: reruns 20 long MD runs (minutes); run with -- --ignored (CI does)"]
 fn jamflow_matches_lammps_all() {
     check(all_cases());
 }
