@@ -35,8 +35,8 @@
 //! η(3·10⁻⁴) agree within errors, and LF's η(10⁻⁶) and η(3·10⁻⁶) too.
 //! `jamflow_matches_lammps_subset` reruns two cases on every `cargo test`
 //! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 20 behind
-//! `cargo test --test md_lammps_stats -- --ignored` (≈ 1.5 min on machine C, more on
-//! slower ones; CI runs it).
+//! `cargo test --test md_lammps_stats -- --ignored` (≈ 3.5 min on the 2 cores of
+//! machine C, ≈ 3× that on slower ones; CI runs it).
 
 #[path = "common/md_ref.rs"]
 mod md_ref;
@@ -357,15 +357,26 @@ fn golden_eta_curve_is_consistent() {
             })
             .collect()
     };
+    // LAMMPS's η at φ = 0.82 and one rate.
+    let at = |model: &str, rate: f64| {
+        let c = cases
+            .iter()
+            .find(|c| c.model == model && c.rate == rate && c.phi == 0.82)
+            .unwrap_or_else(|| panic!("{model} at φ = 0.82, γ̇ = {rate:e}"));
+        let [e, ..] = lammps_estimates(c);
+        e
+    };
+    // |a − b| in combined standard errors.
+    let z = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() / (a.1 * a.1 + b.1 * b.1).sqrt();
+    let show = |pts: &[(f64, f64, f64)]| {
+        pts.iter()
+            .map(|p| format!("φ {:.2}: {:.4e} ± {:.1e}", p.0, p.1, p.2))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     for (model, label) in [("nu=1", "drag ν = 1"), ("lf", "LF")] {
         let pts = curve(model, 3e-4);
-        println!(
-            "LAMMPS η(φ), {label}, γ̇ = 3e-4: {}",
-            pts.iter()
-                .map(|p| format!("φ {:.2}: {:.5} ± {:.5}", p.0, p.1, p.2))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        println!("LAMMPS η(φ), {label}, γ̇ = 3e-4: {}", show(&pts));
         assert!(pts.len() >= 4);
         for w in pts.windows(2) {
             if !(w[1].1 > w[0].1) {
@@ -375,16 +386,8 @@ fn golden_eta_curve_is_consistent() {
                 ));
             }
         }
-        let at = |rate: f64| {
-            let c = cases
-                .iter()
-                .find(|c| c.model == model && c.rate == rate && c.phi == 0.82)
-                .unwrap();
-            let [e, ..] = lammps_estimates(c);
-            e
-        };
-        let (lo, mid, hi) = (at(1e-4), at(3e-4), at(1e-3));
-        let zp = (lo.0 - mid.0).abs() / (lo.1 * lo.1 + mid.1 * mid.1).sqrt();
+        let (lo, mid, hi) = (at(model, 1e-4), at(model, 3e-4), at(model, 1e-3));
+        let zp = z(lo, mid);
         println!(
             "LAMMPS plateau check, {label}, φ = 0.82: η(1e-4) = {:.5} ± {:.5}, η(3e-4) = {:.5} ± {:.5}, η(1e-3) = {:.5} ± {:.5}; |η(1e-4) − η(3e-4)| = {zp:.2} σ",
             lo.0, lo.1, mid.0, mid.1, hi.0, hi.1
@@ -398,28 +401,18 @@ fn golden_eta_curve_is_consistent() {
     // LF on its own small-rate plateau: the η(φ) curve at γ̇ = 3e-6 and the check
     // that 1e-6 gives the same η at the highest φ.
     let lf = curve("lf", 3e-6);
-    println!(
-        "LAMMPS η(φ), LF, γ̇ = 3e-6: {}",
-        lf.iter()
-            .map(|p| format!("φ {:.2}: {:.3e} ± {:.1e}", p.0, p.1, p.2))
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    assert!(
-        lf.len() >= 4,
-        "LF plateau curve: {} packing fractions",
-        lf.len()
-    );
-    let lf_at = |rate: f64| {
-        let c = cases
-            .iter()
-            .find(|c| c.model == "lf" && c.rate == rate && c.phi == 0.82)
-            .unwrap_or_else(|| panic!("LF at φ = 0.82, γ̇ = {rate:e}"));
-        let [e, ..] = lammps_estimates(c);
-        e
-    };
-    let (lo, mid) = (lf_at(1e-6), lf_at(3e-6));
-    let zp = (lo.0 - mid.0).abs() / (lo.1 * lo.1 + mid.1 * mid.1).sqrt();
+    println!("LAMMPS η(φ), LF, γ̇ = 3e-6: {}", show(&lf));
+    assert!(lf.len() >= 4, "LF plateau curve: {} φ", lf.len());
+    for w in lf.windows(2) {
+        if !(w[1].1 > w[0].1) {
+            fails.push(format!(
+                "LF at 3e-6: η not increasing from φ = {} to {}",
+                w[0].0, w[1].0
+            ));
+        }
+    }
+    let (lo, mid) = (at("lf", 1e-6), at("lf", 3e-6));
+    let zp = z(lo, mid);
     println!(
         "LAMMPS plateau check, LF, φ = 0.82: η(1e-6) = {:.3e} ± {:.1e}, η(3e-6) = {:.3e} ± {:.1e}; {zp:.2} σ",
         lo.0, lo.1, mid.0, mid.1
