@@ -24,7 +24,7 @@ use std::path::Path;
 /// Magic tag at the start of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"JAMFLOWC";
 /// Format version; bump on any change of the serialised types.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// A saved run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -12,7 +12,9 @@
 //!   pairs when the box allows them and are refused with
 //!   [`Error::BoxTooSmall`] otherwise; a Verlet list kept by
 //!   [`NeighborList::update`] along a decoded sequence of moves and shears still
-//!   gives the brute-force contacts and energy.
+//!   gives the brute-force contacts and energy; and, when the box allows the MD
+//!   pair list, a few sheared MD steps with decoded velocities, rate and model
+//!   give the brute-force contacts and energy at every step.
 //! - [`check_data_reader`] feeds the bytes, as UTF-8-lossy text, to
 //!   [`parse_data`]: it must return `Ok` or `Err` and never panic; an `Ok` system
 //!   is finite, wrapped, and round-trips bit for bit through
@@ -291,6 +293,57 @@ pub fn check_geometry(data: &[u8]) {
         assert_total_force_zero(&ev);
         assert_same_as_brute(&sys, &ev, &list, &format!("walk step {step}"));
         step += 1;
+    }
+
+    check_md_pairs(&mut b, sys);
+}
+
+/// Up to 16 sheared MD steps from `sys` with decoded velocities, rate and model:
+/// at every step the MD kernel's contacts and energy (its Verlet list, bound,
+/// rebuilds and near/far partition, [`crate::dynamics`]) are those of the
+/// all-images sum in the box of the evaluation. Boxes too small for the MD list
+/// and runs stopped by a guard end the check (no assertion is made on them).
+fn check_md_pairs(b: &mut Bytes, mut sys: System) {
+    use crate::dynamics::{Dissipation, Guard, Md, MdParams};
+    let rate = (b.unit() - 0.5) * 0.2;
+    let vmax = [0.0, 1e-3, 0.1, 2.0][(b.u8() % 4) as usize];
+    for v in &mut sys.vel {
+        *v = Vec2::new((b.unit() - 0.5) * vmax, (b.unit() - 0.5) * vmax);
+    }
+    let dissipation = match b.u8() % 3 {
+        0 => Dissipation::None,
+        1 => Dissipation::Drag { zeta: 0.5, nu: 1.0 },
+        _ => Dissipation::Lf { zeta: 0.5 },
+    };
+    let mut params = MdParams::new(0.05, rate, dissipation);
+    params.skin = 0.05 + 0.3 * b.unit();
+    params.guard = Guard {
+        max_overlap: 1.0,
+        max_step_displacement: 1e6,
+        max_energy_per_particle: 1e12,
+        snapshot_every: 0,
+    };
+    let Ok(mut md) = Md::new(sys, params) else {
+        return;
+    };
+    for step in 0..16 {
+        if md.step().is_err() {
+            return;
+        }
+        let s = *md.sample();
+        let mut at = md.system();
+        at.cell.set_strain(s.force_strain);
+        let ev = brute(&at);
+        assert_eq!(
+            s.contacts as usize, ev.contacts,
+            "MD step {step}: the pair list lost a contact"
+        );
+        assert!(
+            (s.energy - ev.energy).abs() <= 1e-10 * (1.0 + ev.energy),
+            "MD step {step}: energy {} vs all images {}",
+            s.energy,
+            ev.energy
+        );
     }
 }
 

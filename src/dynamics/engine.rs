@@ -146,7 +146,7 @@ impl Md {
             params,
             force: vec![Vec2::zeros(); n],
             id: (0..n as u32).collect(),
-            list: PairList::new(n, params.skin),
+            list: PairList::new(params.skin),
             step: 0,
             step_origin: 0,
             strain_origin: strain,
@@ -402,10 +402,10 @@ impl Md {
         let cell = self.st.sys.cell;
         let l = cell.side();
         // 1–2. Half kick, drift, true displacement, wrap (remap v).
-        let (max_d2, bad) = {
+        let (max_c2, bad) = {
             let st = &mut self.st;
             let (pos, vel) = (st.sys.pos.as_mut_slice(), st.sys.vel.as_mut_slice());
-            kick_drift::<true>(pos, vel, &st.force, &mut st.list.disp, &cell, h, dt, rate)
+            kick_drift::<true>(pos, vel, &st.force, &cell, h, dt, rate)
         };
         let next = self.st.step + 1;
         if let Some(i) = bad {
@@ -415,10 +415,13 @@ impl Md {
             )));
         }
         // 3. Neighbour update (the forces are evaluated in the box `cell`).
-        if self.st.list.stale(max_d2, cell.strain(), l) {
+        self.st.list.advance(max_c2, dt, rate, cell.strain(), l);
+        if self.st.list.stale() {
             if let Err(e) = self.rebuild() {
                 return Err(self.fail(format!("step {next}: neighbour list rebuild failed: {e}")));
             }
+        } else if self.st.list.near_expired() {
+            self.st.list.repack(&self.st.sys);
         }
         // 4–6. Forces at x(t+dt) in the old box, dissipation with v(t+dt/2), kick.
         let (pair, kick) = self.evaluate::<true>();
@@ -666,6 +669,54 @@ mod tests {
             .pos
             .iter()
             .all(|r| (0.0..l).contains(&r.x) && (0.0..l).contains(&r.y)));
+    }
+
+    /// The pair list's bound, rebuild and near/far partition never lose a
+    /// contact: at every step of fast sheared runs (both signs of γ̇, through a
+    /// tilt flip, with drag, LF and no dissipation) the kernel's energy and
+    /// contact count are those of the all-images pair sum in the box of the
+    /// evaluation.
+    #[test]
+    fn the_evaluated_pairs_hold_every_contact_at_every_step() {
+        for (k, (rate, dis)) in [
+            (2e-2, Dissipation::Drag { zeta: 1.0, nu: 1.0 }),
+            (-1e-2, Dissipation::Lf { zeta: 1.0 }),
+            (1e-2, Dissipation::None),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut sys = quenched(128, 0.86, 7 + k as u64);
+            set_streaming_velocities(&mut sys, rate, None);
+            let mut md = Md::new(sys, MdParams::new(0.05, rate, dis)).unwrap();
+            let (mut repacks, mut bound_max) = (0u64, 0.0f64);
+            let mut eval_len = md.st.list.pairs().0.len();
+            for step in 0..1200 {
+                md.step().unwrap();
+                let s = *md.sample();
+                let mut sys = md.system();
+                sys.cell.set_strain(s.force_strain);
+                let ev = evaluate(&sys, Pairs::AllImages, Harmonic::default(), false);
+                assert_eq!(s.contacts as usize, ev.contacts, "model {k}, step {step}");
+                assert!((s.energy - ev.energy).abs() <= 1e-12 * ev.energy.max(1e-300));
+                let n = md.st.list.pairs().0.len();
+                repacks += (n != eval_len) as u64;
+                eval_len = n;
+                bound_max = bound_max.max(md.st.list.bound());
+                assert!(n < md.list_len(), "far pairs are left out");
+            }
+            assert!(
+                md.list_builds() >= 3,
+                "model {k}: {} builds",
+                md.list_builds()
+            );
+            assert!(repacks >= 10, "model {k}: {repacks} repacks");
+            assert!(bound_max > 0.25, "model {k}: B up to {bound_max}");
+            assert!(
+                md.strain().abs() > 0.5,
+                "through the tilt flip at |γ| = 1/2"
+            );
+        }
     }
 
     #[test]

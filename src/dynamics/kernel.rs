@@ -610,13 +610,13 @@ mod tests {
 
     impl Fixture {
         fn new(sys: System) -> Self {
-            let mut list = PairList::new(sys.len(), 0.3);
+            let mut list = PairList::new(0.3);
             list.build(&sys).unwrap();
             let id = (0..sys.len() as u32).collect();
             Self { sys, list, id }
         }
         fn input(&self, rate: f64, zeta: f64) -> PairInput<'_> {
-            let (pi, pj, sigma) = self.list.pairs();
+            let (pi, pj, sigma) = self.list.all_pairs();
             PairInput {
                 cell: &self.sys.cell,
                 pos: &self.sys.pos,

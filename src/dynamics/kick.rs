@@ -176,10 +176,13 @@ impl Law for Power {
     }
 }
 
-/// Loop 1: `v += (dt/2) F`, `r += dt v`, the true displacement `disp += dt v`,
-/// and the wrap into the box with the `remap v` velocity rule
-/// ([`ShearBox::wrap`]). Returns `max |disp|²` and the first slot whose position
-/// or velocity is not finite (it is left unwrapped).
+/// Loop 1: `v += (dt/2) F`, `r += dt v` and the wrap into the box with the
+/// `remap v` velocity rule ([`ShearBox::wrap`]). Returns `max_i |c̃_i|²` with
+/// `c̃_i = v_i − γ̇ y_i x̂` the peculiar velocity of the drift (half-step `v`,
+/// pre-drift `y`; invariant under the wrap: `dt c̃_i` is the non-affine part of
+/// the step, which the pair list's bound accumulates, see
+/// [`super::verlet::PairList::advance`]), and the first slot whose position or
+/// velocity is not finite (it is left unwrapped).
 ///
 /// Two passes, so that the common one is branch-free: the kick and drift on the
 /// flat coordinates (the same operations per component as on 2-vectors; with
@@ -193,43 +196,35 @@ pub(super) fn kick_drift<const SIMD: bool>(
     pos: &mut [Vec2],
     vel: &mut [Vec2],
     force: &[Vec2],
-    disp: &mut [Vec2],
     cell: &ShearBox,
     half_dt: f64,
     dt: f64,
     rate: f64,
 ) -> (f64, Option<usize>) {
     let n = pos.len();
-    assert!(vel.len() == n && force.len() == n && disp.len() == n);
+    assert!(vel.len() == n && force.len() == n);
     let l = cell.side();
     let p: &mut [f64] = bytemuck::cast_slice_mut(pos);
     let v: &mut [f64] = bytemuck::cast_slice_mut(vel);
     let f: &[f64] = bytemuck::cast_slice(force);
-    let d: &mut [f64] = bytemuck::cast_slice_mut(disp);
-    let (mut max_d2, mut outside) = (0.0f64, false);
+    let (mut max_c2, mut outside) = (0.0f64, false);
     let mut body = 0;
     #[cfg(target_arch = "x86_64")]
     if SIMD && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 is available (checked just above).
-        (max_d2, outside, body) = unsafe { avx2::kick_drift(p, v, f, d, half_dt, dt, l) };
+        (max_c2, outside, body) = unsafe { avx2::kick_drift(p, v, f, half_dt, dt, l, rate) };
     }
     // The rest (everything without AVX2), 2-vector by 2-vector.
     for k in (body..p.len()).step_by(2) {
-        let (d0, o0) = component(&mut p[k], &mut v[k], &mut d[k], f[k], half_dt, dt, l);
-        let (d1, o1) = component(
-            &mut p[k + 1],
-            &mut v[k + 1],
-            &mut d[k + 1],
-            f[k + 1],
-            half_dt,
-            dt,
-            l,
-        );
+        let y = p[k + 1];
+        let (vx, o0) = component(&mut p[k], &mut v[k], f[k], half_dt, dt, l);
+        let (vy, o1) = component(&mut p[k + 1], &mut v[k + 1], f[k + 1], half_dt, dt, l);
         outside |= o0 | o1;
-        // Compare-select: a NaN displacement comes with a NaN position, which the
+        // Compare-select: a NaN velocity comes with a NaN position, which the
         // box test catches.
-        let d2 = d0 * d0 + d1 * d1;
-        max_d2 = if d2 > max_d2 { d2 } else { max_d2 };
+        let cx = vx - y * rate;
+        let c2 = cx * cx + vy * vy;
+        max_c2 = if c2 > max_c2 { c2 } else { max_c2 };
     }
     let mut bad = None;
     if outside {
@@ -243,28 +238,18 @@ pub(super) fn kick_drift<const SIMD: bool>(
             }
         }
     }
-    (max_d2, bad)
+    (max_c2, bad)
 }
 
-/// One coordinate of loop 1: `v += (dt/2) f`, `r += dt v`, `d += dt v`; returns
-/// the new `d` and whether `r` left `[0, L)` (`&`, not `&&`: no branch).
+/// One coordinate of loop 1: `v += (dt/2) f`, `r += dt v`; returns the new `v`
+/// and whether `r` left `[0, L)` (`&`, not `&&`: no branch).
 #[inline(always)]
-fn component(
-    r: &mut f64,
-    v: &mut f64,
-    d: &mut f64,
-    f: f64,
-    half_dt: f64,
-    dt: f64,
-    l: f64,
-) -> (f64, bool) {
+fn component(r: &mut f64, v: &mut f64, f: f64, half_dt: f64, dt: f64, l: f64) -> (f64, bool) {
     let vn = *v + f * half_dt;
-    let dx = vn * dt;
-    let rn = *r + dx;
+    let rn = *r + vn * dt;
     *v = vn;
     *r = rn;
-    *d += dx;
-    (*d, !((rn >= 0.0) & (rn < l)))
+    (vn, !((rn >= 0.0) & (rn < l)))
 }
 
 /// `|u|² → |u|^(ν−1)` in place (0 at `u = 0`), by the method `Exponent::of` picks:
@@ -483,20 +468,15 @@ mod tests {
             if n == 101 {
                 force[60].y = f64::NAN;
             }
-            let disp = random_vecs(&mut rng, n, 0.1, -0.05);
             let run = |simd: bool| {
-                let (mut p, mut v, mut d) = (pos.clone(), vel.clone(), disp.clone());
+                let (mut p, mut v) = (pos.clone(), vel.clone());
                 let args = (&cell, 0.025, 0.05, 0.3);
                 let out = if simd {
-                    kick_drift::<true>(
-                        &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
-                    )
+                    kick_drift::<true>(&mut p, &mut v, &force, args.0, args.1, args.2, args.3)
                 } else {
-                    kick_drift::<false>(
-                        &mut p, &mut v, &force, &mut d, args.0, args.1, args.2, args.3,
-                    )
+                    kick_drift::<false>(&mut p, &mut v, &force, args.0, args.1, args.2, args.3)
                 };
-                (out.0.to_bits(), out.1, bits(&p), bits(&v), bits(&d))
+                (out.0.to_bits(), out.1, bits(&p), bits(&v))
             };
             let (a, b) = (run(true), run(false));
             assert_eq!(a, b, "loop 1, n = {n}");

@@ -1,42 +1,60 @@
 //! The MD pair list: a half Verlet list stored as flat arrays (`i`, `j`, `σ_ij`),
-//! built from [`crate::neighbors::CellList`], with a displacement check that costs
-//! one multiply–add per particle and step, and spatial reordering at rebuilds.
+//! built from [`crate::neighbors::CellList`], kept valid by a bound on how far
+//! any pair distance can have moved (one scalar per step, no per-particle
+//! bookkeeping), with spatial reordering at rebuilds and an evaluated prefix.
 //!
 //! Contract:
 //! - Pairs: every slot pair `(i, j)`, `i < j`, whose minimum-image distance was
 //!   `< σ_ij + skin` at the build (the cell list's candidate pairs, exactly the
 //!   brute-force set; see [`crate::neighbors`]), with `σ_ij = r_i + r_j`
-//!   precomputed. Order: the pairs that overlap at the build (`r < σ_ij`) come
-//!   first, then the others, each group in the cell list's order. Contacts persist
-//!   over many steps, so the kernel's chunks of 4 pairs are then mostly all-contact
-//!   or all-gap, and an all-gap chunk costs only its distance test (the kernel
-//!   skips it). Within each group the chunks of 4 are dealt round-robin from
-//!   [`SEGMENTS`] contiguous segments, so that chunks evaluated one after the other
-//!   touch different, distant particles (no store→load dependency between their
-//!   force scatters), while each segment still sweeps space in cell order; the
-//!   partial chunks of both groups come last. Between builds, [`PairList::repack`]
-//!   moves the pairs overlapping *now* to the front again (a stable partition of
-//!   the current order); the MD engine calls it when the contacts occupy more
-//!   than 1/4 more chunks than they would packed (with LF every ≈ 10–20 steps at
-//!   γ̇ = 10⁻⁴: its contacts change fast).
-//! - Validity: between builds the list still contains every pair with
-//!   `r < σ_ij` as long as `2 max_i |Δr_i| + L |γ − γ_build| < skin`, with `Δr_i` the
-//!   *true* displacement since the build (accumulated `Σ dt v`, unaffected by
-//!   wrapping) and `γ` the strain of the box the forces are evaluated in. A pair
-//!   across the `y` boundary moves by `L Δγ` relative to its image; any other pair
-//!   by at most `2 max|Δr|`. A tilt flip (`t → t ∓ L`) does not invalidate the
-//!   list: it is a change of lattice basis, and every force evaluation recomputes
-//!   the minimum image.
+//!   precomputed.
+//! - Order, in three groups by the gap `g = r − σ_ij` at the last build or
+//!   [`PairList::repack`]: contacts (`g < 0`), then *near* pairs
+//!   (`0 ≤ g < h`, `h = skin/8`, [`PairList::near_gap`]), then *far* pairs. At a
+//!   build each of the first two groups is in the cell list's order with its
+//!   chunks of 4 dealt round-robin from [`SEGMENTS`] contiguous segments (so that
+//!   chunks evaluated one after the other touch different, distant particles: no
+//!   store→load dependency between their force scatters, while each segment still
+//!   sweeps space in cell order), its partial chunk last; far pairs keep the cell
+//!   order. A repack is a stable three-way partition of the current order.
+//!   Contacts persist over many steps, so the kernel's chunks of 4 are mostly
+//!   all-contact or all-gap, and an all-gap chunk costs only its distance test.
+//! - Evaluated prefix: [`PairList::pairs`] returns the contacts and near pairs
+//!   only (rounded up to whole chunks of 4): a far pair cannot touch before the
+//!   bound has grown by `h` since the partition, and the engine repacks before
+//!   that ([`PairList::near_expired`]). The far pairs add nothing to any sum, so
+//!   the kernel's result is bit for bit that of the whole list in the same order.
+//! - The bound ([`PairList::advance`], once per step): between two force
+//!   evaluations a pair separation `d_ij` (minimum image, box of the evaluation)
+//!   changes by exactly
+//!   `Δd = dt (c̃_i − c̃_j) + γ̇ dt d_y x̂ + n_y (γ̇ dt L − L Δγ_eval) x̂`, with
+//!   `c̃ = v − γ̇ y x̂` the peculiar velocity of the drift ([`super::kick`]'s loop 1),
+//!   `n_y ∈ {−1, 0, 1}` the image index and `Δγ_eval` the change of the strain of
+//!   the box the forces are evaluated in (the streaming motion of the two
+//!   particles and the moving image cancel: Lees–Edwards). While a pair is within
+//!   `σ_ij + skin`, `|d_y| ≤ σ_max + skin`, so per step
+//!   `|Δd| ≤ δ = 2 dt max_i|c̃_i| + |γ̇| dt (σ_max + skin) + L |Δγ_eval − γ̇ dt|`.
+//!   The bound `B = Σ δ` since the build: a pair at `r ≥ σ + s` at the build
+//!   cannot touch while `B < s`. It must cross the shell `[σ, σ + s]`, inside
+//!   which the estimate holds; on the step that enters the shell from
+//!   `r ≥ σ + s`, `|d + γ̇ dt d_y x̂| ≥ r (1 − |γ̇| dt) ≥ σ + s − |γ̇| dt (σ + s)`,
+//!   so that step moves it inwards by at most `δ` too. So the list is valid
+//!   while `B < skin` ([`PairList::stale`]), and the far group while
+//!   `B − B_partition < h`. Unlike a bound on the lab-frame displacements
+//!   (`2 max|Δr_i| + L|Δγ|`, which grows with `γ̇ L`), this one does not grow
+//!   with the box: rebuilds are as frequent at N = 10⁶ as at N = 10³. A tilt flip
+//!   (`t → t ∓ L`) changes neither `d` nor `B`: it is a change of lattice basis,
+//!   and every force evaluation recomputes the minimum image.
 //! - Reordering: at each build the particle slots are sorted by cell (row-major over
 //!   the fractional cell grid, stable within a cell); [`spatial_order`] returns the
 //!   permutation, which the engine applies to every per-particle array together
 //!   with the slot → id map, so results stay attributable to ids.
 //! - Everything is deterministic and serialisable: a restored list continues with
-//!   the same pairs in the same order.
+//!   the same pairs in the same order and the same bound.
 
 use crate::error::Result;
-use crate::geometry::{min_image_in_box, Vec2};
-use crate::neighbors::{verlet_stale, CellList};
+use crate::geometry::min_image_in_box;
+use crate::neighbors::CellList;
 use crate::system::System;
 use serde::{Deserialize, Serialize};
 
@@ -53,37 +71,46 @@ pub struct PairList {
     pj: Vec<u32>,
     /// Contact distance `σ_ij = r_i + r_j` of each pair.
     sigma: Vec<f64>,
-    /// True displacement of each slot since the build.
-    pub(crate) disp: Vec<Vec2>,
-    /// Strain of the box at the build.
-    ref_strain: f64,
+    /// Pairs evaluated: the contacts and near pairs, rounded up to chunks of 4.
+    eval_len: usize,
+    /// Largest `σ_ij` (`2 r_max`).
+    sigma_max: f64,
+    /// `B`: bound on the change of any pair distance since the build.
+    bound: f64,
+    /// `B` at the last partition (build or repack).
+    bound_at_partition: f64,
+    /// Strain of the box of the last force evaluation the bound accounts for.
+    eval_strain: f64,
     builds: u64,
 
     /// Candidate pairs of the last build, in cell order (scratch, kept to avoid
     /// re-allocating).
     #[serde(skip)]
     scratch: Vec<[u32; 2]>,
-    /// Build scratch: candidate indices by group, then in their final order.
+    /// Build and repack scratch: pair indices by group, then in their final order.
     #[serde(skip)]
-    order: Vec<u32>,
+    groups: [Vec<u32>; 3],
     #[serde(skip)]
     seq: Vec<u32>,
 }
 
 impl PairList {
     /// An empty list (call [`PairList::build`] before use).
-    pub fn new(n: usize, skin: f64) -> Self {
+    pub fn new(skin: f64) -> Self {
         Self {
             skin,
             pi: Vec::new(),
             pj: Vec::new(),
             sigma: Vec::new(),
-            disp: vec![Vec2::zeros(); n],
-            ref_strain: 0.0,
+            eval_len: 0,
+            sigma_max: 0.0,
+            bound: 0.0,
+            bound_at_partition: 0.0,
+            eval_strain: 0.0,
             builds: 0,
 
             scratch: Vec::new(),
-            order: Vec::new(),
+            groups: Default::default(),
             seq: Vec::new(),
         }
     }
@@ -93,37 +120,39 @@ impl PairList {
         2.0 * sys.max_radius() + self.skin
     }
 
-    /// Builds the rows for `sys` (positions in `[0, L)²`) and resets the
-    /// displacements. Errors with [`crate::Error::BoxTooSmall`] when the box has
-    /// fewer than 3 cells of reach in a direction.
+    /// The gap `h = skin/8` below which a non-touching pair is evaluated (module
+    /// doc, "Order").
+    pub fn near_gap(&self) -> f64 {
+        self.skin / 8.0
+    }
+
+    /// Builds the rows for `sys` (positions in `[0, L)²`; `sys.cell` is the box
+    /// the next forces are evaluated in) and resets the bound. Errors with
+    /// [`crate::Error::BoxTooSmall`] when the box has fewer than 3 cells of reach
+    /// in a direction.
     pub fn build(&mut self, sys: &System) -> Result<()> {
-        let n = sys.len();
         let cells = CellList::build(sys, self.reach(sys))?;
         cells.pairs_into(sys, self.skin, &mut self.scratch);
         self.pi.clear();
         self.pj.clear();
         self.sigma.clear();
-        // Overlapping pairs first, then the others (module doc, "Order"); `order`
-        // collects the candidates' indices by group, `seq` the final order.
-        self.order.clear();
-        self.seq.clear();
+        let h = self.near_gap();
+        for g in &mut self.groups {
+            g.clear();
+        }
         for (p, &[i, j]) in self.scratch.iter().enumerate() {
             let (iu, ju) = (i as usize, j as usize);
             let s = sys.radius[iu] + sys.radius[ju];
             let (d, _) = sys.cell.separation(sys.pos[iu], sys.pos[ju]);
-            if d.norm_squared() < s * s {
-                self.order.push(p as u32);
-            } else {
-                self.seq.push(p as u32);
-            }
+            self.groups[group(d.norm_squared(), s, h)].push(p as u32);
         }
-        let n_near = self.order.len();
-        self.order.append(&mut self.seq);
-        let (near, far) = self.order.split_at(n_near);
-        let mut tail = Vec::new();
-        interleave(near, 4, &mut self.seq, &mut tail);
-        interleave(far, 4, &mut self.seq, &mut tail);
-        self.seq.append(&mut tail);
+        self.seq.clear();
+        for g in &self.groups[..2] {
+            let mut tail = Vec::new();
+            interleave(g, 4, &mut self.seq, &mut tail);
+            self.seq.append(&mut tail);
+        }
+        self.seq.extend_from_slice(&self.groups[2]);
         for &p in &self.seq {
             let [i, j] = self.scratch[p as usize];
             self.pi.push(i);
@@ -131,42 +160,57 @@ impl PairList {
             self.sigma
                 .push(sys.radius[i as usize] + sys.radius[j as usize]);
         }
-        self.disp.clear();
-        self.disp.resize(n, Vec2::zeros());
-        self.ref_strain = sys.cell.strain();
+        self.set_eval_len();
+        self.sigma_max = 2.0 * sys.max_radius();
+        self.bound = 0.0;
+        self.bound_at_partition = 0.0;
+        self.eval_strain = sys.cell.strain();
         self.builds += 1;
         Ok(())
     }
 
-    /// Moves the pairs that overlap now (`r < σ_ij`, minimum image in `sys.cell`)
-    /// to the front, both groups in their current relative order (a stable
-    /// partition: the same pairs, so the list stays valid; the kernel's all-gap
-    /// chunks become common again once contacts have changed since the build).
+    fn set_eval_len(&mut self) {
+        let live = self.groups[0].len() + self.groups[1].len();
+        self.eval_len = live.next_multiple_of(4).min(self.pi.len());
+    }
+
+    /// Re-partitions the pairs by their gaps now (minimum image in `sys.cell`,
+    /// the box of the evaluation just made): contacts, near, far, each group in
+    /// its current relative order (the same pairs, so the list stays valid; the
+    /// kernel's all-gap chunks become common again once contacts have changed,
+    /// and the near group is measured afresh).
     pub fn repack(&mut self, sys: &System) {
         let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
-        self.order.clear();
-        self.seq.clear();
+        let h = self.near_gap();
+        for g in &mut self.groups {
+            g.clear();
+        }
         for p in 0..self.pi.len() {
             let (ri, rj) = (sys.pos[self.pi[p] as usize], sys.pos[self.pj[p] as usize]);
             let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
-            let s = self.sigma[p];
-            if dx * dx + dy * dy < s * s {
-                &mut self.order
-            } else {
-                &mut self.seq
-            }
-            .push(p as u32);
+            self.groups[group(dx * dx + dy * dy, self.sigma[p], h)].push(p as u32);
         }
-        self.order.append(&mut self.seq);
-        let order = &self.order;
+        self.seq.clear();
+        for g in &self.groups {
+            self.seq.extend_from_slice(g);
+        }
+        let order = &self.seq;
         self.pi = order.iter().map(|&p| self.pi[p as usize]).collect();
         self.pj = order.iter().map(|&p| self.pj[p as usize]).collect();
         self.sigma = order.iter().map(|&p| self.sigma[p as usize]).collect();
+        self.set_eval_len();
+        self.bound_at_partition = self.bound;
     }
 
-    /// The pairs as `(i, j, σ_ij)` arrays.
+    /// The evaluated pairs (module doc) as `(i, j, σ_ij)` arrays.
     #[inline]
     pub fn pairs(&self) -> (&[u32], &[u32], &[f64]) {
+        let m = self.eval_len;
+        (&self.pi[..m], &self.pj[..m], &self.sigma[..m])
+    }
+
+    /// Every pair of the list, evaluated prefix first.
+    pub fn all_pairs(&self) -> (&[u32], &[u32], &[f64]) {
         (&self.pi, &self.pj, &self.sigma)
     }
 
@@ -185,7 +229,7 @@ impl PairList {
     pub fn is_consistent(&self, n: usize) -> bool {
         self.pi.len() == self.pj.len()
             && self.pi.len() == self.sigma.len()
-            && self.disp.len() == n
+            && self.eval_len <= self.pi.len()
             && self.pi.iter().chain(&self.pj).all(|&k| (k as usize) < n)
     }
 
@@ -199,11 +243,49 @@ impl PairList {
         self.skin
     }
 
-    /// Whether the list may miss a pair, given `max_i |Δr_i|²` and the strain of
-    /// the box the next forces are evaluated in (the contract's criterion).
+    /// The bound `B` since the build (module doc).
+    pub fn bound(&self) -> f64 {
+        self.bound
+    }
+
+    /// Adds one step to the bound: `max_c2 = max_i |c̃_i|²` of the drift just made
+    /// (time step `dt`, rate `γ̇`), `strain` that of the box the next forces are
+    /// evaluated in, `side` = L: `B += 2 dt √max_c2 + |γ̇| dt (σ_max + skin) +
+    /// L |Δγ_eval − γ̇ dt|` (module doc). A NaN makes the list stale.
     #[inline]
-    pub fn stale(&self, max_disp2: f64, strain: f64, side: f64) -> bool {
-        verlet_stale(max_disp2, strain - self.ref_strain, side, self.skin)
+    pub fn advance(&mut self, max_c2: f64, dt: f64, rate: f64, strain: f64, side: f64) {
+        let lag = side * ((strain - self.eval_strain) - rate * dt).abs();
+        self.bound +=
+            2.0 * dt * max_c2.sqrt() + rate.abs() * dt * (self.sigma_max + self.skin) + lag;
+        self.eval_strain = strain;
+    }
+
+    /// Whether the list may miss a pair (`B ≥ skin`, or NaN): rebuild before the
+    /// next evaluation.
+    #[inline]
+    pub fn stale(&self) -> bool {
+        !(self.bound < self.skin)
+    }
+
+    /// Whether a far pair may have come within reach of contact since the last
+    /// partition (`B − B_partition ≥ h`, the bound including the step to the
+    /// next evaluation): repack before that evaluation.
+    #[inline]
+    pub fn near_expired(&self) -> bool {
+        !(self.bound - self.bound_at_partition < self.near_gap())
+    }
+}
+
+/// The group of a pair with `r² = r2` and contact distance `s`: 0 contact,
+/// 1 near (`r < s + h`), 2 far.
+#[inline]
+fn group(r2: f64, s: f64, h: f64) -> usize {
+    if r2 < s * s {
+        0
+    } else if r2 < (s + h) * (s + h) {
+        1
+    } else {
+        2
     }
 }
 
@@ -248,14 +330,43 @@ mod tests {
     use crate::neighbors::cell_index;
     use crate::potential::brute_pairs;
 
+    /// `(i, j, σ bits)` of every pair, in list order.
+    fn triples(l: &PairList) -> Vec<(u32, u32, u64)> {
+        let (pi, pj, sg) = l.all_pairs();
+        (0..pi.len())
+            .map(|k| (pi[k], pj[k], sg[k].to_bits()))
+            .collect()
+    }
+
+    /// The group (0 contact, 1 near, 2 far) of every pair of `l` now.
+    fn groups_now(sys: &System, l: &PairList) -> Vec<usize> {
+        triples(l)
+            .iter()
+            .map(|&(i, j, s)| {
+                let (d, _) = sys
+                    .cell
+                    .separation(sys.pos[i as usize], sys.pos[j as usize]);
+                group(d.norm_squared(), f64::from_bits(s), l.near_gap())
+            })
+            .collect()
+    }
+
+    /// Whether `g` is sorted (contacts, near, far), and the number of pairs
+    /// evaluated for it (contacts and near, rounded up to chunks of 4).
+    fn check_groups(g: &[usize]) -> usize {
+        assert!(g.windows(2).all(|w| w[0] <= w[1]), "groups out of order");
+        let live = g.iter().filter(|&&k| k < 2).count();
+        live.next_multiple_of(4).min(g.len())
+    }
+
     #[test]
     fn rows_hold_exactly_the_brute_force_pairs() {
         for &strain in &[0.0, 0.37, -0.5, 3.2] {
             let mut sys = System::bidisperse(300, 0.84, 11).unwrap();
             sys.shear_affinely(strain);
-            let mut list = PairList::new(sys.len(), 0.3);
+            let mut list = PairList::new(0.3);
             list.build(&sys).unwrap();
-            let (pi, pj, sg) = list.pairs();
+            let (pi, pj, sg) = list.all_pairs();
             let mut got: Vec<[u32; 2]> = pi.iter().zip(pj).map(|(&i, &j)| [i, j]).collect();
             assert!(got.iter().all(|&[i, j]| i < j));
             for k in 0..pi.len() {
@@ -274,33 +385,26 @@ mod tests {
     fn dense_sheared_list() -> (System, PairList) {
         let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
         sys.shear_affinely(0.21);
-        let mut list = PairList::new(sys.len(), 0.3);
+        let mut list = PairList::new(0.3);
         list.build(&sys).unwrap();
         (sys, list)
     }
 
     #[test]
-    fn overlapping_pairs_come_first_and_interleaving_keeps_every_element() {
+    fn contacts_then_near_pairs_come_first_and_only_they_are_evaluated() {
         let (sys, list) = dense_sheared_list();
-        let (pi, pj, sg) = list.pairs();
-        let overlap: Vec<bool> = (0..pi.len())
-            .map(|k| {
-                let (d, _) = sys
-                    .cell
-                    .separation(sys.pos[pi[k] as usize], sys.pos[pj[k] as usize]);
-                d.norm() < sg[k]
-            })
-            .collect();
-        let n_near = overlap.iter().filter(|&&o| o).count();
-        assert!(
-            n_near > 100 && n_near < pi.len(),
-            "test setup: a mix of contacts and gaps"
-        );
-        // Apart from the (< 4 + < 4) partial chunks at the end, contacts precede gaps.
-        let body = pi.len() - (n_near % 4) - ((pi.len() - n_near) % 4);
-        let first_gap = overlap.iter().position(|&o| !o).unwrap();
-        assert!(first_gap >= n_near - n_near % 4);
-        assert!(overlap[first_gap..body].iter().all(|&o| !o));
+        let g = groups_now(&sys, &list);
+        for k in 0..3 {
+            let c = g.iter().filter(|&&x| x == k).count();
+            assert!(c > 20, "test setup: group {k} has {c} pairs");
+        }
+        assert_eq!(list.pairs().0.len(), check_groups(&g));
+        assert_eq!(&triples(&list)[..list.pairs().0.len()], {
+            let (pi, pj, sg) = list.pairs();
+            &(0..pi.len())
+                .map(|k| (pi[k], pj[k], sg[k].to_bits()))
+                .collect::<Vec<_>>()[..]
+        });
         for block in [1, 3, 4] {
             for len in [0, 1, 5, 31, 32, 33, 100] {
                 let g: Vec<u32> = (0..len).collect();
@@ -315,45 +419,45 @@ mod tests {
     }
 
     #[test]
-    fn repack_moves_the_current_contacts_first_and_keeps_every_pair() {
+    fn repack_partitions_by_the_current_gaps_and_keeps_every_pair() {
         let (mut sys, mut list) = dense_sheared_list();
-        // Move the particles a little (within the skin): the contact set changes.
+        // Move the particles a little (within the skin): the groups change.
         for (k, r) in sys.pos.iter_mut().enumerate() {
             let t = k as f64 * 0.7;
-            *r += Vec2::new(0.06 * t.sin(), 0.06 * t.cos());
+            *r += crate::geometry::Vec2::new(0.06 * t.sin(), 0.06 * t.cos());
         }
         sys.wrap_all(0.0);
-        let triples = |l: &PairList| {
-            let (pi, pj, sg) = l.pairs();
-            (0..pi.len())
-                .map(|k| (pi[k], pj[k], sg[k].to_bits()))
-                .collect::<Vec<_>>()
-        };
         let before = triples(&list);
+        let g_before = groups_now(&sys, &list);
+        assert!(
+            g_before.windows(2).any(|w| w[0] > w[1]),
+            "test setup: the move mixes the groups"
+        );
+        list.advance(0.01, 1.0, 0.0, sys.cell.strain(), sys.cell.side());
         list.repack(&sys);
         let after = triples(&list);
-        let overlap: Vec<bool> = after
-            .iter()
-            .map(|&(i, j, s)| {
-                let (d, _) = sys
-                    .cell
-                    .separation(sys.pos[i as usize], sys.pos[j as usize]);
-                d.norm() < f64::from_bits(s)
-            })
-            .collect();
-        let n_near = overlap.iter().filter(|&&o| o).count();
-        assert!(n_near > 100 && n_near < after.len(), "test setup");
-        assert!(overlap[..n_near].iter().all(|&o| o) && overlap[n_near..].iter().all(|&o| !o));
+        let g_after = groups_now(&sys, &list);
+        assert_eq!(list.pairs().0.len(), check_groups(&g_after));
+        assert!(
+            !list.near_expired(),
+            "a repack restarts the near group's bound"
+        );
         // A stable partition of the same pairs.
         let (mut a, mut b) = (before.clone(), after.clone());
         a.sort_unstable();
         b.sort_unstable();
         assert_eq!(a, b);
-        let near: Vec<_> = before
-            .iter()
-            .filter(|p| after[..n_near].contains(p))
-            .collect();
-        assert_eq!(near, after[..n_near].iter().collect::<Vec<_>>());
+        for k in 0..3 {
+            let was: Vec<_> = (0..before.len())
+                .filter(|&p| g_before[p] == k)
+                .map(|p| before[p])
+                .collect();
+            let now: Vec<_> = (0..after.len())
+                .filter(|&p| g_after[p] == k)
+                .map(|p| after[p])
+                .collect();
+            assert_eq!(was, now, "group {k} keeps its relative order");
+        }
     }
 
     #[test]
@@ -379,18 +483,38 @@ mod tests {
     }
 
     #[test]
-    fn staleness_criterion() {
+    fn the_bound_adds_the_peculiar_motion_the_streaming_shell_and_the_box_lag() {
         let sys = System::bidisperse(100, 0.8, 1).unwrap();
-        let mut list = PairList::new(sys.len(), 0.3);
+        let mut list = PairList::new(0.3);
         list.build(&sys).unwrap();
-        let l = sys.cell.side();
-        assert!(!list.stale(0.1f64.powi(2), 0.0, l));
-        assert!(list.stale(0.15f64.powi(2), 0.0, l));
-        assert!(list.stale(0.0, 0.3 / l, l));
-        assert!(!list.stale(0.0, 0.29 / l, l));
-        assert!(
-            list.stale(f64::NAN, 0.0, l),
-            "NaN displacement must force a rebuild"
-        );
+        let (l, g0) = (sys.cell.side(), sys.cell.strain());
+        let s_max = 2.0 * sys.max_radius();
+        assert!(!list.stale() && !list.near_expired() && list.bound() == 0.0);
+        // Peculiar motion alone: 2 dt |c| per step.
+        list.advance(0.01f64.powi(2), 0.5, 0.0, g0, l);
+        assert_eq!(list.bound(), 0.01);
+        assert!(!list.near_expired(), "0.01 < h = 0.0375");
+        for _ in 0..3 {
+            list.advance(0.01f64.powi(2), 0.5, 0.0, g0, l);
+        }
+        assert!(list.near_expired() && !list.stale(), "B = 0.04");
+        // Shear: the box the forces see moves with the rate (no lag): only the
+        // shell term |γ̇| dt (σ_max + skin) is added, not γ̇ dt L.
+        let (rate, dt) = (-1e-3, 0.05);
+        let b = list.bound();
+        list.advance(0.0, dt, rate, g0 + rate * dt, l);
+        let shell = rate.abs() * dt * (s_max + 0.3);
+        assert!((list.bound() - b - shell).abs() < 1e-15);
+        // A step whose box did not move (LAMMPS's first step) adds L |γ̇| dt.
+        let b = list.bound();
+        list.advance(0.0, dt, rate, g0 + rate * dt, l);
+        assert!((list.bound() - b - shell - l * rate.abs() * dt).abs() < 1e-12);
+        // Staleness at the skin, and for NaN.
+        list.advance(0.3f64.powi(2), 0.5, 0.0, g0 + rate * dt, l);
+        assert!(list.stale(), "B ≥ 0.3");
+        list.build(&sys).unwrap();
+        assert!(!list.stale());
+        list.advance(f64::NAN, 0.5, 0.0, g0, l);
+        assert!(list.stale(), "NaN must force a rebuild");
     }
 }

@@ -11,8 +11,9 @@ use super::{Lanes, VectorLaw};
 use std::arch::x86_64::*;
 
 /// Loop 1 on the flat coordinates, two particles per vector, with exactly the
-/// operations of [`super::component`]; returns `(max |d|², any coordinate
-/// outside [0, L), coordinates done)` (a multiple of 4).
+/// operations of [`super::component`] and of the peculiar velocity of
+/// [`super::kick_drift`]; returns `(max |c̃|², any coordinate outside [0, L),
+/// coordinates done)` (a multiple of 4).
 ///
 /// # Safety
 /// AVX2 is available.
@@ -21,13 +22,13 @@ pub(super) unsafe fn kick_drift(
     p: &mut [f64],
     v: &mut [f64],
     f: &[f64],
-    d: &mut [f64],
     half_dt: f64,
     dt: f64,
     l: f64,
+    rate: f64,
 ) -> (f64, bool, usize) {
     let m = p.len();
-    assert!(v.len() == m && f.len() == m && d.len() == m);
+    assert!(v.len() == m && f.len() == m);
     let body = m - m % 4;
     let (vh, vdt, vl, vz) = (
         _mm256_set1_pd(half_dt),
@@ -35,43 +36,41 @@ pub(super) unsafe fn kick_drift(
         _mm256_set1_pd(l),
         _mm256_setzero_pd(),
     );
+    // (γ̇, 0) per particle: y γ̇ in the x lanes, y·0 = +0 (y ≥ 0 or NaN) in the y lanes.
+    let vr = _mm256_setr_pd(rate, 0.0, rate, 0.0);
     let (mut mx, mut out) = (vz, vz);
     let mut k = 0;
     while k < body {
-        // SAFETY: k + 4 ≤ m for all four arrays (checked above).
-        let (pp, vp, dp) = (
-            p.as_mut_ptr().add(k),
-            v.as_mut_ptr().add(k),
-            d.as_mut_ptr().add(k),
-        );
+        // SAFETY: k + 4 ≤ m for all three arrays (checked above).
+        let (pp, vp) = (p.as_mut_ptr().add(k), v.as_mut_ptr().add(k));
         let vn = _mm256_add_pd(
             _mm256_loadu_pd(vp),
             _mm256_mul_pd(_mm256_loadu_pd(f.as_ptr().add(k)), vh),
         );
-        let dx = _mm256_mul_pd(vn, vdt);
-        let rn = _mm256_add_pd(_mm256_loadu_pd(pp), dx);
-        let dn = _mm256_add_pd(_mm256_loadu_pd(dp), dx);
+        let r0 = _mm256_loadu_pd(pp);
+        let rn = _mm256_add_pd(r0, _mm256_mul_pd(vn, vdt));
         _mm256_storeu_pd(vp, vn);
         _mm256_storeu_pd(pp, rn);
-        _mm256_storeu_pd(dp, dn);
         // !(r ≥ 0 && r < L), true for NaN.
         let o = _mm256_or_pd(
             _mm256_cmp_pd::<_CMP_NGE_UQ>(rn, vz),
             _mm256_cmp_pd::<_CMP_NLT_UQ>(rn, vl),
         );
         out = _mm256_or_pd(out, o);
-        // |d|² of both particles (d_x² + d_y² = d_y² + d_x² exactly), then the
-        // compare-select max(a, b) = a > b ? a : b.
-        let dd = _mm256_mul_pd(dn, dn);
-        let d2 = _mm256_add_pd(dd, _mm256_permute_pd::<0b0101>(dd));
-        mx = _mm256_max_pd(d2, mx);
+        // c̃ = v − (y γ̇, 0) with the pre-drift y; |c̃|² of both particles
+        // (c_x² + c_y² = c_y² + c_x² exactly), then the compare-select
+        // max(a, b) = a > b ? a : b.
+        let c = _mm256_sub_pd(vn, _mm256_mul_pd(_mm256_permute_pd::<0b1111>(r0), vr));
+        let cc = _mm256_mul_pd(c, c);
+        let c2 = _mm256_add_pd(cc, _mm256_permute_pd::<0b0101>(cc));
+        mx = _mm256_max_pd(c2, mx);
         k += 4;
     }
     let mut t = [0.0; 4];
     _mm256_storeu_pd(t.as_mut_ptr(), mx);
     // Lanes 0/1 and 2/3 hold the same values (even and odd particles).
-    let max_d2 = if t[2] > t[0] { t[2] } else { t[0] };
-    (max_d2, _mm256_movemask_pd(out) != 0, body)
+    let max_c2 = if t[2] > t[0] { t[2] } else { t[0] };
+    (max_c2, _mm256_movemask_pd(out) != 0, body)
 }
 
 /// Flat views of the loop-2 arrays.
