@@ -83,15 +83,29 @@ pub struct PairList {
     eval_strain: f64,
     builds: u64,
 
-    /// Candidate pairs of the last build, in cell order (scratch, kept to avoid
-    /// re-allocating).
+    /// Build and repack buffers (not part of the list's value).
     #[serde(skip)]
-    scratch: Vec<[u32; 2]>,
-    /// Build and repack scratch: pair indices by group, then in their final order.
-    #[serde(skip)]
+    tmp: Scratch,
+}
+
+/// Buffers of [`PairList::build`] and the repacks, kept to avoid re-allocating:
+/// scratch, so every two of them compare equal (a restored list has empty ones).
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    /// Candidate pairs of the last build, in cell order.
+    pairs: Vec<[u32; 2]>,
+    /// Pair indices by group.
     groups: [Vec<u32>; 3],
-    #[serde(skip)]
+    /// Pair indices in their new order (build); the permute buffer of slots.
     seq: Vec<u32>,
+    /// The permute buffer of contact distances.
+    seq_f: Vec<f64>,
+}
+
+impl PartialEq for Scratch {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl PairList {
@@ -108,10 +122,7 @@ impl PairList {
             bound_at_partition: 0.0,
             eval_strain: 0.0,
             builds: 0,
-
-            scratch: Vec::new(),
-            groups: Default::default(),
-            seq: Vec::new(),
+            tmp: Scratch::default(),
         }
     }
 
@@ -132,35 +143,35 @@ impl PairList {
     /// in a direction.
     pub fn build(&mut self, sys: &System) -> Result<()> {
         let cells = CellList::build(sys, self.reach(sys))?;
-        cells.pairs_into(sys, self.skin, &mut self.scratch);
+        cells.pairs_into(sys, self.skin, &mut self.tmp.pairs);
         self.pi.clear();
         self.pj.clear();
         self.sigma.clear();
         let h = self.near_gap();
-        for g in &mut self.groups {
+        for g in &mut self.tmp.groups {
             g.clear();
         }
-        for (p, &[i, j]) in self.scratch.iter().enumerate() {
+        for (p, &[i, j]) in self.tmp.pairs.iter().enumerate() {
             let (iu, ju) = (i as usize, j as usize);
             let s = sys.radius[iu] + sys.radius[ju];
             let (d, _) = sys.cell.separation(sys.pos[iu], sys.pos[ju]);
-            self.groups[group(d.norm_squared(), s, h)].push(p as u32);
+            self.tmp.groups[group(d.norm_squared(), s, h)].push(p as u32);
         }
-        self.seq.clear();
-        for g in &self.groups[..2] {
+        self.tmp.seq.clear();
+        for g in &self.tmp.groups[..2] {
             let mut tail = Vec::new();
-            interleave(g, 4, &mut self.seq, &mut tail);
-            self.seq.append(&mut tail);
+            interleave(g, 4, &mut self.tmp.seq, &mut tail);
+            self.tmp.seq.append(&mut tail);
         }
-        self.seq.extend_from_slice(&self.groups[2]);
-        for &p in &self.seq {
-            let [i, j] = self.scratch[p as usize];
+        self.tmp.seq.extend_from_slice(&self.tmp.groups[2]);
+        for &p in &self.tmp.seq {
+            let [i, j] = self.tmp.pairs[p as usize];
             self.pi.push(i);
             self.pj.push(j);
             self.sigma
                 .push(sys.radius[i as usize] + sys.radius[j as usize]);
         }
-        self.set_eval_len();
+        self.set_eval_len(self.tmp.groups[0].len() + self.tmp.groups[1].len());
         self.sigma_max = 2.0 * sys.max_radius();
         self.bound = 0.0;
         self.bound_at_partition = 0.0;
@@ -169,8 +180,8 @@ impl PairList {
         Ok(())
     }
 
-    fn set_eval_len(&mut self) {
-        let live = self.groups[0].len() + self.groups[1].len();
+    /// The evaluated prefix for `live` contacts and near pairs: whole chunks.
+    fn set_eval_len(&mut self, live: usize) {
         self.eval_len = live.next_multiple_of(4).min(self.pi.len());
     }
 
@@ -182,23 +193,23 @@ impl PairList {
     pub fn repack(&mut self, sys: &System) {
         let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
         let h = self.near_gap();
-        for g in &mut self.groups {
+        for g in &mut self.tmp.groups {
             g.clear();
         }
         for p in 0..self.pi.len() {
             let (ri, rj) = (sys.pos[self.pi[p] as usize], sys.pos[self.pj[p] as usize]);
             let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
-            self.groups[group(dx * dx + dy * dy, self.sigma[p], h)].push(p as u32);
+            self.tmp.groups[group(dx * dx + dy * dy, self.sigma[p], h)].push(p as u32);
         }
-        self.seq.clear();
-        for g in &self.groups {
-            self.seq.extend_from_slice(g);
-        }
-        let order = &self.seq;
-        self.pi = order.iter().map(|&p| self.pi[p as usize]).collect();
-        self.pj = order.iter().map(|&p| self.pj[p as usize]).collect();
-        self.sigma = order.iter().map(|&p| self.sigma[p as usize]).collect();
-        self.set_eval_len();
+        let [a, b, c] = &mut self.tmp.groups;
+        let live = a.len() + b.len();
+        a.append(b);
+        a.append(c);
+        let t = &mut self.tmp;
+        permute(&mut self.pi, &t.groups[0], &mut t.seq);
+        permute(&mut self.pj, &t.groups[0], &mut t.seq);
+        permute(&mut self.sigma, &t.groups[0], &mut t.seq_f);
+        self.set_eval_len(live);
         self.bound_at_partition = self.bound;
     }
 
