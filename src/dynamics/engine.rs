@@ -120,7 +120,8 @@ pub struct MdState {
 pub struct Md {
     st: MdState,
     /// LF only: per slot, the pair force and its dissipative part (the kernel's
-    /// output rows; loop 2 copies the totals into the force array).
+    /// output rows; loop 2 copies the totals into the force array and leaves
+    /// the rows zero for the next pass).
     lf_rows: Vec<[f64; 4]>,
     perm: Vec<u32>,
     scratch_v: Vec<Vec2>,
@@ -327,16 +328,19 @@ impl Md {
             rate: p.rate,
             zeta,
         };
+        // The kernel adds into zeroed rows: loop 2 left the LF rows zero.
         let pair = if lf {
+            debug_assert!(self.lf_rows.iter().all(|r| *r == [0.0; 4]));
             pair_forces::<true>(&inp, bytemuck::cast_slice_mut(&mut self.lf_rows))
         } else {
+            st.force.fill(Vec2::zeros());
             pair_forces::<false>(&inp, bytemuck::cast_slice_mut(&mut st.force))
         };
         let a = Loop2 {
             pos: &st.sys.pos,
             vel: &mut st.sys.vel,
             force: &mut st.force,
-            lf_rows: &self.lf_rows,
+            lf_rows: &mut self.lf_rows,
             buf: &mut self.drag_buf,
             rate: p.rate,
             half_dt: 0.5 * p.dt,

@@ -240,7 +240,6 @@ fn chunk_scalar<const LF: bool>(
 /// The lane-by-lane path (any target).
 pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
     check_lengths::<LF>(inp, out);
-    out.fill(0.0);
     let c = Consts::new(inp);
     let mut acc = Acc::default();
     let np = inp.pi.len();
@@ -253,8 +252,9 @@ pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut 
     acc.finish()
 }
 
-/// One pass over the pairs: writes the pair forces into `out` (overwritten;
-/// [`stride`] values per particle: with LF the total pair force and its
+/// One pass over the pairs: adds the pair forces into `out` (which the caller
+/// zeroes: the engine's loop 2 zeroes the LF rows as it reads them, so no
+/// separate fill pass is needed there; [`stride`] values per particle: with LF the total pair force and its
 /// dissipative part side by side, one 32-byte row per particle, so that a pair
 /// updates each of its particles with one vector add), returns the sums.
 pub(crate) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
@@ -321,7 +321,6 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
         const _: () = assert!(std::mem::size_of::<Vec2>() == 16);
-        out.fill(0.0);
         let c = Consts::new(inp);
         let n = inp.pos.len();
         let np = inp.pi.len();
@@ -565,7 +564,7 @@ mod tests {
     /// the pair forces and (LF) their dissipative parts, per slot.
     fn run<const LF: bool>(inp: &PairInput<'_>, scalar: bool) -> (PairSums, Vec<Vec2>, Vec<Vec2>) {
         let s = stride(LF);
-        let mut out = vec![f64::NAN; s * inp.pos.len()];
+        let mut out = vec![0.0; s * inp.pos.len()];
         let sums = if scalar {
             pair_forces_scalar::<LF>(inp, &mut out)
         } else {

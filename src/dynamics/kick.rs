@@ -284,8 +284,9 @@ pub(super) struct Loop2<'a> {
     /// In: pair forces (except LF); out: total forces.
     pub force: &'a mut [Vec2],
     /// LF only: per slot the pair force and its dissipative part,
-    /// `(F_x, F_y, F^d_x, F^d_y)` (the kernel's output).
-    pub lf_rows: &'a [[f64; 4]],
+    /// `(F_x, F_y, F^d_x, F^d_y)` (the kernel's output); zeroed as they are read,
+    /// so that the next kernel pass can add into them without a fill.
+    pub lf_rows: &'a mut [[f64; 4]],
     /// Scratch for the drag factors.
     pub buf: &'a mut Vec<f64>,
     pub rate: f64,
@@ -329,7 +330,7 @@ fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
             pos: bytemuck::cast_slice(pos),
             vel: bytemuck::cast_slice_mut(vel),
             force: bytemuck::cast_slice_mut(force),
-            lf_rows: bytemuck::cast_slice(lf_rows),
+            lf_rows: bytemuck::cast_slice_mut(lf_rows),
             buf,
             rate,
             half_dt,
@@ -341,7 +342,11 @@ fn finish<L: Law, const LF: bool, const KICK: bool, const SIMD: bool>(
         let v = vel[i];
         let ct = peculiar(pos[i], v);
         let p = if L::FACTORS { buf[i] } else { 0.0 };
-        let row = if LF { lf_rows[i] } else { [0.0; 4] };
+        let row = if LF {
+            std::mem::take(&mut lf_rows[i])
+        } else {
+            [0.0; 4]
+        };
         let (fdi, pw) = if LF {
             (Vec2::new(row[2], row[3]), 0.0)
         } else {
@@ -503,11 +508,12 @@ mod tests {
             ];
             let loop2 = |kind: usize, simd: bool| {
                 let (mut v, mut f, mut buf) = (vel.clone(), force.clone(), Vec::new());
+                let mut rows = lf_rows.clone();
                 let a = Loop2 {
                     pos: &pos,
                     vel: &mut v,
                     force: &mut f,
-                    lf_rows: &lf_rows,
+                    lf_rows: &mut rows,
                     buf: &mut buf,
                     rate: 0.3,
                     half_dt: 0.025,
@@ -523,6 +529,8 @@ mod tests {
                     (k, false) => finish::<_, false, true, false>(laws[k - 3], a),
                 };
                 let s = [k.kxx, k.kxy, k.kyy, k.c_fd, k.pow_sum, k.max_c2].map(f64::to_bits);
+                let zeroed = rows.iter().all(|r| r.iter().all(|x| x.to_bits() == 0));
+                assert_eq!(zeroed, kind == 1 || n == 0, "LF rows are zeroed as read");
                 (s, bits(&v), bits(&f))
             };
             for kind in 0..6 {

@@ -78,8 +78,8 @@ pub(super) struct Io<'a> {
     pub pos: &'a [f64],
     pub vel: &'a mut [f64],
     pub force: &'a mut [f64],
-    /// LF rows `(F_x, F_y, F^d_x, F^d_y)`, flat.
-    pub lf_rows: &'a [f64],
+    /// LF rows `(F_x, F_y, F^d_x, F^d_y)`, flat (zeroed as they are read).
+    pub lf_rows: &'a mut [f64],
     pub buf: &'a [f64],
     pub rate: f64,
     pub half_dt: f64,
@@ -153,8 +153,10 @@ unsafe fn run<const LF: bool, const KICK: bool, const LAW: u8>(
         };
         // LF: the rows of the two particles, (F₀, F^d₀) and (F₁, F^d₁).
         let (f_lf, fd_lf) = if LF {
-            let r0 = _mm256_loadu_pd(io.lf_rows.as_ptr().add(2 * k));
-            let r1 = _mm256_loadu_pd(io.lf_rows.as_ptr().add(2 * k + 4));
+            let rp = io.lf_rows.as_mut_ptr().add(2 * k);
+            let (r0, r1) = (_mm256_loadu_pd(rp), _mm256_loadu_pd(rp.add(4)));
+            _mm256_storeu_pd(rp, vz);
+            _mm256_storeu_pd(rp.add(4), vz);
             (
                 _mm256_permute2f128_pd::<0x20>(r0, r1),
                 _mm256_permute2f128_pd::<0x31>(r0, r1),
