@@ -33,19 +33,21 @@
 # that it ran exactly STEPS steps.
 #
 # Usage: benches/md_side_by_side.sh
-# Env: ROUNDS (3), STEPS_1K (5000), STEPS_16K (500), CASES ("nu1 nu23 lf"),
+# Env: ROUNDS (3), STEPS_1K (20000), STEPS_16K (2500), CASES ("nu1 nu23 lf"),
 #      SIZES ("1024 16384"; N must be 1024·k²), NTAB (2000), GRANULAR_DRAG (0),
 #      NU23_FORM (eps | guard), CONFIG (the golden file), JSON_OUT (also write the
 #      results as JSON there), JAMFLOW_BIN (use this binary instead of building),
-#      JAMFLOW_LMP (lmp). Run time with the defaults: ≈ 20–40 s per round.
+#      JAMFLOW_LMP (lmp). Run time with the defaults: ≈ 35–60 s per round (the
+#      longer runs since 2026-12-16: 500 steps at N = 16384 were ≈ 0.1 s of jamflow,
+#      dominated by timer and start-up noise).
 # Needs: lmp (LAMMPS), python3, cargo.
 set -euo pipefail
 shopt -s inherit_errexit
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 LMP="${JAMFLOW_LMP:-lmp}"
 ROUNDS="${ROUNDS:-3}"
-STEPS_1K="${STEPS_1K:-5000}"
-STEPS_16K="${STEPS_16K:-500}"
+STEPS_1K="${STEPS_1K:-20000}"
+STEPS_16K="${STEPS_16K:-2500}"
 CASES="${CASES:-nu1 nu23 lf}"
 SIZES="${SIZES:-1024 16384}"
 NTAB="${NTAB:-2000}"

@@ -33,7 +33,7 @@
 # differs by more than 1.5x (another machine: re-baseline there with --update).
 # Usage: benches/perf_check.sh [--update]   (--update rewrites the baseline from
 #        this measurement instead of checking; the old note is kept unless NOTE is set)
-# Env: ROUNDS (3), STEPS_1K (5000), STEPS_16K (500) MD steps, QS_STEPS (20),
+# Env: ROUNDS (3), STEPS_1K (20000), STEPS_16K (2500) MD steps, QS_STEPS (20),
 #      STATIC_ROUNDS (max(ROUNDS, 5)), TOLERANCE (0.2), METRIC (best | cpu | wall), BASELINE
 #      (benches/baseline.json), PERF_OUT (target/perf_check.json), NOTE (baseline note),
 #      ONLY (measure and check only these ratios, e.g. "md_lf_n1024 qs_cg_n1024"),
@@ -52,7 +52,7 @@ for a in "$@"; do
     *) echo "unknown argument $a (use --update)" >&2; exit 2 ;;
   esac
 done
-export ROUNDS="${ROUNDS:-3}" STEPS_1K="${STEPS_1K:-5000}" STEPS_16K="${STEPS_16K:-500}"
+export ROUNDS="${ROUNDS:-3}" STEPS_1K="${STEPS_1K:-20000}" STEPS_16K="${STEPS_16K:-2500}"
 QS_STEPS="${QS_STEPS:-20}"
 TOLERANCE="${TOLERANCE:-0.2}"
 METRIC="${METRIC:-cpu}"

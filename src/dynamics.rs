@@ -10,7 +10,10 @@
 //!   2. wrap into `[0, L)²` with the `remap v` rule ([`crate::ShearBox::wrap`]:
 //!      crossing `y = L` gives `y −= L, x −= t, v_x −= γ̇L`). Particles live in
 //!      the rectangle `[0, L)²`, so a tilt flip moves none;
-//!   3. neighbour update (rebuild when `2 max|Δr| + L|Δγ| ≥ skin`, see [`verlet`]);
+//!   3. neighbour update: rebuild when the bound on the change of any pair
+//!      distance since the build (peculiar motion, the streaming shell and the box
+//!      lag; independent of L) reaches the skin, repack when it has grown by
+//!      skin/16 since the last partition (see [`verlet`]);
 //!   4. conservative pair forces at `x(t+dt)` in the box of the *previous* step
 //!      (the tilt is not yet advanced);
 //!   5. dissipative forces with `x(t+dt)` and the half-step velocities `v(t+dt/2)`:

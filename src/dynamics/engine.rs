@@ -405,7 +405,7 @@ impl Md {
         let (dt, h, rate) = (p.dt, 0.5 * p.dt, p.rate);
         let cell = self.st.sys.cell;
         let l = cell.side();
-        // 1–2. Half kick, drift, true displacement, wrap (remap v).
+        // 1–2. Half kick, drift, wrap (remap v); the drift's largest peculiar speed.
         let (max_c2, bad) = {
             let st = &mut self.st;
             let (pos, vel) = (st.sys.pos.as_mut_slice(), st.sys.vel.as_mut_slice());

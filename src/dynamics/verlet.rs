@@ -10,7 +10,7 @@
 //!   precomputed.
 //! - Order, in three groups by the gap `g = r − σ_ij` at the last build or
 //!   [`PairList::repack`]: contacts (`g < 0`), then *near* pairs
-//!   (`0 ≤ g < h`, `h = skin/8`, [`PairList::near_gap`]), then *far* pairs. At a
+//!   (`0 ≤ g < h`, `h = skin/16`, [`PairList::near_gap`]), then *far* pairs. At a
 //!   build each of the first two groups is in the cell list's order with its
 //!   chunks of 4 dealt round-robin from [`SEGMENTS`] contiguous segments (so that
 //!   chunks evaluated one after the other touch different, distant particles: no
@@ -28,7 +28,7 @@
 //!   evaluations a pair separation `d_ij` (minimum image, box of the evaluation)
 //!   changes by exactly
 //!   `Δd = dt (c̃_i − c̃_j) + γ̇ dt d_y x̂ + n_y (γ̇ dt L − L Δγ_eval) x̂`, with
-//!   `c̃ = v − γ̇ y x̂` the peculiar velocity of the drift ([`super::kick`]'s loop 1),
+//!   `c̃ = v − γ̇ y x̂` the peculiar velocity of the drift (the engine's loop 1),
 //!   `n_y ∈ {−1, 0, 1}` the image index and `Δγ_eval` the change of the strain of
 //!   the box the forces are evaluated in (the streaming motion of the two
 //!   particles and the moving image cancel: Lees–Edwards). While a pair is within
@@ -131,10 +131,10 @@ impl PairList {
         2.0 * sys.max_radius() + self.skin
     }
 
-    /// The gap `h = skin/8` below which a non-touching pair is evaluated (module
+    /// The gap `h = skin/16` below which a non-touching pair is evaluated (module
     /// doc, "Order").
     pub fn near_gap(&self) -> f64 {
-        self.skin / 8.0
+        self.skin / 16.0
     }
 
     /// Builds the rows for `sys` (positions in `[0, L)²`; `sys.cell` is the box
@@ -407,7 +407,7 @@ mod tests {
         let g = groups_now(&sys, &list);
         for k in 0..3 {
             let c = g.iter().filter(|&&x| x == k).count();
-            assert!(c > 20, "test setup: group {k} has {c} pairs");
+            assert!(c > 10, "test setup: group {k} has {c} pairs");
         }
         assert_eq!(list.pairs().0.len(), check_groups(&g));
         assert_eq!(&triples(&list)[..list.pairs().0.len()], {
@@ -504,7 +504,7 @@ mod tests {
         // Peculiar motion alone: 2 dt |c| per step.
         list.advance(0.01f64.powi(2), 0.5, 0.0, g0, l);
         assert_eq!(list.bound(), 0.01);
-        assert!(!list.near_expired(), "0.01 < h = 0.0375");
+        assert!(!list.near_expired(), "0.01 < h = 0.01875");
         for _ in 0..3 {
             list.advance(0.01f64.powi(2), 0.5, 0.0, g0, l);
         }
