@@ -252,11 +252,12 @@ pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut 
     acc.finish()
 }
 
-/// One pass over the pairs: adds the pair forces into `out` (which the caller
-/// zeroes: the engine's loop 2 zeroes the LF rows as it reads them, so no
-/// separate fill pass is needed there; [`stride`] values per particle: with LF the total pair force and its
-/// dissipative part side by side, one 32-byte row per particle, so that a pair
-/// updates each of its particles with one vector add), returns the sums.
+/// One pass over the pairs: adds the pair forces into `out`, which the caller
+/// zeroes (the engine's loop 2 zeroes the LF rows as it reads them, so no
+/// separate fill pass is needed there). [`stride`] values per particle: with LF
+/// the total pair force and its dissipative part side by side, one 32-byte row
+/// per particle, so that a pair updates each of its particles with one vector
+/// add. Returns the sums.
 pub(crate) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
     #[cfg(target_arch = "x86_64")]
     {

@@ -220,8 +220,9 @@ impl PairList {
         (&self.pi[..m], &self.pj[..m], &self.sigma[..m])
     }
 
-    /// Every pair of the list, evaluated prefix first.
-    pub fn all_pairs(&self) -> (&[u32], &[u32], &[f64]) {
+    /// Every pair of the list, evaluated prefix first (tests).
+    #[cfg(test)]
+    pub(crate) fn all_pairs(&self) -> (&[u32], &[u32], &[f64]) {
         (&self.pi, &self.pj, &self.sigma)
     }
 
