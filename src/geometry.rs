@@ -85,6 +85,10 @@ pub fn min_image_in_box(dx: f64, dy: f64, l: f64, half: f64, tilt: f64) -> (f64,
 ///
 /// A value that would round to exactly `L` (a tiny negative input) is snapped to
 /// `0` *without* counting a crossing: a move of less than one ulp of `L`.
+/// Any finite input gives a result in `[0, L)`: beyond `|y| ≈ 2⁵³ L`, where
+/// `y − nL` has lost its digits, the exact remainder `y mod L` is returned and the
+/// count saturates at `±2⁶³` (such a coordinate carries no digit below `L`; a
+/// [`crate::System`] refuses it at construction).
 #[inline]
 fn wrap_coordinate(y: f64, l: f64) -> (i64, f64) {
     let n = (y / l).floor();
@@ -92,14 +96,20 @@ fn wrap_coordinate(y: f64, l: f64) -> (i64, f64) {
     let mut n = n as i64;
     if w < 0.0 {
         w += l;
-        n -= 1;
+        n = n.saturating_sub(1);
         if w >= l {
             w = 0.0;
-            n += 1;
+            n = n.saturating_add(1);
         }
     } else if w >= l {
         w -= l;
-        n += 1;
+        n = n.saturating_add(1);
+    }
+    if !(w >= 0.0 && w < l) && y.is_finite() {
+        w = y.rem_euclid(l);
+        if w >= l {
+            w = 0.0;
+        }
     }
     (n, w)
 }
@@ -278,6 +288,30 @@ impl ShearBox {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrapping_any_finite_coordinate_lands_in_the_box() {
+        let l = 2.272922036917064;
+        for y in [
+            8.055_747_526_229_659e17,
+            -1.76e112,
+            1.9e300,
+            -f64::MAX,
+            1e16,
+            -1e-300,
+        ] {
+            let (n, w) = wrap_coordinate(y, l);
+            assert!((0.0..l).contains(&w), "{y} → {w}");
+            assert!(n == 0 || n.signum() == y.signum() as i64, "{y}: {n}");
+        }
+        // The ordinary range is untouched by the fallback.
+        assert_eq!(wrap_coordinate(-0.25, 2.0), (-1, 1.75));
+        assert_eq!(wrap_coordinate(5.5, 2.0), (2, 1.5));
+        let cell = ShearBox::new(l, 0.3).unwrap();
+        let mut r = Vec2::new(-3e200, 7e250);
+        cell.wrap_position(&mut r);
+        assert!((0.0..l).contains(&r.x) && (0.0..l).contains(&r.y), "{r:?}");
+    }
 
     #[test]
     fn fold_is_in_range_and_periodic() {

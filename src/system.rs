@@ -12,6 +12,15 @@
 //! - Construction validates everything: finite values, positive radii, even N > 0
 //!   and `N ≤` [`MAX_PARTICLES`],
 //!   `0 < φ < 1`.
+//! - Resolution: f64 holds a coordinate `c` to `|c| ε` (`ε` = [`f64::EPSILON`]).
+//!   Construction refuses a position with `|c| ε` above [`RESOLUTION`] of the
+//!   smallest diameter (a coordinate that far outside the box wraps to rounding
+//!   noise: `y = 8·10¹⁷` in a box of side 2.3 has no digit left below 128), and
+//!   where a caller takes an affine strain `δγ` from the user,
+//!   [`System::check_affine_strain`] refuses one whose displacements `δγ y`
+//!   (`|y| < L`, error up to `|δγ| L ε`) break the same bound (at `δγ = 10³⁰⁰`
+//!   every `x` would be noise). The bound: `|c|, |δγ| L ≤` [`System::resolved_extent`]
+//!   `≈ 4.5·10⁶` diameters.
 
 use crate::error::{finite, Error, Result};
 use crate::geometry::{ShearBox, Vec2};
@@ -24,6 +33,16 @@ pub const SMALL_RADIUS: f64 = 0.5;
 pub const LARGE_RADIUS: f64 = 0.7;
 /// Largest number of particles: slots are 32-bit indices in the pair lists.
 pub const MAX_PARTICLES: usize = u32::MAX as usize;
+
+/// Largest rounding error of a coordinate or an affine displacement accepted at
+/// construction and by [`System::check_affine_strain`], in units of the smallest
+/// diameter (module doc).
+pub const RESOLUTION: f64 = 1e-9;
+
+/// The largest `|c|` that f64 resolves to [`RESOLUTION`] of `diameter`.
+pub(crate) fn resolved_extent(diameter: f64) -> f64 {
+    RESOLUTION * diameter / f64::EPSILON
+}
 
 /// Refuses `n > MAX_PARTICLES`.
 fn check_count(n: usize) -> Result<()> {
@@ -105,6 +124,25 @@ impl System {
                 ));
             }
         }
+        let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
+        for (i, r) in pos.iter().enumerate() {
+            for (name, c) in [("position x", r.x), ("position y", r.y)] {
+                if c.abs() > extent {
+                    return Err(Error::param(
+                        name,
+                        format!("{c:?}"),
+                        format!(
+                            "of particle id {} lies {:e} box lengths from the box; f64 \
+                             resolves it only to {:e}, more than {RESOLUTION:e} of the \
+                             smallest diameter (|coordinate| must be ≤ {extent:e})",
+                            i + 1,
+                            c.abs() / cell.side(),
+                            c.abs() * f64::EPSILON
+                        ),
+                    ));
+                }
+            }
+        }
         let mut sys = Self {
             cell,
             pos,
@@ -166,6 +204,43 @@ impl System {
     /// Largest radius.
     pub fn max_radius(&self) -> f64 {
         self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Smallest radius (`+∞` for an empty system).
+    pub fn min_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// The largest coordinate magnitude resolved to [`RESOLUTION`] of the smallest
+    /// diameter, `RESOLUTION · 2 r_min / ε` (module doc).
+    pub fn resolved_extent(&self) -> f64 {
+        resolved_extent(2.0 * self.min_radius())
+    }
+
+    /// Refuses an affine shear by `dgamma` (user parameter `name`) that is not
+    /// finite or whose displacements `dgamma·y` f64 cannot resolve to
+    /// [`RESOLUTION`] of the smallest diameter: `|δγ| L ≤`
+    /// [`System::resolved_extent`], i.e. `|δγ| ≲ 4.5·10⁶ / L` for unit diameters
+    /// (module doc).
+    pub fn check_affine_strain(&self, name: &'static str, dgamma: f64) -> Result<()> {
+        if !dgamma.is_finite() {
+            return Err(Error::param(name, format!("{dgamma:?}"), "must be finite"));
+        }
+        let limit = self.resolved_extent() / self.cell.side();
+        if dgamma.abs() > limit {
+            return Err(Error::param(
+                name,
+                format!("{dgamma:?}"),
+                format!(
+                    "an affine shear this large moves particles by up to |strain|·L = {:e}, \
+                     which f64 resolves only to {:e} (more than {RESOLUTION:e} of the \
+                     smallest diameter): |strain| must be ≤ {limit:e} in this box",
+                    dgamma.abs() * self.cell.side(),
+                    dgamma.abs() * self.cell.side() * f64::EPSILON,
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The `k × k` periodic replica (`k ≥ 1`): side `kL`, the same strain (tilt
@@ -246,6 +321,56 @@ pub fn side_for_packing_fraction(radius: &[f64], phi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn affine_strains_beyond_f64_resolution_are_refused() {
+        let sys = System::bidisperse(64, 0.84, 3).unwrap();
+        let l = sys.cell.side();
+        let limit = RESOLUTION / (l * f64::EPSILON); // unit smallest diameter
+        for g in [0.0, 5e-5, -0.5, 12.7, -1e3, 0.99 * limit] {
+            assert!(sys.check_affine_strain("strain", g).is_ok(), "{g}");
+        }
+        for g in [1.01 * limit, -1e300, f64::NAN, f64::INFINITY] {
+            let e = sys
+                .check_affine_strain("strain", g)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("strain"), "{e}");
+        }
+        // Just inside the limit the shear is still the exact one to the tolerance:
+        // a shear by g and back by −g returns every particle within it.
+        let g = 0.99 * limit;
+        let mut s = sys.clone();
+        s.shear_affinely(g);
+        s.shear_affinely(-g);
+        for (a, b) in s.pos.iter().zip(&sys.pos) {
+            let (d, _) = s.cell.separation(*a, *b);
+            assert!(d.norm() < 4.0 * RESOLUTION, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn coordinates_f64_cannot_wrap_are_refused() {
+        let cell = ShearBox::new(2.3, 0.0).unwrap();
+        let make = |c: f64| {
+            System::new(
+                cell,
+                vec![Vec2::new(1.0, c), Vec2::new(0.5, 0.5)],
+                vec![Vec2::zeros(); 2],
+                vec![0.5, 0.7],
+                vec![1, 2],
+            )
+        };
+        let extent = RESOLUTION / f64::EPSILON; // smallest diameter 1
+        for c in [0.0, -3.0, 1e3, 0.99 * extent, -0.99 * extent] {
+            let s = make(c).unwrap();
+            assert!((0.0..2.3).contains(&s.pos[0].y), "{c}: {:?}", s.pos[0]);
+        }
+        for c in [1.01 * extent, 8.05e17, -1.76e112] {
+            let e = make(c).unwrap_err().to_string();
+            assert!(e.contains("position y") && e.contains("id 1"), "{e}");
+        }
+    }
 
     #[test]
     fn too_many_particles_are_refused_before_allocating() {

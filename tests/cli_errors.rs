@@ -220,6 +220,22 @@ fn forces_reports_file_line_and_field() {
             ],
         ),
         (
+            // So far outside the box that f64 cannot wrap it (it used to wrap to
+            // a point outside the box, silently).
+            with_line(
+                d,
+                &good,
+                "far.data",
+                atom,
+                "1 1 1.0 1.9098593171027443 1.0 8.05e17 0.0",
+            ),
+            vec![
+                format!("far.data:{atom}"),
+                "`y`".into(),
+                "box lengths".into(),
+            ],
+        ),
+        (
             with_line(d, &good, "short.data", atom, "1 1 1.0"),
             vec![
                 format!("short.data:{atom}"),
@@ -285,4 +301,52 @@ fn forces_reports_file_line_and_field() {
         &jamflow(&["forces", good.to_str().unwrap(), "--strain", "nan"]),
         &["--strain"],
     );
+}
+
+#[test]
+fn strains_and_run_lengths_beyond_f64_are_refused_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let g = good.to_str().unwrap();
+    // An affine shear whose displacements f64 cannot resolve (every x would be
+    // rounding noise): refused, naming the parameter and the bound.
+    let o = jamflow(&["forces", g, "--json", "--strain", "1e300"]);
+    fails_with(&o, &["--strain", "1e300", "must be ≤"]);
+    assert!(o.stdout.is_empty(), "no partial output on stdout");
+    let out = dir.path().join("qs_out");
+    let o = jamflow(&[
+        "qs",
+        g,
+        "--steps",
+        "2",
+        "--gamma0",
+        "1e300",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    fails_with(&o, &["--gamma0", "1e300", "must be ≤"]);
+    assert!(!out.exists(), "qs wrote nothing");
+    // A strain that would take more steps than the run can count exactly.
+    let out = dir.path().join("md_out");
+    let o = jamflow(&[
+        "md",
+        g,
+        "--rate",
+        "1e-4",
+        "--zeta",
+        "0.1",
+        "--nu",
+        "1",
+        "--dt",
+        "1e-300",
+        "--strain",
+        "0.001",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    fails_with(&o, &["--strain", "steps", "2^53"]);
+    assert!(!out.exists(), "md wrote nothing");
+    // Moderate strains still work.
+    let o = jamflow(&["forces", g, "--json", "--strain", "12.7"]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -1,7 +1,8 @@
 //! `jamflow forces FILE.data [--json] [--strain G]`: energy, virial pressure
 //! (LAMMPS convention, compression positive), shear stress `−P_xy`, contacts, `Z`
 //! and per-particle forces ordered by id. `--strain G` first applies an extra
-//! affine shear `x += G y`, box strain `+= G`. Pairs come from the cell list, or
+//! affine shear `x += G y`, box strain `+= G` (refused when f64 cannot resolve
+//! the displacements, [`crate::System::check_affine_strain`]). Pairs come from the cell list, or
 //! from the all-images brute force in boxes too small for it.
 
 use crate::error::Error;
@@ -64,6 +65,7 @@ pub fn report(a: &ForcesArgs) -> anyhow::Result<ForcesReport> {
     }
     let (mut sys, _) = read_data(&a.file)?;
     if a.strain != 0.0 {
+        sys.check_affine_strain("--strain", a.strain)?;
         sys.shear_affinely(a.strain);
     }
     let list = NeighborList::new(&sys, Method::Auto { skin: 0.0 })?;

@@ -4,7 +4,8 @@
 //! Contract:
 //! - Reads a LAMMPS data file, starts (by default) from the streaming profile
 //!   `v = γ̇ y x̂` (`--init-velocity keep` keeps the file's velocities), runs until
-//!   the strain has grown by `S` (`⌈S/(|γ̇| dt)⌉` steps), averaging after `S0`.
+//!   the strain has grown by `S` (`⌈S/(|γ̇| dt)⌉` steps, at most [`MAX_STEPS`]),
+//!   averaging after `S0`.
 //! - Writes into `DIR`, every file atomically (temporary file, fsync, rename):
 //!   `timeseries.csv` (one row every `--sample-every` steps, columns in
 //!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`]: the
@@ -164,15 +165,31 @@ impl RunConfig {
         if self.sample_every == 0 {
             bail!("--sample-every must be ≥ 1");
         }
+        let steps = self.strain / (self.params.rate.abs() * self.params.dt);
+        if !(steps <= MAX_STEPS as f64) {
+            bail!(
+                "--strain {} at |rate| × dt = {:e} needs {:e} steps, more than the largest \
+                 supported run of 2^53 = {MAX_STEPS} steps (step counts and times are \
+                 exact up to it)",
+                self.strain,
+                self.params.rate.abs() * self.params.dt,
+                steps
+            );
+        }
         Ok(())
     }
 
-    /// Steps for the whole run: `⌈S/(|γ̇| dt)⌉`.
+    /// Steps for the whole run: `⌈S/(|γ̇| dt)⌉` (at most [`MAX_STEPS`] once
+    /// [`RunConfig::validate`] has passed).
     pub fn total_steps(&self) -> u64 {
         let s = self.strain / (self.params.rate.abs() * self.params.dt);
         (s - 1e-9).ceil().max(1.0) as u64
     }
 }
+
+/// Largest run, in steps: `2^53`, below which every step number and
+/// `step × dt` is exact in f64.
+pub const MAX_STEPS: u64 = 1 << 53;
 
 /// Columns of `timeseries.csv`.
 pub const TIMESERIES_HEADER: &str = "step,time,strain,sigma,sigma_el,sigma_kin,sigma_diss,p_xx,p_yy,p_xy,\

@@ -265,7 +265,6 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     let (params, observe) = params(a)?;
     let bytes = std::fs::read(&a.config).map_err(|e| Error::io(&a.config, e))?;
     let fingerprint = fnv1a(&bytes);
-    std::fs::create_dir_all(&a.output).map_err(|e| Error::io(&a.output, e))?;
     let ckpt = a.output.join("checkpoint.bin");
     let mut st = if a.resume {
         let raw = std::fs::read(&ckpt).map_err(|e| Error::io(&ckpt, e))?;
@@ -309,6 +308,10 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
             observer,
         }
     };
+    // Refused before anything is written (qs::step checks it too).
+    st.system
+        .check_affine_strain("--gamma0", st.params.gamma0)?;
+    std::fs::create_dir_all(&a.output).map_err(|e| Error::io(&a.output, e))?;
     let start_step = st.step;
     let t0 = Instant::now();
     while st.step < a.steps {

@@ -28,7 +28,10 @@
 //!   cannot hold, is kept in the title (`strain = γ`). The reader takes it when it
 //!   agrees with the tilt (`L·fold(γ) = xy` within 1e−9 L), otherwise `γ = xy/L`.
 //! - The box must be square with `xz = yz = 0`; positions are shifted so that
-//!   `xlo = ylo = 0`, then wrapped. The `z` coordinate and image flags are ignored.
+//!   `xlo = ylo = 0`, then wrapped; a coordinate so far outside the box that f64
+//!   cannot wrap it to `RESOLUTION` (1e−9) of the smallest diameter is an error
+//!   at its row ([`crate::system`]'s resolution rule). The `z` coordinate and image
+//!   flags are ignored.
 //! - Ids must be exactly `1..=N` (any order); particle `i` gets id `i + 1`.
 //! - Unknown sections (`Pair Coeffs`, …) are skipped; unknown header lines,
 //!   missing or malformed fields, non-finite numbers, non-positive diameters and
@@ -37,7 +40,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::{fold_strain, ShearBox, Vec2};
 use crate::io::{atomic::write_atomic, exact};
-use crate::system::System;
+use crate::system::{resolved_extent, System, RESOLUTION};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -260,6 +263,7 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     let cell = ShearBox::new(side, strain)?;
 
     let mut pos = vec![None::<Vec2>; n];
+    let mut atom_line = vec![0usize; n];
     let mut radius = vec![0.0; n];
     let mut kind = vec![0u32; n];
     let mut vel = vec![Vec2::zeros(); n];
@@ -343,6 +347,7 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                         let _: i64 = p.num(Some(f), ln, name)?;
                     }
                     pos[id - 1] = Some(Vec2::new(px, py));
+                    atom_line[id - 1] = ln;
                     radius[id - 1] = 0.5 * d;
                     kind[id - 1] = ty;
                 }
@@ -392,10 +397,30 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     if !seen_atoms {
         return Err(p.err(lines.len(), "Atoms", "no `Atoms` section"));
     }
-    let pos = pos
+    let pos: Vec<Vec2> = pos
         .into_iter()
         .map(|p| p.expect("every id 1..=N was seen exactly once"))
         .collect();
+    // The resolution rule of `System::new`, reported at the row it concerns.
+    let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
+    for (q, &ln) in pos.iter().zip(&atom_line) {
+        for (name, c, lo) in [("x", q.x, xlo), ("y", q.y, ylo)] {
+            if c.abs() > extent {
+                return Err(p.err(
+                    ln,
+                    name,
+                    format!(
+                        "{:?} lies {:e} box lengths from the box; f64 resolves it only to {:e}, \
+                         more than {RESOLUTION:e} of the smallest diameter \
+                         (|{name} − {name}lo| must be ≤ {extent:e})",
+                        c + lo,
+                        c.abs() / cell.side(),
+                        c.abs() * f64::EPSILON
+                    ),
+                ));
+            }
+        }
+    }
     let sys = System::new(cell, pos, vel, radius, kind)?;
     Ok((
         sys,

@@ -4,7 +4,8 @@
 //!
 //! Contract:
 //! - One step ([`step`]): `System::shear_affinely(γ₀)` (tilt `+= γ₀L`, folded;
-//!   `x_i += γ₀ y_i`, wrapped), then minimise with [`Minimizer`] (CG by default, as
+//!   `x_i += γ₀ y_i`, wrapped; a `γ₀` too large for f64 to resolve the move is
+//!   refused, [`System::check_affine_strain`]), then minimise with [`Minimizer`] (CG by default, as
 //!   in the paper; FIRE 2.0 as an option). The neighbour list is built afresh at the
 //!   start of every step, so a step depends on the configuration only (which makes
 //!   checkpoint/resume bit-for-bit).
@@ -338,6 +339,7 @@ pub fn lf_sum(pairs: &[LfPair], delta: &[Vec2]) -> f64 {
 pub fn step(sys: &mut System, params: &QsParams, index: u64) -> Result<StepResult> {
     let pot = Harmonic::default();
     let gamma0 = params.gamma0;
+    sys.check_affine_strain("gamma0", gamma0)?;
     sys.shear_affinely(gamma0);
     let mut list = NeighborList::new(sys, Method::Auto { skin: params.skin })?;
     let mut ev = Evaluation::default();
