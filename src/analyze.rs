@@ -533,8 +533,15 @@ fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64
     Ok(Some((radius, kind)))
 }
 
-/// A system of the frame's positions (wrapped by [`System::new`]) in `cell`.
-fn system_at(cell: ShearBox, pos: Vec<Vec2>, radius: &[f64], kind: &[u32]) -> Result<System> {
+/// A system of the frame's positions (wrapped by [`System::new`]) in `cell`; a
+/// refusal (e.g. a coordinate f64 cannot wrap) names the frame.
+fn system_at(
+    origin: &FrameOrigin,
+    cell: ShearBox,
+    pos: Vec<Vec2>,
+    radius: &[f64],
+    kind: &[u32],
+) -> Result<System> {
     let n = pos.len();
     System::new(
         cell,
@@ -543,6 +550,7 @@ fn system_at(cell: ShearBox, pos: Vec<Vec2>, radius: &[f64], kind: &[u32]) -> Re
         radius.to_vec(),
         kind.to_vec(),
     )
+    .map_err(|e| origin.error(e.to_string()))
 }
 
 /// Energy, forces, virial, contacts of `sys` (exact harmonic pair sum).
@@ -804,7 +812,7 @@ fn analyze_md(
             };
             if let Some((radius, kind)) = radii_of(&f, particles)? {
                 have_radii = true;
-                let sys = system_at(cell, pos, &radius, &kind)?;
+                let sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
                 phi = sys.packing_fraction();
                 let ev = pair_sum(&sys, 0.0)?;
                 sample.energy = ev.energy;
@@ -911,12 +919,12 @@ pub fn qs_step(
         .zip(&affine)
         .map(|(ra, r0)| cell.minimum_image(ra - r0) * inv)
         .collect();
-    let sys_affine = system_at(cell, affine, radius, kind)?;
+    let sys_affine = system_at(&a.origin, cell, affine, radius, kind)?;
     let ev = pair_sum(&sys_affine, QS_SKIN)?;
     let (energy_affine, contacts_affine, max_overlap_affine) =
         (ev.energy, ev.contacts as u64, ev.max_overlap);
     let lf = lf_pair_set(&sys_affine, lf_pairs)?;
-    let sys_after = system_at(cell, a.pos.clone(), radius, kind)?;
+    let sys_after = system_at(&a.origin, cell, a.pos.clone(), radius, kind)?;
     let ev = pair_sum(&sys_after, QS_SKIN)?;
     // A dump holds no minimiser bookkeeping: zero counts, and the stop keys are
     // left out of the summary.

@@ -683,6 +683,25 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
         ],
     );
 
+    // A coordinate so far outside the box that f64 cannot wrap it (frame 2,
+    // atom 4): refused, naming the frame (by the line of its `ITEM: TIMESTEP`).
+    let p = dir.join("far.dump");
+    let mut far: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let mut tok: Vec<String> = far[27].split(' ').map(str::to_string).collect();
+    tok[3] = "8e17".into(); // y (columns: id type x y z vx vy vz radius)
+    far[27] = tok.join(" ");
+    std::fs::write(&p, far.join("\n") + "\n").unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:16:", p.display()),
+            "frame 2".into(),
+            "position y".into(),
+            "box lengths".into(),
+        ],
+    );
+
     // A frame whose atom count differs (frame 4 has an atom fewer): named by the
     // line of its `ITEM: TIMESTEP`.
     let p = dir.join("short.dump");
