@@ -44,6 +44,39 @@ pub(crate) fn resolved_extent(diameter: f64) -> f64 {
     RESOLUTION * diameter / f64::EPSILON
 }
 
+/// A coordinate that breaks the resolution rule (module doc).
+pub(crate) struct Unresolved {
+    /// Particle (slot) index.
+    pub index: usize,
+    /// 0 for `x`, 1 for `y`.
+    pub axis: usize,
+    pub value: f64,
+    /// Why, with the bound: "lies … box lengths from the box; …".
+    pub reason: String,
+}
+
+/// The first coordinate of `pos` that f64 does not resolve to [`RESOLUTION`] of
+/// the smallest diameter (`radius` non-empty, `side` the box side): the one rule
+/// of [`System::new`], shared with the data reader so that it can name the row.
+pub(crate) fn unresolved_coordinate(pos: &[Vec2], radius: &[f64], side: f64) -> Option<Unresolved> {
+    let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
+    pos.iter().enumerate().find_map(|(index, r)| {
+        let axis = [r.x, r.y].iter().position(|c| c.abs() > extent)?;
+        let value = [r.x, r.y][axis];
+        Some(Unresolved {
+            index,
+            axis,
+            value,
+            reason: format!(
+                "lies {:e} box lengths from the box; f64 resolves it only to {:e}, more than \
+                 {RESOLUTION:e} of the smallest diameter (|coordinate| must be ≤ {extent:e})",
+                value.abs() / side,
+                value.abs() * f64::EPSILON
+            ),
+        })
+    })
+}
+
 /// Refuses `n > MAX_PARTICLES`.
 fn check_count(n: usize) -> Result<()> {
     if n > MAX_PARTICLES {
@@ -124,24 +157,10 @@ impl System {
                 ));
             }
         }
-        let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
-        for (i, r) in pos.iter().enumerate() {
-            for (name, c) in [("position x", r.x), ("position y", r.y)] {
-                if c.abs() > extent {
-                    return Err(Error::param(
-                        name,
-                        format!("{c:?}"),
-                        format!(
-                            "of particle id {} lies {:e} box lengths from the box; f64 \
-                             resolves it only to {:e}, more than {RESOLUTION:e} of the \
-                             smallest diameter (|coordinate| must be ≤ {extent:e})",
-                            i + 1,
-                            c.abs() / cell.side(),
-                            c.abs() * f64::EPSILON
-                        ),
-                    ));
-                }
-            }
+        if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
+            let name = ["position x", "position y"][u.axis];
+            let reason = format!("of particle id {} {}", u.index + 1, u.reason);
+            return Err(Error::param(name, format!("{:?}", u.value), reason));
         }
         let mut sys = Self {
             cell,

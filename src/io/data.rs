@@ -40,7 +40,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::{fold_strain, ShearBox, Vec2};
 use crate::io::{atomic::write_atomic, exact};
-use crate::system::{resolved_extent, System, RESOLUTION};
+use crate::system::{unresolved_coordinate, System};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -402,24 +402,10 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         .map(|p| p.expect("every id 1..=N was seen exactly once"))
         .collect();
     // The resolution rule of `System::new`, reported at the row it concerns.
-    let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
-    for (q, &ln) in pos.iter().zip(&atom_line) {
-        for (name, c, lo) in [("x", q.x, xlo), ("y", q.y, ylo)] {
-            if c.abs() > extent {
-                return Err(p.err(
-                    ln,
-                    name,
-                    format!(
-                        "{:?} lies {:e} box lengths from the box; f64 resolves it only to {:e}, \
-                         more than {RESOLUTION:e} of the smallest diameter \
-                         (|{name} − {name}lo| must be ≤ {extent:e})",
-                        c + lo,
-                        c.abs() / cell.side(),
-                        c.abs() * f64::EPSILON
-                    ),
-                ));
-            }
-        }
+    if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
+        let (name, lo) = [("x", xlo), ("y", ylo)][u.axis];
+        let reason = format!("{:?} {} (measured from {name}lo)", u.value + lo, u.reason);
+        return Err(p.err(atom_line[u.index], name, reason));
     }
     let sys = System::new(cell, pos, vel, radius, kind)?;
     Ok((
