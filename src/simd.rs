@@ -45,6 +45,49 @@ pub(crate) unsafe fn load_t(p: [*const f64; 4]) -> (__m256d, __m256d) {
     (_mm256_unpacklo_pd(a01, a23), _mm256_unpackhi_pd(a01, a23))
 }
 
+/// Broadcast constants of [`min_image_t`]: side `L`, `±L/2`, the folded tilt, 1.
+#[derive(Clone, Copy)]
+pub(crate) struct BoxT {
+    pub l: __m256d,
+    pub half: __m256d,
+    pub nhalf: __m256d,
+    pub tilt: __m256d,
+    pub one: __m256d,
+}
+
+impl BoxT {
+    /// The constants of a box of side `l` and folded tilt `tilt`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn new(l: f64, tilt: f64) -> Self {
+        Self {
+            l: _mm256_set1_pd(l),
+            half: _mm256_set1_pd(0.5 * l),
+            nhalf: _mm256_set1_pd(-0.5 * l),
+            tilt: _mm256_set1_pd(tilt),
+            one: _mm256_set1_pd(1.0),
+        }
+    }
+}
+
+/// [`crate::geometry::min_image_in_box`] on four lanes, operation for operation
+/// (the same bits): `(d'_x, d'_y, n_y)` of `(dx, dy)`.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn min_image_t(dx: __m256d, dy: __m256d, b: &BoxT) -> (__m256d, __m256d, __m256d) {
+    let ny = _mm256_sub_pd(
+        _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dy, b.half), b.one),
+        _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dy, b.nhalf), b.one),
+    );
+    let dy = _mm256_sub_pd(dy, _mm256_mul_pd(ny, b.l));
+    let dx1 = _mm256_sub_pd(dx, _mm256_mul_pd(ny, b.tilt));
+    let nx = _mm256_sub_pd(
+        _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dx1, b.half), b.one),
+        _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dx1, b.nhalf), b.one),
+    );
+    (_mm256_sub_pd(dx1, _mm256_mul_pd(nx, b.l)), dy, ny)
+}
+
 /// Scatters `(fx, fy)` (slot order) in lane order: `p[i_k] += f_k`, `p[j_k] −= f_k`.
 ///
 /// # Safety
@@ -127,6 +170,13 @@ pub(crate) fn to_lanes(x: __m256d) -> [f64; 4] {
         a[k] = t[s];
     }
     a
+}
+
+/// Four values loaded in lane order, moved into slot order ([`LANE_OF_SLOT`]).
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(crate) fn slot_order(v: __m256d) -> __m256d {
+    _mm256_permute4x64_pd::<0b11_01_10_00>(v)
 }
 
 /// Four lane values as a vector (slot order).

@@ -430,7 +430,7 @@ impl Md {
         // 4–6. Forces at x(t+dt) in the old box, dissipation with v(t+dt/2), kick.
         let (pair, kick) = self.evaluate::<true>();
         if needs_repack(&pair) {
-            self.st.list.repack(&self.st.sys);
+            self.st.list.repack_prefix(&self.st.sys);
         }
         // 7. Box.
         self.st.step = next;
@@ -553,8 +553,8 @@ impl Md {
     }
 }
 
-/// Whether the contacts are spread over so many chunks of the pair list that a
-/// [`crate::dynamics::verlet::PairList::repack`] pays: more than 1/4 (and 16)
+/// Whether the contacts are spread over so many chunks of the pair list that
+/// packing them ([`PairList::repack_prefix`]) pays: more than 1/4 (and 16)
 /// above the `⌈contacts/4⌉` chunks they would fill packed. A function of the
 /// state alone (the kernel's counts agree on every path), so runs and restarts
 /// repack at the same steps.

@@ -279,7 +279,9 @@ mod avx2 {
     //! the scalar path takes over.
     use super::{chunk_scalar, Acc, Consts, PairInput, PairSums};
     use crate::geometry::Vec2;
-    use crate::simd::{diff_t, from_lanes, scatter, scatter_rows, to_lanes};
+    use crate::simd::{
+        diff_t, from_lanes, min_image_t, scatter, scatter_rows, slot_order, to_lanes, BoxT,
+    };
     use std::arch::x86_64::*;
 
     #[derive(Clone, Copy)]
@@ -329,11 +331,7 @@ mod avx2 {
         let vel = inp.vel.as_ptr() as *const f64;
         let fp = out.as_mut_ptr();
         let k = K {
-            vl: _mm256_set1_pd(c.l),
-            vhalf: _mm256_set1_pd(c.half),
-            vnhalf: _mm256_set1_pd(-c.half),
-            vtilt: _mm256_set1_pd(c.tilt),
-            vone: _mm256_set1_pd(1.0),
+            bx: BoxT::new(c.l, c.tilt),
             veps: _mm256_set1_pd(c.eps),
             vtwo_eps: _mm256_set1_pd(c.two_eps),
             vshift: _mm256_set1_pd(c.shift),
@@ -369,11 +367,7 @@ mod avx2 {
 
     /// Broadcast constants of one pass.
     struct K {
-        vl: __m256d,
-        vhalf: __m256d,
-        vnhalf: __m256d,
-        vtilt: __m256d,
-        vone: __m256d,
+        bx: BoxT,
         veps: __m256d,
         vtwo_eps: __m256d,
         vshift: __m256d,
@@ -441,21 +435,8 @@ mod avx2 {
         let mut mask = [0i32; H];
         for h in 0..H {
             let (dx0, dy0) = diff_t(p.pos, i[h], j[h]);
-            sg[h] = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_loadu_pd(
-                inp.sigma.as_ptr().add(b + 4 * h),
-            ));
-            // Minimum image (min_image_in_box).
-            ny[h] = _mm256_sub_pd(
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dy0, k.vhalf), k.vone),
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dy0, k.vnhalf), k.vone),
-            );
-            dy[h] = _mm256_sub_pd(dy0, _mm256_mul_pd(ny[h], k.vl));
-            let dx1 = _mm256_sub_pd(dx0, _mm256_mul_pd(ny[h], k.vtilt));
-            let nx = _mm256_sub_pd(
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(dx1, k.vhalf), k.vone),
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(dx1, k.vnhalf), k.vone),
-            );
-            dx[h] = _mm256_sub_pd(dx1, _mm256_mul_pd(nx, k.vl));
+            sg[h] = slot_order(_mm256_loadu_pd(inp.sigma.as_ptr().add(b + 4 * h)));
+            (dx[h], dy[h], ny[h]) = min_image_t(dx0, dy0, &k.bx);
             r2[h] = _mm256_add_pd(_mm256_mul_pd(dx[h], dx[h]), _mm256_mul_pd(dy[h], dy[h]));
             inside[h] = _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(sg[h], sg[h]));
             mask[h] = _mm256_movemask_pd(inside[h]);
@@ -482,14 +463,14 @@ mod avx2 {
         let mut inv_r = [vzero; H];
         let mut m = [vzero; H];
         for h in 0..H {
-            acc.contacts += mask[h].count_ones() as u64;
+            acc.contacts += contacts_in(mask[h]);
             acc.live_chunks += (mask[h] != 0) as u64;
-            m[h] = _mm256_and_pd(inside[h], k.vone);
+            m[h] = _mm256_and_pd(inside[h], k.bx.one);
             let r = _mm256_sqrt_pd(r2[h]);
-            let q = _mm256_div_pd(k.vone, _mm256_mul_pd(sg[h], r2[h]));
+            let q = _mm256_div_pd(k.bx.one, _mm256_mul_pd(sg[h], r2[h]));
             let inv_s = _mm256_mul_pd(r2[h], q);
             inv_r[h] = _mm256_mul_pd(_mm256_mul_pd(sg[h], r), q);
-            x[h] = _mm256_mul_pd(_mm256_sub_pd(k.vone, _mm256_mul_pd(r, inv_s)), m[h]);
+            x[h] = _mm256_mul_pd(_mm256_sub_pd(k.bx.one, _mm256_mul_pd(r, inv_s)), m[h]);
             fsum[h] = _mm256_mul_pd(
                 _mm256_mul_pd(_mm256_mul_pd(k.vtwo_eps, inv_s), x[h]),
                 inv_r[h],
@@ -542,6 +523,15 @@ mod avx2 {
                 scatter(p.fp, i[h], j[h], fx[h], fy[h]);
             }
         }
+    }
+
+    /// Number of set bits of a 4-bit `_mm256_movemask_pd` result, by table (with
+    /// only AVX2 enabled, `count_ones` compiles to a dozen instructions, no
+    /// `popcnt`).
+    #[inline(always)]
+    fn contacts_in(mask: i32) -> u64 {
+        const POP: [u8; 16] = [0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4];
+        POP[(mask & 0xf) as usize] as u64
     }
 
     /// Re-borrows the output array from its raw pointer (the kernel holds the only

@@ -16,7 +16,9 @@
 //!   chunks evaluated one after the other touch different, distant particles: no
 //!   store→load dependency between their force scatters, while each segment still
 //!   sweeps space in cell order), its partial chunk last; far pairs keep the cell
-//!   order. A repack is a stable three-way partition of the current order.
+//!   order. A repack is a stable three-way partition of the current order;
+//!   [`PairList::repack_prefix`] partitions only the evaluated prefix and keeps
+//!   the far group (and its bound) as it is.
 //!   Contacts persist over many steps, so the kernel's chunks of 4 are mostly
 //!   all-contact or all-gap, and an all-gap chunk costs only its distance test.
 //! - Evaluated prefix: [`PairList::pairs`] returns the contacts and near pairs
@@ -100,6 +102,8 @@ struct Scratch {
     seq: Vec<u32>,
     /// The permute buffer of contact distances.
     seq_f: Vec<f64>,
+    /// The group of each pair (repack).
+    group_of: Vec<u8>,
 }
 
 impl PartialEq for Scratch {
@@ -189,28 +193,51 @@ impl PairList {
     /// the box of the evaluation just made): contacts, near, far, each group in
     /// its current relative order (the same pairs, so the list stays valid; the
     /// kernel's all-gap chunks become common again once contacts have changed,
-    /// and the near group is measured afresh).
+    /// and the near group is measured afresh, restarting its bound).
     pub fn repack(&mut self, sys: &System) {
-        let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
-        let h = self.near_gap();
-        for g in &mut self.tmp.groups {
-            g.clear();
-        }
-        for p in 0..self.pi.len() {
-            let (ri, rj) = (sys.pos[self.pi[p] as usize], sys.pos[self.pj[p] as usize]);
-            let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
-            self.tmp.groups[group(dx * dx + dy * dy, self.sigma[p], h)].push(p as u32);
-        }
-        let [a, b, c] = &mut self.tmp.groups;
-        let live = a.len() + b.len();
-        a.append(b);
-        a.append(c);
-        let t = &mut self.tmp;
-        permute(&mut self.pi, &t.groups[0], &mut t.seq);
-        permute(&mut self.pj, &t.groups[0], &mut t.seq);
-        permute(&mut self.sigma, &t.groups[0], &mut t.seq_f);
-        self.set_eval_len(live);
+        self.partition(sys, self.pi.len());
         self.bound_at_partition = self.bound;
+    }
+
+    /// [`Self::repack`] of the evaluated prefix only: its contacts, near pairs and
+    /// other pairs now, in that order; the prefix shrinks to the first two groups
+    /// (whole chunks); the pairs beyond it and the near group's bound stay as they
+    /// are. Valid because the far group's guarantee ([`Self::near_expired`]) is
+    /// the older one: a prefix pair with `g ≥ h` now cannot touch before the bound
+    /// has grown by `h` from now, later than the pairs classified at the last
+    /// repack or build. At φ = 0.836 the prefix holds ≈ 3/4 of the list.
+    pub fn repack_prefix(&mut self, sys: &System) {
+        self.partition(sys, self.eval_len);
+    }
+
+    /// Stable three-way partition of the first `m` pairs by their [`group`] now
+    /// (classified by [`classify`], moved by a counting partition); sets the
+    /// evaluated prefix to the first two groups.
+    fn partition(&mut self, sys: &System, m: usize) {
+        let h = self.near_gap();
+        let (pi, pj, sg) = (&mut self.pi[..m], &mut self.pj[..m], &mut self.sigma[..m]);
+        let t = &mut self.tmp;
+        t.group_of.resize(m, 0);
+        classify(sys, pi, pj, sg, h, &mut t.group_of);
+        let mut next = [0usize; 3];
+        for &g in &t.group_of {
+            next[g as usize] += 1;
+        }
+        let live = next[0] + next[1];
+        next = [0, next[0], live];
+        t.seq.resize(2 * m, 0);
+        t.seq_f.resize(m, 0.0);
+        let (si, sj) = t.seq.split_at_mut(m);
+        let rows = pi.iter().zip(pj.iter()).zip(sg.iter()).zip(&t.group_of);
+        for (((&i, &j), &s), &g) in rows {
+            let o = next[g as usize];
+            next[g as usize] = o + 1;
+            (si[o], sj[o], t.seq_f[o]) = (i, j, s);
+        }
+        pi.copy_from_slice(si);
+        pj.copy_from_slice(sj);
+        sg.copy_from_slice(&t.seq_f);
+        self.set_eval_len(live);
     }
 
     /// The evaluated pairs (module doc) as `(i, j, σ_ij)` arrays.
@@ -298,6 +325,93 @@ fn group(r2: f64, s: f64, h: f64) -> usize {
         1
     } else {
         2
+    }
+}
+
+/// `out[p]` = the [`group`] of pair `p` (slots `pi[p]`, `pj[p]`, contact distance
+/// `sigma[p]`) now, minimum image by [`min_image_in_box`]. Four pairs at a time
+/// with AVX2 where available, with the same operations (the same groups).
+fn classify(sys: &System, pi: &[u32], pj: &[u32], sigma: &[f64], h: f64, out: &mut [u8]) {
+    let np = pi.len();
+    assert!(pj.len() == np && sigma.len() == np && out.len() == np);
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is available; `classify_avx2` checks the slot indices.
+            done = unsafe { avx2::classify(sys, pi, pj, sigma, h, out) };
+        }
+    }
+    classify_scalar(sys, pi, pj, sigma, h, out, done);
+}
+
+/// [`classify`] of the pairs `from..` one at a time (the reference rule).
+fn classify_scalar(
+    sys: &System,
+    pi: &[u32],
+    pj: &[u32],
+    sigma: &[f64],
+    h: f64,
+    out: &mut [u8],
+    from: usize,
+) {
+    let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
+    for p in from..pi.len() {
+        let (ri, rj) = (sys.pos[pi[p] as usize], sys.pos[pj[p] as usize]);
+        let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
+        out[p] = group(dx * dx + dy * dy, sigma[p], h) as u8;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    //! [`super::classify`] four pairs at a time.
+    use crate::simd::{diff_t, min_image_t, slot_order, BoxT, LANE_OF_SLOT};
+    use crate::system::System;
+    use std::arch::x86_64::*;
+
+    /// Classifies the pairs `0..4⌊np/4⌋` into `out` and returns that count.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn classify(
+        sys: &System,
+        pi: &[u32],
+        pj: &[u32],
+        sigma: &[f64],
+        h: f64,
+        out: &mut [u8],
+    ) -> usize {
+        let n = sys.len();
+        let top = pi.iter().chain(pj).fold(0u32, |a, &b| a.max(b));
+        assert!(
+            pi.is_empty() || (top as usize) < n,
+            "pair list slot out of range"
+        );
+        let bx = BoxT::new(sys.cell.side(), sys.cell.tilt());
+        let vh = _mm256_set1_pd(h);
+        let pos = sys.pos.as_ptr() as *const f64;
+        let (ci, _) = pi.as_chunks::<4>();
+        let (cj, _) = pj.as_chunks::<4>();
+        let (cs, _) = sigma.as_chunks::<4>();
+        let (co, _) = out.as_chunks_mut::<4>();
+        for (((a, b), s), o) in ci.iter().zip(cj).zip(cs).zip(co.iter_mut()) {
+            let i = a.map(|k| k as usize);
+            let j = b.map(|k| k as usize);
+            // SAFETY: every slot index is < n (checked above), `pos` holds n Vec2.
+            let (dx0, dy0) = unsafe { diff_t(pos, i, j) };
+            let (dx, dy, _) = min_image_t(dx0, dy0, &bx);
+            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            // SAFETY: `s` holds four f64.
+            let sg = slot_order(unsafe { _mm256_loadu_pd(s.as_ptr()) });
+            let sh = _mm256_add_pd(sg, vh);
+            let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sg, sg));
+            let near = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sh, sh));
+            let (t, nr) = (_mm256_movemask_pd(touch), _mm256_movemask_pd(near));
+            // group = 2 − [near] − [touch] (a contact is near too), in lane order.
+            for (slot, &lane) in LANE_OF_SLOT.iter().enumerate() {
+                o[lane] = (2 - (nr >> slot & 1) - (t >> slot & 1)) as u8;
+            }
+        }
+        4 * ci.len()
     }
 }
 
@@ -428,6 +542,74 @@ mod tests {
                 assert_eq!(out, g, "block {block}, len {len}");
             }
         }
+    }
+
+    #[test]
+    fn vector_classification_equals_the_scalar_rule() {
+        for (k, &(n, phi, strain)) in [(400, 0.88, 0.21), (254, 0.84, -0.5), (90, 0.9, 7.4)]
+            .iter()
+            .enumerate()
+        {
+            let mut sys = System::bidisperse(n, phi, k as u64).unwrap();
+            sys.shear_affinely(strain);
+            let mut list = PairList::new(0.3);
+            list.build(&sys).unwrap();
+            let (pi, pj, sg) = list.all_pairs();
+            // Odd lengths: the last pairs go through the scalar tail.
+            for m in [pi.len(), pi.len() - 1, pi.len() - 3] {
+                let (mut a, mut b) = (vec![9u8; m], vec![9u8; m]);
+                classify(&sys, &pi[..m], &pj[..m], &sg[..m], list.near_gap(), &mut a);
+                classify_scalar(
+                    &sys,
+                    &pi[..m],
+                    &pj[..m],
+                    &sg[..m],
+                    list.near_gap(),
+                    &mut b,
+                    0,
+                );
+                assert_eq!(a, b, "case {k}, {m} pairs");
+                assert!(
+                    (0..3).all(|g| a.contains(&g)),
+                    "test setup: all groups occur"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn repack_prefix_partitions_only_the_evaluated_pairs() {
+        let (mut sys, mut list) = dense_sheared_list();
+        for (k, r) in sys.pos.iter_mut().enumerate() {
+            let t = k as f64 * 0.7;
+            *r += crate::geometry::Vec2::new(0.04 * t.sin(), 0.04 * t.cos());
+        }
+        sys.wrap_all(0.0);
+        list.advance(0.01, 1.0, 0.0, sys.cell.strain(), sys.cell.side());
+        let before = triples(&list);
+        let m = list.pairs().0.len();
+        let g = groups_now(&sys, &list);
+        assert!(
+            g[..m].windows(2).any(|w| w[0] > w[1]) && g[..m].contains(&2),
+            "test setup: the move mixes the groups in the prefix"
+        );
+        let (bound, expired) = (list.bound(), list.near_expired());
+        list.repack_prefix(&sys);
+        let after = triples(&list);
+        let mut want = Vec::new();
+        for k in 0..3 {
+            want.extend((0..m).filter(|&p| g[p] == k).map(|p| before[p]));
+        }
+        assert_eq!(&after[..m], &want[..], "stable partition of the prefix");
+        assert_eq!(
+            &after[m..],
+            &before[m..],
+            "pairs beyond the prefix unchanged"
+        );
+        let live = g[..m].iter().filter(|&&k| k < 2).count();
+        assert_eq!(list.pairs().0.len(), live.next_multiple_of(4));
+        assert!(list.pairs().0.len() < m, "the prefix shrinks");
+        assert_eq!((list.bound(), list.near_expired()), (bound, expired));
     }
 
     #[test]
