@@ -370,6 +370,23 @@ mod avx2 {
     use crate::system::System;
     use std::arch::x86_64::*;
 
+    /// The four groups in lane order for slot masks `near << 4 | touch`:
+    /// `group = 2 − [near] − [touch]` (a contact is near too).
+    const GROUPS: [[u8; 4]; 256] = {
+        let mut t = [[0u8; 4]; 256];
+        let mut m = 0;
+        while m < 256 {
+            let mut slot = 0;
+            while slot < 4 {
+                let (touch, near) = ((m >> slot) & 1, (m >> (4 + slot)) & 1);
+                t[m][LANE_OF_SLOT[slot]] = (2 - near - touch) as u8;
+                slot += 1;
+            }
+            m += 1;
+        }
+        t
+    };
+
     /// Classifies the pairs `0..4⌊np/4⌋` into `out` and returns that count.
     #[target_feature(enable = "avx2")]
     pub(super) fn classify(
@@ -406,10 +423,7 @@ mod avx2 {
             let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sg, sg));
             let near = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sh, sh));
             let (t, nr) = (_mm256_movemask_pd(touch), _mm256_movemask_pd(near));
-            // group = 2 − [near] − [touch] (a contact is near too), in lane order.
-            for (slot, &lane) in LANE_OF_SLOT.iter().enumerate() {
-                o[lane] = (2 - (nr >> slot & 1) - (t >> slot & 1)) as u8;
-            }
+            *o = GROUPS[(nr << 4 | t) as usize];
         }
         4 * ci.len()
     }
