@@ -338,7 +338,7 @@ fn classify(sys: &System, pi: &[u32], pj: &[u32], sigma: &[f64], h: f64, out: &m
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: AVX2 is available; `classify_avx2` checks the slot indices.
+            // SAFETY: AVX2 is available; `avx2::classify` checks the slot indices.
             done = unsafe { avx2::classify(sys, pi, pj, sigma, h, out) };
         }
     }
@@ -530,6 +530,16 @@ mod tests {
         (sys, list)
     }
 
+    /// Moves every particle by `a` in a direction that varies with its slot
+    /// (within the skin: the groups change, the list stays valid).
+    fn nudge(sys: &mut System, a: f64) {
+        for (k, r) in sys.pos.iter_mut().enumerate() {
+            let t = k as f64 * 0.7;
+            *r += crate::geometry::Vec2::new(a * t.sin(), a * t.cos());
+        }
+        sys.wrap_all(0.0);
+    }
+
     #[test]
     fn contacts_then_near_pairs_come_first_and_only_they_are_evaluated() {
         let (sys, list) = dense_sheared_list();
@@ -594,11 +604,7 @@ mod tests {
     #[test]
     fn repack_prefix_partitions_only_the_evaluated_pairs() {
         let (mut sys, mut list) = dense_sheared_list();
-        for (k, r) in sys.pos.iter_mut().enumerate() {
-            let t = k as f64 * 0.7;
-            *r += crate::geometry::Vec2::new(0.04 * t.sin(), 0.04 * t.cos());
-        }
-        sys.wrap_all(0.0);
+        nudge(&mut sys, 0.04);
         list.advance(0.01, 1.0, 0.0, sys.cell.strain(), sys.cell.side());
         let before = triples(&list);
         let m = list.pairs().0.len();
@@ -629,12 +635,7 @@ mod tests {
     #[test]
     fn repack_partitions_by_the_current_gaps_and_keeps_every_pair() {
         let (mut sys, mut list) = dense_sheared_list();
-        // Move the particles a little (within the skin): the groups change.
-        for (k, r) in sys.pos.iter_mut().enumerate() {
-            let t = k as f64 * 0.7;
-            *r += crate::geometry::Vec2::new(0.06 * t.sin(), 0.06 * t.cos());
-        }
-        sys.wrap_all(0.0);
+        nudge(&mut sys, 0.06);
         let before = triples(&list);
         let g_before = groups_now(&sys, &list);
         assert!(
