@@ -10,9 +10,21 @@
 //! the streaming profile, as the exported deck) with the same steps, sampling
 //! frames and histogram binning, and the two runs are compared as samples:
 //! - means (η = ⟨σ⟩/γ̇, ⟨Δ_y²⟩): `|a − b| ≤ 3 √(e_a² + e_b²)` with
-//!   Flyvbjerg–Petersen blocking errors (jamflow's `BlockAverage` rule on both
-//!   sides: LAMMPS's series are window means of P_xy over `thermo_every` steps and
-//!   per-frame means of Δ_y²). Two-sided significance 0.27 % per comparison.
+//!   Flyvbjerg–Petersen blocking errors of the same series on both sides (window
+//!   means of −P_xy over `thermo_every` steps, per-frame means of Δ_y²), the
+//!   plateau searched down to 8 blocks ([`COMPARE_MIN_BLOCKS`]; jamflow's
+//!   observer stops at 16). Two-sided significance 0.27 % per comparison. Why 8:
+//!   LF at γ̇ = 10⁻⁶, φ = 0.82 is intermittent (Z ≈ 0.03, stress in rare
+//!   collision bursts) with correlations over a strain of ≈ 0.1, longer than the
+//!   16-block level reaches (0.044). Measured 2026-12-16: 14 jamflow runs of that
+//!   case (rounding-level realisations: skins 0.2–0.5, two code versions; their
+//!   contacts checked against the all-images sum every 20 steps) gave η =
+//!   (5.8 … 13.9)·10⁻⁵, spread 2.5·10⁻⁵ between runs, while each run's 16-block
+//!   error was 0.5–1.9·10⁻⁵ and LAMMPS's 2.1·10⁻⁵; LAMMPS's blocking curve still
+//!   rises at 16 blocks and levels at 8 (1.3, 1.8, 2.2, 3.0, 3.3·10⁻⁵ at 64, 32,
+//!   16, 8, 4 blocks). With 16 blocks one realisation (jamflow 7.2·10⁻⁵ against
+//!   LAMMPS 14.0·10⁻⁵, inside the spread) failed at 3.1 σ. For the other cases
+//!   the 8-block error is within the noise of the 16-block one.
 //! - P(Δ_y): two-sample Kolmogorov–Smirnov on the binned CDFs (bin width 0.01,
 //!   far below the spread of Δ_y), with effective sample sizes `n_eff = p(1−p)/e²`
 //!   from the blocking error `e` of the per-frame fraction of |Δ_y| below the
@@ -196,10 +208,40 @@ fn cdf(counts: &[u64], under: u64, over: u64) -> Vec<f64> {
     out
 }
 
+/// Fewest blocks at which the mean comparisons look for the blocking plateau
+/// (module doc: the intermittent LF runs near jamming need it).
+const COMPARE_MIN_BLOCKS: u64 = 8;
+
+/// (η, err) and (⟨Δ_y²⟩, err) of a run from its steady windows of `σ` (the
+/// windows ending after the steady start) and its per-frame `⟨Δ_y²⟩`, blocking
+/// plateau searched down to [`COMPARE_MIN_BLOCKS`]: the same rule for both codes.
+fn compare_estimates(c: &EtaCase, sigma: &[(u64, f64)], d2: &[f64]) -> [(f64, f64); 2] {
+    let sig: Vec<f64> = sigma
+        .iter()
+        .filter(|w| w.0 + 1 >= c.steady + c.thermo_every)
+        .map(|w| w.1)
+        .collect();
+    let (m, e) = block_mean_to(&sig, COMPARE_MIN_BLOCKS);
+    [
+        (m / c.rate, e / c.rate),
+        block_mean_to(d2, COMPARE_MIN_BLOCKS),
+    ]
+}
+
+/// [`compare_estimates`] of the stored LAMMPS run.
+fn lammps_compare_estimates(c: &EtaCase) -> [(f64, f64); 2] {
+    let sig: Vec<(u64, f64)> = c.windows.iter().map(|w| (w.0, -w.2)).collect();
+    let d2: Vec<f64> = c.frames.iter().map(|f| f.1).collect();
+    compare_estimates(c, &sig, &d2)
+}
+
 /// What jamflow's rerun gives.
 struct JamflowRun {
+    /// The observer's η and ⟨Δ_y²⟩ (16-block errors), printed beside the compared ones.
     eta: (f64, f64),
     delta_y2: (f64, f64),
+    /// Per-frame mean `Δ_y²` of the steady frames (the LAMMPS frames' definition).
+    frames_d2: Vec<f64>,
     indicator: (f64, f64),
     counts: Vec<u64>,
     under: u64,
@@ -226,6 +268,7 @@ fn run_case(c: &EtaCase) -> JamflowRun {
     .unwrap();
     let median = c.summary["median_abs_delta_y"].as_f64().unwrap();
     let mut ind = Vec::new();
+    let mut frames_d2 = Vec::new();
     let mut windows = Vec::new();
     let mut acc = 0.0;
     let n = md.system().len() as f64;
@@ -244,6 +287,11 @@ fn run_case(c: &EtaCase) -> JamflowRun {
                 .filter(|v| (v.y / c.rate).abs() < median)
                 .count();
             ind.push(below as f64 / n);
+            let d2: f64 = md
+                .peculiar_velocities()
+                .map(|v| (v.y / c.rate).powi(2))
+                .sum();
+            frames_d2.push(d2 / n);
         }
     }
     assert!(obs.steady());
@@ -252,6 +300,7 @@ fn run_case(c: &EtaCase) -> JamflowRun {
     JamflowRun {
         eta: (sum.eta, sum.eta_err),
         delta_y2: (sum.delta_y2.mean, sum.delta_y2.err),
+        frames_d2,
         indicator: block_mean(&ind),
         counts: h.counts.clone(),
         under: h.under,
@@ -264,10 +313,12 @@ fn run_case(c: &EtaCase) -> JamflowRun {
 /// Compares one case; returns failures.
 fn compare_case(c: &EtaCase, j: &JamflowRun) -> Vec<String> {
     let mut fails = Vec::new();
-    let [eta_l, d2_l, ind_l] = lammps_estimates(c);
+    let [_, _, ind_l] = lammps_estimates(c);
+    let [eta_l, d2_l] = lammps_compare_estimates(c);
+    let [eta_j, d2_j] = compare_estimates(c, &j.windows, &j.frames_d2);
     let z = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() / (a.1 * a.1 + b.1 * b.1).sqrt();
-    let ze = z(eta_l, j.eta);
-    let zd = z(d2_l, j.delta_y2);
+    let ze = z(eta_l, eta_j);
+    let zd = z(d2_l, d2_j);
     let d = cdf(&c.counts, c.under, c.over)
         .iter()
         .zip(cdf(&j.counts, j.under, j.over))
@@ -285,14 +336,17 @@ fn compare_case(c: &EtaCase, j: &JamflowRun) -> Vec<String> {
         .find(|(a, b)| (-a.2 - b.1).abs() > 0.01 * eta_l.0 * c.rate)
         .map(|(a, _)| a.0 as f64 * c.rate * c.dt);
     println!(
-        "{}: η LAMMPS {:.4e} ± {:.2e}, jamflow {:.4e} ± {:.2e} (z = {ze:.2}); ⟨Δ_y²⟩ {:.4} ± {:.4} vs {:.4} ± {:.4} (z = {zd:.2}); KS D = {d:.4}, n_eff {nl:.0} / {nj:.0} (of {raw:.0} samples), p = {pks:.3}; runs decorrelate (1 % in σ) at strain {}; jamflow {:.1} s",
+        "{}: η LAMMPS {:.4e} ± {:.2e}, jamflow {:.4e} ± {:.2e} (z = {ze:.2}; jamflow's observer: ± {:.2e}); ⟨Δ_y²⟩ {:.4} ± {:.4} vs {:.4} ± {:.4} (z = {zd:.2}; observer {:.4} ± {:.4}); KS D = {d:.4}, n_eff {nl:.0} / {nj:.0} (of {raw:.0} samples), p = {pks:.3}; runs decorrelate (1 % in σ) at strain {}; jamflow {:.1} s",
         c.name,
         eta_l.0,
         eta_l.1,
-        j.eta.0,
+        eta_j.0,
+        eta_j.1,
         j.eta.1,
         d2_l.0,
         d2_l.1,
+        d2_j.0,
+        d2_j.1,
         j.delta_y2.0,
         j.delta_y2.1,
         decor.map_or("never".into(), |s| format!("{s:.2}")),

@@ -227,6 +227,25 @@ pub fn block_mean(x: &[f64]) -> (f64, f64) {
     (b.mean(), b.error())
 }
 
+/// Mean and blocking error of `x` with the plateau searched down to `min_blocks`
+/// blocks (the largest standard error over the levels that hold at least that
+/// many blocks; [`block_mean`] uses jamflow's `MIN_BLOCKS` = 16). Fewer blocks
+/// reach longer correlation times, at the price of a noisier error (relative
+/// uncertainty ≈ 1/√(2(b − 1)) at `b` blocks: 27 % at 8).
+pub fn block_mean_to(x: &[f64], min_blocks: u64) -> (f64, f64) {
+    let mut b = jamflow::observe::BlockAverage::new();
+    for &v in x {
+        b.push(v);
+    }
+    let e = b
+        .levels()
+        .iter()
+        .filter(|l| l.1 >= min_blocks)
+        .map(|l| l.2)
+        .fold(f64::NAN, f64::max);
+    (b.mean(), e)
+}
+
 /// Asymptotic Kolmogorov survival function `Q(λ) = 2 Σ (−1)^(k−1) e^(−2k²λ²)`.
 pub fn ks_q(lambda: f64) -> f64 {
     if lambda < 0.2 {
