@@ -675,12 +675,13 @@ fn radii_label(first: &Loaded, particles: Option<&Particles>) -> String {
 }
 
 /// Keys of the MD summary that need radii (elastic stress, energy, Z).
-const MD_RADIUS_KEYS: [&str; 13] = [
+const MD_RADIUS_KEYS: [&str; 14] = [
     "phi",
     "eta",
     "eta_err",
     "shear_stress",
     "shear_stress_err",
+    "shear_stress_blocking",
     "shear_stress_el",
     "stress_power",
     "stress_power_err",

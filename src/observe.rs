@@ -29,7 +29,11 @@
 //!   [`MIN_BLOCKS`] = 16 blocks (the plateau of a correlated series, taken
 //!   conservatively; each level's estimate has a relative uncertainty
 //!   `≈ 1/√(2(n_k−1)) ≤ 18 %`). With fewer than 16 values, level 0 alone
-//!   (`NaN` below 2 values).
+//!   (`NaN` below 2 values). The summary also lists the blocking curve of `σ`
+//!   down to 4 blocks (`shear_stress_blocking`): an error still rising below 16
+//!   blocks means the run is short for its correlation time and the error bar a
+//!   lower bound (seen for LF near jamming, where single runs are dominated by
+//!   rare collision bursts; `tests/md_lammps_stats.rs`).
 //! - `P(Δ_y)`: fixed linear bins, by default 1000 bins of width 0.1 on
 //!   `[−50, 50)`, with under- and overflow counts (a NaN counts as underflow); the
 //!   density is `count/(total·width)` with `total` including the outliers. Not
@@ -364,6 +368,27 @@ impl From<&BlockAverage> for Estimate {
     }
 }
 
+/// One level of a blocking curve: `blocks` consecutive block means of `block`
+/// samples each, and the standard error of the mean they give.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BlockLevel {
+    pub block: u64,
+    pub blocks: u64,
+    pub err: f64,
+}
+
+/// Fewest blocks of a level listed in a blocking curve ([`blocking_curve`]).
+pub const CURVE_MIN_BLOCKS: u64 = 4;
+
+/// The levels of `b` with at least [`CURVE_MIN_BLOCKS`] blocks, finest first.
+pub fn blocking_curve(b: &BlockAverage) -> Vec<BlockLevel> {
+    b.levels()
+        .into_iter()
+        .filter(|&(_, blocks, _)| blocks >= CURVE_MIN_BLOCKS)
+        .map(|(block, blocks, err)| BlockLevel { block, blocks, err })
+        .collect()
+}
+
 /// Accumulates steady-state averages along a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Observer {
@@ -571,6 +596,7 @@ impl Observer {
             eta_err: sigma.err / scale.abs(),
             shear_stress: sigma.mean,
             shear_stress_err: sigma.err,
+            shear_stress_blocking: blocking_curve(&self.sigma),
             shear_stress_el: (&self.sigma_el).into(),
             shear_stress_kin: (&self.sigma_kin).into(),
             shear_stress_diss: (&self.sigma_diss).into(),
@@ -652,6 +678,9 @@ pub struct Summary {
     /// `⟨σ⟩` (total: elastic + kinetic).
     pub shear_stress: f64,
     pub shear_stress_err: f64,
+    /// Blocking curve of `⟨σ⟩` ([`blocking_curve`]; module doc, error bars).
+    #[serde(default)]
+    pub shear_stress_blocking: Vec<BlockLevel>,
     pub shear_stress_el: Estimate,
     pub shear_stress_kin: Estimate,
     /// LF dissipative part of the elastic stress.
@@ -686,6 +715,36 @@ mod tests {
     use crate::geometry::Vec2;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn blocking_curve_lists_the_levels_down_to_four_blocks_and_the_error_is_their_plateau() {
+        // An AR(1) series with correlation time ≈ 50 samples: the curve rises
+        // over the first levels, and the reported error is the largest level
+        // with ≥ MIN_BLOCKS blocks.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut b = BlockAverage::new();
+        let mut x = 0.0;
+        for _ in 0..8192 {
+            x = 0.98 * x + (rng.random::<f64>() - 0.5);
+            b.push(x);
+        }
+        let curve = blocking_curve(&b);
+        assert_eq!(curve.first().map(|l| (l.block, l.blocks)), Some((1, 8192)));
+        assert_eq!(curve.last().map(|l| (l.block, l.blocks)), Some((2048, 4)));
+        assert!(curve
+            .iter()
+            .all(|l| l.blocks >= CURVE_MIN_BLOCKS && l.blocks * l.block == 8192));
+        assert!(
+            curve[5].err > 3.0 * curve[0].err,
+            "correlated: the curve rises"
+        );
+        let plateau = curve
+            .iter()
+            .filter(|l| l.blocks >= MIN_BLOCKS)
+            .map(|l| l.err)
+            .fold(0.0, f64::max);
+        assert_eq!(b.error(), plateau);
+    }
 
     #[test]
     fn delta_moment_matches_the_closed_form_for_every_exponent() {
