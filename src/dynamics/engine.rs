@@ -675,6 +675,63 @@ mod tests {
             .all(|r| (0.0..l).contains(&r.x) && (0.0..l).contains(&r.y)));
     }
 
+    /// Counts of what the pair list did in a run checked at every step.
+    struct ListCounts {
+        /// Steps whose evaluated prefix changed length (any repack or build).
+        repacks: u64,
+        /// Of those, the prefix-only repacks (no build, the partition bound kept).
+        prefix_repacks: u64,
+        /// Largest bound `B` reached.
+        bound_max: f64,
+    }
+
+    /// The all-images pair sum (brute force, any box).
+    fn all_images(sys: &System) -> crate::potential::Evaluation {
+        evaluate(sys, Pairs::AllImages, Harmonic::default(), false)
+    }
+
+    /// The pair sum over a fresh cell list of the general neighbour module
+    /// (independent of the MD list; itself checked against brute force).
+    fn cell_list_sum(sys: &System) -> crate::potential::Evaluation {
+        let list =
+            crate::neighbors::NeighborList::new(sys, crate::neighbors::Method::Cells).unwrap();
+        evaluate(sys, list.pairs(), Harmonic::default(), false)
+    }
+
+    /// Runs `steps` steps asserting at each that the kernel's contact count and
+    /// energy are those of `oracle`'s pair sum in the box of the evaluation.
+    fn run_checking_contacts(
+        md: &mut Md,
+        steps: usize,
+        label: &str,
+        oracle: fn(&System) -> crate::potential::Evaluation,
+    ) -> ListCounts {
+        let mut c = ListCounts {
+            repacks: 0,
+            prefix_repacks: 0,
+            bound_max: 0.0,
+        };
+        let mut eval_len = md.st.list.pairs().0.len();
+        let mut at_partition = (md.list_builds(), md.st.list.bound_at_partition());
+        for step in 0..steps {
+            md.step().unwrap();
+            let s = *md.sample();
+            let mut sys = md.system();
+            sys.cell.set_strain(s.force_strain);
+            let ev = oracle(&sys);
+            assert_eq!(s.contacts as usize, ev.contacts, "{label}, step {step}");
+            assert!((s.energy - ev.energy).abs() <= 1e-12 * ev.energy.max(1e-300));
+            let n = md.st.list.pairs().0.len();
+            let now = (md.list_builds(), md.st.list.bound_at_partition());
+            c.repacks += (n != eval_len) as u64;
+            c.prefix_repacks += (n != eval_len && now == at_partition) as u64;
+            (eval_len, at_partition) = (n, now);
+            c.bound_max = c.bound_max.max(md.st.list.bound());
+            assert!(n < md.list_len(), "far pairs are left out");
+        }
+        c
+    }
+
     /// The pair list's bound, rebuild and near/far partition never lose a
     /// contact: at every step of fast sheared runs (both signs of γ̇, through a
     /// tilt flip, with drag, LF and no dissipation) the kernel's energy and
@@ -693,34 +750,44 @@ mod tests {
             let mut sys = quenched(128, 0.86, 7 + k as u64);
             set_streaming_velocities(&mut sys, rate, None);
             let mut md = Md::new(sys, MdParams::new(0.05, rate, dis)).unwrap();
-            let (mut repacks, mut bound_max) = (0u64, 0.0f64);
-            let mut eval_len = md.st.list.pairs().0.len();
-            for step in 0..1200 {
-                md.step().unwrap();
-                let s = *md.sample();
-                let mut sys = md.system();
-                sys.cell.set_strain(s.force_strain);
-                let ev = evaluate(&sys, Pairs::AllImages, Harmonic::default(), false);
-                assert_eq!(s.contacts as usize, ev.contacts, "model {k}, step {step}");
-                assert!((s.energy - ev.energy).abs() <= 1e-12 * ev.energy.max(1e-300));
-                let n = md.st.list.pairs().0.len();
-                repacks += (n != eval_len) as u64;
-                eval_len = n;
-                bound_max = bound_max.max(md.st.list.bound());
-                assert!(n < md.list_len(), "far pairs are left out");
-            }
+            let c = run_checking_contacts(&mut md, 1200, &format!("model {k}"), all_images);
             assert!(
                 md.list_builds() >= 3,
                 "model {k}: {} builds",
                 md.list_builds()
             );
-            assert!(repacks >= 10, "model {k}: {repacks} repacks");
-            assert!(bound_max > 0.25, "model {k}: B up to {bound_max}");
+            assert!(c.repacks >= 10, "model {k}: {} repacks", c.repacks);
+            assert!(c.bound_max > 0.25, "model {k}: B up to {}", c.bound_max);
             assert!(
                 md.strain().abs() > 0.5,
                 "through the tilt flip at |γ| = 1/2"
             );
         }
+    }
+
+    /// The same at a small rate, where the list lives long and the contacts
+    /// spread over its chunks (the side-by-side benchmark's state: N = 1024,
+    /// φ = 0.836, LF, γ̇ = 10⁻⁴): the prefix-only repacks of the contact-spread
+    /// trigger ([`PairList::repack_prefix`]) and the full near-expiry repacks
+    /// both happen, and no contact is lost.
+    #[test]
+    fn prefix_repacks_of_a_slow_lf_run_keep_every_contact() {
+        let rate = 1e-4;
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("golden/qs/n1024_phi0.836_seed1.data");
+        let (mut sys, _) = crate::io::data::read_data(&path).unwrap();
+        set_streaming_velocities(&mut sys, rate, None);
+        let params = MdParams::new(0.05, rate, Dissipation::Lf { zeta: 0.1 });
+        let mut md = Md::new(sys, params).unwrap();
+        md.run(3000, |_| Ok(())).unwrap(); // past the start, into steady contact turnover
+        let c = run_checking_contacts(&mut md, 2000, "slow LF", cell_list_sum);
+        let full = c.repacks - c.prefix_repacks;
+        assert!(
+            c.prefix_repacks >= 10,
+            "{} prefix repacks",
+            c.prefix_repacks
+        );
+        assert!(full >= 2, "{full} full repacks or builds");
     }
 
     #[test]

@@ -247,8 +247,13 @@ impl PairList {
         (&self.pi[..m], &self.pj[..m], &self.sigma[..m])
     }
 
-    /// Every pair of the list, evaluated prefix first (tests).
+    /// `B` at the last full partition (tests: a prefix repack keeps it).
     #[cfg(test)]
+    pub(crate) fn bound_at_partition(&self) -> f64 {
+        self.bound_at_partition
+    }
+
+    /// Every pair of the list, evaluated prefix first (tests).
     pub(crate) fn all_pairs(&self) -> (&[u32], &[u32], &[f64]) {
         (&self.pi, &self.pj, &self.sigma)
     }
