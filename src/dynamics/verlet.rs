@@ -254,6 +254,7 @@ impl PairList {
     }
 
     /// Every pair of the list, evaluated prefix first (tests).
+    #[cfg(test)]
     pub(crate) fn all_pairs(&self) -> (&[u32], &[u32], &[f64]) {
         (&self.pi, &self.pj, &self.sigma)
     }
