@@ -218,7 +218,12 @@ impl PairList {
         let (pi, pj, sg) = (&mut self.pi[..m], &mut self.pj[..m], &mut self.sigma[..m]);
         let t = &mut self.tmp;
         t.group_of.resize(m, 0);
-        classify(sys, pi, pj, sg, h, &mut t.group_of);
+        let rows = Rows {
+            pi: &*pi,
+            pj: &*pj,
+            sigma: &*sg,
+        };
+        classify(sys, rows, h, &mut t.group_of);
         let mut next = [0usize; 3];
         for &g in &t.group_of {
             next[g as usize] += 1;
@@ -334,34 +339,35 @@ fn group(r2: f64, s: f64, h: f64) -> usize {
     }
 }
 
-/// `out[p]` = the [`group`] of pair `p` (slots `pi[p]`, `pj[p]`, contact distance
-/// `sigma[p]`) now, minimum image by [`min_image_in_box`]. Four pairs at a time
-/// with AVX2 where available, with the same operations (the same groups).
-fn classify(sys: &System, pi: &[u32], pj: &[u32], sigma: &[f64], h: f64, out: &mut [u8]) {
-    let np = pi.len();
-    assert!(pj.len() == np && sigma.len() == np && out.len() == np);
+/// Pairs to classify: slots `pi[p]`, `pj[p]`, contact distance `sigma[p]`.
+#[derive(Clone, Copy)]
+struct Rows<'a> {
+    pi: &'a [u32],
+    pj: &'a [u32],
+    sigma: &'a [f64],
+}
+
+/// `out[p]` = the [`group`] of pair `p` of `rows` now, minimum image by
+/// [`min_image_in_box`]. Four pairs at a time with AVX2 where available, with
+/// the same operations (the same groups).
+fn classify(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8]) {
+    let np = rows.pi.len();
+    assert!(rows.pj.len() == np && rows.sigma.len() == np && out.len() == np);
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is available; `avx2::classify` checks the slot indices.
-            done = unsafe { avx2::classify(sys, pi, pj, sigma, h, out) };
+            done = unsafe { avx2::classify(sys, rows, h, out) };
         }
     }
-    classify_scalar(sys, pi, pj, sigma, h, out, done);
+    classify_scalar(sys, rows, h, out, done);
 }
 
 /// [`classify`] of the pairs `from..` one at a time (the reference rule).
-fn classify_scalar(
-    sys: &System,
-    pi: &[u32],
-    pj: &[u32],
-    sigma: &[f64],
-    h: f64,
-    out: &mut [u8],
-    from: usize,
-) {
+fn classify_scalar(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8], from: usize) {
     let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
+    let Rows { pi, pj, sigma } = rows;
     for p in from..pi.len() {
         let (ri, rj) = (sys.pos[pi[p] as usize], sys.pos[pj[p] as usize]);
         let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
@@ -372,6 +378,7 @@ fn classify_scalar(
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     //! [`super::classify`] four pairs at a time.
+    use super::Rows;
     use crate::simd::{diff_t, min_image_t, slot_order, BoxT, LANE_OF_SLOT};
     use crate::system::System;
     use std::arch::x86_64::*;
@@ -395,14 +402,8 @@ mod avx2 {
 
     /// Classifies the pairs `0..4⌊np/4⌋` into `out` and returns that count.
     #[target_feature(enable = "avx2")]
-    pub(super) fn classify(
-        sys: &System,
-        pi: &[u32],
-        pj: &[u32],
-        sigma: &[f64],
-        h: f64,
-        out: &mut [u8],
-    ) -> usize {
+    pub(super) fn classify(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8]) -> usize {
+        let Rows { pi, pj, sigma } = rows;
         let n = sys.len();
         let top = pi.iter().chain(pj).fold(0u32, |a, &b| a.max(b));
         assert!(
@@ -588,16 +589,13 @@ mod tests {
             // Odd lengths: the last pairs go through the scalar tail.
             for m in [pi.len(), pi.len() - 1, pi.len() - 3] {
                 let (mut a, mut b) = (vec![9u8; m], vec![9u8; m]);
-                classify(&sys, &pi[..m], &pj[..m], &sg[..m], list.near_gap(), &mut a);
-                classify_scalar(
-                    &sys,
-                    &pi[..m],
-                    &pj[..m],
-                    &sg[..m],
-                    list.near_gap(),
-                    &mut b,
-                    0,
-                );
+                let rows = Rows {
+                    pi: &pi[..m],
+                    pj: &pj[..m],
+                    sigma: &sg[..m],
+                };
+                classify(&sys, rows, list.near_gap(), &mut a);
+                classify_scalar(&sys, rows, list.near_gap(), &mut b, 0);
                 assert_eq!(a, b, "case {k}, {m} pairs");
                 assert!(
                     (0..3).all(|g| a.contains(&g)),
