@@ -67,8 +67,9 @@ pub fn round_nearest(x: f64) -> f64 {
 
 /// Minimum image of `d = r_i − r_j` for two *wrapped* points `r_i, r_j ∈ [0, L)²`
 /// and a folded tilt `|t| ≤ L/2`, with comparisons instead of rounding (the MD hot
-/// loop; its AVX2 lane version in `dynamics::kernel` mirrors it and is tested bit
-/// for bit): `n_y = [d_y > L/2] − [d_y < −L/2]`, then `n_x` likewise on
+/// loop; its AVX2 lane version `simd::min_image_t`, used by the MD kernel and the
+/// list repacks, mirrors it and is tested bit for bit):
+/// `n_y = [d_y > L/2] − [d_y < −L/2]`, then `n_x` likewise on
 /// `d_x − n_y t`. Returns `(d'_x, d'_y, n_y)`; the same image as
 /// [`ShearBox::reduce`] for every pair closer than `L/2` (they differ only at
 /// exact half-box ties).
