@@ -624,6 +624,17 @@ fn small_dump() -> String {
     s
 }
 
+/// Writes `lines` to `path` with token `col` (space-separated) of line `row`
+/// (0-based; atom 4's row of frame 2 in the test below) replaced by `value`.
+fn write_with_token(path: &Path, lines: &[&str], row: usize, col: usize, value: &str) {
+    let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let mut tok: Vec<&str> = lines[row].split(' ').collect();
+    assert_eq!(tok[0], "4", "test setup: the row of atom 4");
+    tok[col] = value;
+    out[row] = tok.join(" ");
+    std::fs::write(path, out.join("\n") + "\n").unwrap();
+}
+
 fn expect_failure(dir: &Path, dump: &Path, needles: &[String]) {
     let out = dir.join("out");
     let o = jamflow(&[
@@ -666,12 +677,7 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
 
     // A malformed velocity in frame 2, row of atom 4 (line 15 + 9 + 4 = 28).
     let p = dir.join("bad.dump");
-    let mut bad: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-    let mut tok: Vec<String> = bad[27].split(' ').map(str::to_string).collect();
-    assert_eq!(tok[0], "4");
-    tok[5] = "0.0.3".into(); // vx
-    bad[27] = tok.join(" ");
-    std::fs::write(&p, bad.join("\n") + "\n").unwrap();
+    write_with_token(&p, &lines, 27, 5, "0.0.3"); // vx
     expect_failure(
         dir,
         &p,
@@ -686,11 +692,7 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
     // A coordinate so far outside the box that f64 cannot wrap it (frame 2,
     // atom 4): refused, naming the frame (by the line of its `ITEM: TIMESTEP`).
     let p = dir.join("far.dump");
-    let mut far: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-    let mut tok: Vec<String> = far[27].split(' ').map(str::to_string).collect();
-    tok[3] = "8e17".into(); // y (columns: id type x y z vx vy vz radius)
-    far[27] = tok.join(" ");
-    std::fs::write(&p, far.join("\n") + "\n").unwrap();
+    write_with_token(&p, &lines, 27, 3, "8e17"); // y (columns: id type x y z vx vy vz radius)
     expect_failure(
         dir,
         &p,
