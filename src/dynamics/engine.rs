@@ -128,6 +128,8 @@ pub struct Md {
     scratch_f: Vec<f64>,
     /// Drag factors of loop 2 (scratch).
     drag_buf: Vec<f64>,
+    /// The kernel's chunk contact masks of the last evaluation (scratch).
+    masks: Vec<u8>,
     scratch_u: Vec<u32>,
     last_good: Option<Box<MdState>>,
     failed: Option<String>,
@@ -180,6 +182,7 @@ impl Md {
             scratch_v: Vec::with_capacity(n),
             scratch_f: Vec::with_capacity(n),
             drag_buf: Vec::with_capacity(n),
+            masks: Vec::new(),
             scratch_u: Vec::with_capacity(n),
             last_good: None,
             failed: None,
@@ -328,13 +331,15 @@ impl Md {
             rate: p.rate,
             zeta,
         };
+        self.masks.resize(pi.len().div_ceil(4), 0);
+        let masks = &mut self.masks;
         // The kernel adds into zeroed rows: loop 2 left the LF rows zero.
         let pair = if lf {
             debug_assert!(self.lf_rows.iter().all(|r| *r == [0.0; 4]));
-            pair_forces::<true>(&inp, bytemuck::cast_slice_mut(&mut self.lf_rows))
+            pair_forces::<true>(&inp, bytemuck::cast_slice_mut(&mut self.lf_rows), masks)
         } else {
             st.force.fill(Vec2::zeros());
-            pair_forces::<false>(&inp, bytemuck::cast_slice_mut(&mut st.force))
+            pair_forces::<false>(&inp, bytemuck::cast_slice_mut(&mut st.force), masks)
         };
         let a = Loop2 {
             pos: &st.sys.pos,
@@ -429,8 +434,10 @@ impl Md {
         }
         // 4–6. Forces at x(t+dt) in the old box, dissipation with v(t+dt/2), kick.
         let (pair, kick) = self.evaluate::<true>();
-        if needs_repack(&pair) {
-            self.st.list.repack_prefix(&self.st.sys);
+        if needs_packing(&pair) {
+            self.st
+                .list
+                .pack_contacts(&self.masks, pair.contacts as usize);
         }
         // 7. Box.
         self.st.step = next;
@@ -554,13 +561,18 @@ impl Md {
 }
 
 /// Whether the contacts are spread over so many chunks of the pair list that
-/// packing them ([`PairList::repack_prefix`]) pays: more than 1/4 (and 16)
-/// above the `⌈contacts/4⌉` chunks they would fill packed. A function of the
-/// state alone (the kernel's counts agree on every path), so runs and restarts
-/// repack at the same steps.
-fn needs_repack(pair: &PairSums) -> bool {
+/// packing them ([`PairList::pack_contacts`]) pays: more than `max(8, P/32)`
+/// chunks above the `P = ⌈contacts/4⌉` they fill packed. The rule balances the
+/// two costs, both ∝ N: a pack reads one mask byte per evaluated chunk, an
+/// excess chunk costs a full evaluation every step; with `g` excess chunks
+/// appearing per step, a threshold `s` costs `≈ (s/2)·c_chunk + (g/s)·c_pack`
+/// per step, least at `s ≈ √(2 g c_pack/c_chunk)`, which came out at `P/40`
+/// for N = 1024 and 16384 (φ = 0.836, LF, γ̇ = 10⁻⁴: ≈ 3 and 50 new excess
+/// chunks per step). A function of the state alone (the kernel's counts agree
+/// on every path), so runs and restarts pack at the same steps.
+fn needs_packing(pair: &PairSums) -> bool {
     let packed = pair.contacts.div_ceil(4);
-    pair.live_chunks > packed + (packed / 4).max(16)
+    pair.live_chunks > packed + (packed / 32).max(8)
 }
 
 /// The configuration of a state in id order.
@@ -677,10 +689,11 @@ mod tests {
 
     /// Counts of what the pair list did in a run checked at every step.
     struct ListCounts {
-        /// Steps whose evaluated prefix changed length (any repack or build).
+        /// Steps with a build or a full repack (the partition bound changed).
         repacks: u64,
-        /// Of those, the prefix-only repacks (no build, the partition bound kept).
-        prefix_repacks: u64,
+        /// Other steps that changed the order of the evaluated pairs: contact
+        /// packs ([`PairList::pack_contacts`]).
+        packs: u64,
         /// Largest bound `B` reached.
         bound_max: f64,
     }
@@ -708,10 +721,10 @@ mod tests {
     ) -> ListCounts {
         let mut c = ListCounts {
             repacks: 0,
-            prefix_repacks: 0,
+            packs: 0,
             bound_max: 0.0,
         };
-        let mut eval_len = md.st.list.pairs().0.len();
+        let mut order = md.st.list.pairs().0.to_vec();
         let mut at_partition = (md.list_builds(), md.st.list.bound_at_partition());
         for step in 0..steps {
             md.step().unwrap();
@@ -721,13 +734,13 @@ mod tests {
             let ev = oracle(&sys);
             assert_eq!(s.contacts as usize, ev.contacts, "{label}, step {step}");
             assert!((s.energy - ev.energy).abs() <= 1e-12 * ev.energy.max(1e-300));
-            let n = md.st.list.pairs().0.len();
+            let pi = md.st.list.pairs().0;
             let now = (md.list_builds(), md.st.list.bound_at_partition());
-            c.repacks += (n != eval_len) as u64;
-            c.prefix_repacks += (n != eval_len && now == at_partition) as u64;
-            (eval_len, at_partition) = (n, now);
+            c.repacks += (now != at_partition) as u64;
+            c.packs += (now == at_partition && pi != order) as u64;
+            assert!(pi.len() < md.list_len(), "far pairs are left out");
+            (order, at_partition) = (pi.to_vec(), now);
             c.bound_max = c.bound_max.max(md.st.list.bound());
-            assert!(n < md.list_len(), "far pairs are left out");
         }
         c
     }
@@ -767,11 +780,11 @@ mod tests {
 
     /// The same at a small rate, where the list lives long and the contacts
     /// spread over its chunks (the side-by-side benchmark's state: N = 1024,
-    /// φ = 0.836, LF, γ̇ = 10⁻⁴): the prefix-only repacks of the contact-spread
-    /// trigger ([`PairList::repack_prefix`]) and the full near-expiry repacks
+    /// φ = 0.836, LF, γ̇ = 10⁻⁴): the contact packs of the contact-spread
+    /// trigger ([`PairList::pack_contacts`]) and the full near-expiry repacks
     /// both happen, and no contact is lost.
     #[test]
-    fn prefix_repacks_of_a_slow_lf_run_keep_every_contact() {
+    fn contact_packs_of_a_slow_lf_run_keep_every_contact() {
         let rate = 1e-4;
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("golden/qs/n1024_phi0.836_seed1.data");
@@ -781,13 +794,8 @@ mod tests {
         let mut md = Md::new(sys, params).unwrap();
         md.run(3000, |_| Ok(())).unwrap(); // past the start, into steady contact turnover
         let c = run_checking_contacts(&mut md, 2000, "slow LF", cell_list_sum);
-        let full = c.repacks - c.prefix_repacks;
-        assert!(
-            c.prefix_repacks >= 10,
-            "{} prefix repacks",
-            c.prefix_repacks
-        );
-        assert!(full >= 2, "{full} full repacks or builds");
+        assert!(c.packs >= 100, "{} contact packs", c.packs);
+        assert!(c.repacks >= 2, "{} full repacks or builds", c.repacks);
     }
 
     #[test]

@@ -33,6 +33,10 @@
 //!   the same operations run lane by lane. Both paths use only correctly rounded
 //!   IEEE operations (no fused multiply–add) in the same order and give identical
 //!   bits (tested).
+//! - Contact masks: every chunk `c` writes its contact mask to `masks[c]` (bit `k`
+//!   set iff pair `4c + k` overlaps, `r² < σ²`; 0 for a chunk without contacts),
+//!   the same bytes on every path (tested). The engine packs the list by them
+//!   ([`crate::dynamics::verlet::PairList::pack_contacts`]).
 
 use crate::geometry::{min_image_in_box, ShearBox, Vec2};
 use crate::potential::Harmonic;
@@ -147,10 +151,11 @@ pub(crate) const fn stride(lf: bool) -> usize {
     }
 }
 
-fn check_lengths<const LF: bool>(inp: &PairInput<'_>, out: &[f64]) {
+fn check_lengths<const LF: bool>(inp: &PairInput<'_>, out: &[f64], masks: &[u8]) {
     let n = inp.pos.len();
     assert!(inp.vel.len() == n && inp.id.len() == n && out.len() == stride(LF) * n);
     assert!(inp.pi.len() == inp.pj.len() && inp.pi.len() == inp.sigma.len());
+    assert!(masks.len() == inp.pi.len().div_ceil(4));
 }
 
 /// The pairs `base..base+len` (`len ≤ 4`) as one chunk, lane by lane: the
@@ -164,20 +169,20 @@ fn chunk_scalar<const LF: bool>(
     len: usize,
     out: &mut [f64],
     acc: &mut Acc,
-) {
+) -> u8 {
     let mut g = [[0.0f64; 5]; 4]; // dx, dy, n_y, r², σ
-    let mut any = false;
+    let mut mask = 0u8;
     for k in 0..len {
         let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
         let (ri, rj) = (inp.pos[i], inp.pos[j]);
         let (dx, dy, ny) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, c.l, c.half, c.tilt);
         let r2 = dx * dx + dy * dy;
         let s = inp.sigma[base + k];
-        any |= r2 < s * s;
+        mask |= ((r2 < s * s) as u8) << k;
         g[k] = [dx, dy, ny, r2, s];
     }
-    if !any {
-        return;
+    if mask == 0 {
+        return 0;
     }
     acc.live_chunks += 1;
     let mut f = [Vec2::zeros(); 4];
@@ -235,18 +240,23 @@ fn chunk_scalar<const LF: bool>(
             out[j + 3] -= fdl[k].y;
         }
     }
+    mask
 }
 
 /// The lane-by-lane path (any target).
-pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
-    check_lengths::<LF>(inp, out);
+pub(crate) fn pair_forces_scalar<const LF: bool>(
+    inp: &PairInput<'_>,
+    out: &mut [f64],
+    masks: &mut [u8],
+) -> PairSums {
+    check_lengths::<LF>(inp, out, masks);
     let c = Consts::new(inp);
     let mut acc = Acc::default();
     let np = inp.pi.len();
     let mut base = 0;
     while base < np {
         let len = (np - base).min(4);
-        chunk_scalar::<LF>(inp, &c, base, len, out, &mut acc);
+        masks[base / 4] = chunk_scalar::<LF>(inp, &c, base, len, out, &mut acc);
         base += 4;
     }
     acc.finish()
@@ -257,18 +267,23 @@ pub(crate) fn pair_forces_scalar<const LF: bool>(inp: &PairInput<'_>, out: &mut 
 /// separate fill pass is needed there). [`stride`] values per particle: with LF
 /// the total pair force and its dissipative part side by side, one 32-byte row
 /// per particle, so that a pair updates each of its particles with one vector
-/// add. Returns the sums.
-pub(crate) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
+/// add. Writes one contact mask per chunk into `masks` (`⌈pairs/4⌉` bytes; module
+/// doc). Returns the sums.
+pub(crate) fn pair_forces<const LF: bool>(
+    inp: &PairInput<'_>,
+    out: &mut [f64],
+    masks: &mut [u8],
+) -> PairSums {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
-            check_lengths::<LF>(inp, out);
+            check_lengths::<LF>(inp, out, masks);
             // SAFETY: AVX2 is available (checked just above); the lengths were
             // checked, and the AVX2 path checks every slot index before use.
-            return unsafe { avx2::pair_forces::<LF>(inp, out) };
+            return unsafe { avx2::pair_forces::<LF>(inp, out, masks) };
         }
     }
-    pair_forces_scalar::<LF>(inp, out)
+    pair_forces_scalar::<LF>(inp, out, masks)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -322,7 +337,11 @@ mod avx2 {
     }
 
     #[target_feature(enable = "avx2")]
-    pub(super) fn pair_forces<const LF: bool>(inp: &PairInput<'_>, out: &mut [f64]) -> PairSums {
+    pub(super) fn pair_forces<const LF: bool>(
+        inp: &PairInput<'_>,
+        out: &mut [f64],
+        masks: &mut [u8],
+    ) -> PairSums {
         const _: () = assert!(std::mem::size_of::<Vec2>() == 16);
         let c = Consts::new(inp);
         let n = inp.pos.len();
@@ -344,23 +363,24 @@ mod avx2 {
         assert!(np == 0 || (top as usize) < n, "pair list slot out of range");
         let full = np / 4;
         let ptrs = Ptrs { pos, vel, fp, n };
+        let masks_p = masks.as_mut_ptr();
         // Two chunks per iteration, each statement for both (their dependency
         // chains then run side by side), then a last odd chunk.
         let mut b = 0;
         while b + 8 <= 4 * full {
             // SAFETY: b + 8 ≤ np; see `block`.
-            unsafe { block::<LF, 2>(inp, &c, &k, &ptrs, b, &mut v, &mut acc) };
+            unsafe { block::<LF, 2>(inp, &c, &k, &ptrs, b, masks_p, &mut v, &mut acc) };
             b += 8;
         }
         if b < 4 * full {
             // SAFETY: b + 4 ≤ np; see `block`.
-            unsafe { block::<LF, 1>(inp, &c, &k, &ptrs, b, &mut v, &mut acc) };
+            unsafe { block::<LF, 1>(inp, &c, &k, &ptrs, b, masks_p, &mut v, &mut acc) };
         }
         spill(&v, &mut acc);
         if full * 4 < np {
             // SAFETY: the slice is rebuilt from the exclusive borrow held above.
             let o = unsafe { out_slice::<LF>(fp, n) };
-            chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, o, &mut acc);
+            masks[full] = chunk_scalar::<LF>(inp, &c, full * 4, np - full * 4, o, &mut acc);
         }
         acc.finish()
     }
@@ -393,7 +413,8 @@ mod avx2 {
     ///
     /// # Safety
     /// AVX2 is available; `b + 4H ≤ np`; every slot index of the pairs is `< n`;
-    /// the pointers hold `n` 2-vectors (forces: the only live borrow).
+    /// the pointers hold `n` 2-vectors (forces: the only live borrow); `masks`
+    /// holds `np.div_ceil(4)` bytes.
     #[inline(always)]
     #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     unsafe fn block<const LF: bool, const H: usize>(
@@ -402,6 +423,7 @@ mod avx2 {
         k: &K,
         p: &Ptrs,
         b: usize,
+        masks: *mut u8,
         v: &mut VAcc,
         acc: &mut Acc,
     ) {
@@ -440,6 +462,7 @@ mod avx2 {
             r2[h] = _mm256_add_pd(_mm256_mul_pd(dx[h], dx[h]), _mm256_mul_pd(dy[h], dy[h]));
             inside[h] = _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(sg[h], sg[h]));
             mask[h] = _mm256_movemask_pd(inside[h]);
+            *masks.add(b / 4 + h) = LANE_MASK[mask[h] as usize];
         }
         if mask.iter().all(|&m| m == 0) {
             return;
@@ -450,7 +473,8 @@ mod avx2 {
             coincident |= _mm256_movemask_pd(z) != 0;
         }
         if coincident {
-            // Coincident centres: these chunks lane by lane.
+            // Coincident centres: these chunks lane by lane (their masks, written
+            // above, are the ones the lane path returns).
             spill(v, acc);
             for h in 0..H {
                 chunk_scalar::<LF>(inp, c, b + 4 * h, 4, out_slice::<LF>(p.fp, p.n), acc);
@@ -525,6 +549,18 @@ mod avx2 {
         }
     }
 
+    /// A `_mm256_movemask_pd` result (bit `s` = slot `s`) as a lane mask (bit `k`
+    /// = lane `k`, [`crate::simd::LANE_OF_SLOT`]: slots 1 and 2 swap).
+    const LANE_MASK: [u8; 16] = {
+        let mut t = [0u8; 16];
+        let mut m = 0;
+        while m < 16 {
+            t[m] = ((m & 0b1001) | ((m & 0b0010) << 1) | ((m & 0b0100) >> 1)) as u8;
+            m += 1;
+        }
+        t
+    };
+
     /// Number of set bits of a 4-bit `_mm256_movemask_pd` result, by table (with
     /// only AVX2 enabled, `count_ones` compiles to a dozen instructions, no
     /// `popcnt`).
@@ -552,21 +588,42 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     /// One pass through `pair_forces` (or the lane path if `scalar`): the sums,
-    /// the pair forces and (LF) their dissipative parts, per slot.
-    fn run<const LF: bool>(inp: &PairInput<'_>, scalar: bool) -> (PairSums, Vec<Vec2>, Vec<Vec2>) {
+    /// the pair forces and (LF) their dissipative parts, per slot, and the chunk
+    /// contact masks.
+    fn run<const LF: bool>(inp: &PairInput<'_>, scalar: bool) -> (Sums, Vec<Vec2>, Vec<Vec2>) {
         let s = stride(LF);
         let mut out = vec![0.0; s * inp.pos.len()];
+        // Filled with a value no chunk produces: every chunk must write its mask.
+        let mut masks = vec![0xff; inp.pi.len().div_ceil(4)];
         let sums = if scalar {
-            pair_forces_scalar::<LF>(inp, &mut out)
+            pair_forces_scalar::<LF>(inp, &mut out, &mut masks)
         } else {
-            pair_forces::<LF>(inp, &mut out)
+            pair_forces::<LF>(inp, &mut out, &mut masks)
         };
         let row = |k: usize| {
             out.chunks(s)
                 .map(|c| Vec2::new(c[k], c[k + 1]))
                 .collect::<Vec<_>>()
         };
-        (sums, row(0), if LF { row(2) } else { Vec::new() })
+        (
+            Sums { sums, masks },
+            row(0),
+            if LF { row(2) } else { Vec::new() },
+        )
+    }
+
+    /// What [`run`] returns besides the forces.
+    #[derive(Debug, PartialEq)]
+    struct Sums {
+        sums: PairSums,
+        masks: Vec<u8>,
+    }
+
+    impl std::ops::Deref for Sums {
+        type Target = PairSums;
+        fn deref(&self) -> &PairSums {
+            &self.sums
+        }
     }
 
     #[test]
@@ -668,7 +725,7 @@ mod tests {
             }
             let fx = Fixture::new(sys);
             let inp = fx.input(0.013, 0.7);
-            let (pi, pj, sg) = fx.list.pairs();
+            let (pi, pj, sg) = fx.list.all_pairs();
             let contact = |p: usize| {
                 let (d, _) = fx
                     .sys
@@ -676,7 +733,7 @@ mod tests {
                     .separation(fx.sys.pos[pi[p] as usize], fx.sys.pos[pj[p] as usize]);
                 d.norm_squared() < sg[p] * sg[p]
             };
-            let chunk_has = |c: usize| (4 * c..4 * c + 4).any(contact);
+            let chunk_has = |c: usize| (4 * c..(4 * c + 4).min(pi.len())).any(contact);
             let full = pi.len() / 4;
             mixed_blocks += (0..full / 2)
                 .filter(|&b| chunk_has(2 * b) != chunk_has(2 * b + 1))
@@ -688,7 +745,10 @@ mod tests {
                 } else {
                     (run::<false>(&inp, false), run::<false>(&inp, true))
                 };
-                assert_eq!(a, b, "sums, lf = {lf}, case {k}");
+                assert_eq!(a, b, "sums and masks, lf = {lf}, case {k}");
+                for (p, m) in (0..pi.len()).map(|p| (p, a.masks[p / 4] >> (p % 4) & 1)) {
+                    assert_eq!(m == 1, contact(p), "mask bit of pair {p}, case {k}");
+                }
                 assert_eq!(fa, fb, "forces, lf = {lf}, case {k}");
                 assert_eq!(da, db, "LF forces, case {k}");
                 assert!(a.energy.is_finite() && fa.iter().all(|f| f.x.is_finite()));

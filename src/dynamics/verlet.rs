@@ -16,11 +16,12 @@
 //!   chunks evaluated one after the other touch different, distant particles: no
 //!   store→load dependency between their force scatters, while each segment still
 //!   sweeps space in cell order), its partial chunk last; far pairs keep the cell
-//!   order. A repack is a stable three-way partition of the current order;
-//!   [`PairList::repack_prefix`] partitions only the evaluated prefix and keeps
-//!   the far group (and its bound) as it is.
+//!   order. A repack is a stable three-way partition of the current order.
 //!   Contacts persist over many steps, so the kernel's chunks of 4 are mostly
-//!   all-contact or all-gap, and an all-gap chunk costs only its distance test.
+//!   all-contact or all-gap, and an all-gap chunk costs only its distance test;
+//!   between repacks [`PairList::pack_contacts`] moves the contacts of the last
+//!   evaluation back to the front of the prefix by swaps (the prefix keeps its
+//!   pairs; their order inside it changes).
 //! - Evaluated prefix: [`PairList::pairs`] returns the contacts and near pairs
 //!   only (rounded up to whole chunks of 4): a far pair cannot touch before the
 //!   bound has grown by `h` since the partition, and the engine repacks before
@@ -195,27 +196,78 @@ impl PairList {
     /// kernel's all-gap chunks become common again once contacts have changed,
     /// and the near group is measured afresh, restarting its bound).
     pub fn repack(&mut self, sys: &System) {
-        self.partition(sys, self.pi.len());
+        self.partition(sys);
         self.bound_at_partition = self.bound;
     }
 
-    /// [`Self::repack`] of the evaluated prefix only: its contacts, near pairs and
-    /// other pairs now, in that order; the prefix shrinks to the first two groups
-    /// (whole chunks); the pairs beyond it and the near group's bound stay as they
-    /// are. Valid because the far group's guarantee ([`Self::near_expired`]) is
-    /// the older one: a prefix pair with `g ≥ h` now cannot touch before the bound
-    /// has grown by `h` from now, later than the pairs classified at the last
-    /// repack or build. At φ = 0.836 the prefix holds ≈ 3/4 of the list.
-    pub fn repack_prefix(&mut self, sys: &System) {
-        self.partition(sys, self.eval_len);
+    /// Moves the contacts of the evaluation just made to the front of the
+    /// evaluated prefix. `masks` are the kernel's chunk masks of that evaluation
+    /// (bit `k` of `masks[c]`: pair `4c + k` of [`Self::pairs`] touched) and
+    /// `contacts` their number of set bits. Each pair before position
+    /// `contacts` that does not touch swaps with the next touching pair after
+    /// it, in order, so the contacts then fill the first `⌈contacts/4⌉` chunks.
+    /// The prefix keeps the same pairs (nothing else changes: the list stays
+    /// valid, the bound and the far group are untouched), and only the
+    /// misplaced pairs move: the cost is one byte per chunk plus the swaps (a
+    /// repack classifies and moves every pair). Matching the misplaced pairs in
+    /// order keeps a moved pair near its old place in the spatial sweep when
+    /// the new and broken contacts are spread evenly over the list.
+    pub fn pack_contacts(&mut self, masks: &[u8], contacts: usize) {
+        let m = self.eval_len;
+        assert!(
+            masks.len() == m.div_ceil(4) && contacts <= m,
+            "masks of another prefix"
+        );
+        let touch = |p: usize| masks[p / 4] >> (p % 4) & 1 == 1;
+        // Eight chunks (32 pairs) at a time where they all touch or all do not.
+        let word = |p: usize| {
+            masks
+                .get(p / 4..p / 4 + 8)
+                .map(|b| u64::from_le_bytes(b.try_into().unwrap()))
+        };
+        const FULL: u64 = 0x0f0f_0f0f_0f0f_0f0f;
+        let (mut hole, mut late) = (0, contacts);
+        loop {
+            while hole < contacts {
+                if hole % 32 == 0 && hole + 32 <= contacts && word(hole) == Some(FULL) {
+                    hole += 32;
+                } else if hole % 4 == 0 && hole + 4 <= contacts && masks[hole / 4] == 0b1111 {
+                    hole += 4;
+                } else if touch(hole) {
+                    hole += 1;
+                } else {
+                    break;
+                }
+            }
+            if hole == contacts {
+                return;
+            }
+            while late < m {
+                if late % 32 == 0 && word(late) == Some(0) {
+                    late += 32;
+                } else if late % 4 == 0 && masks[late / 4] == 0 {
+                    late += 4;
+                } else if touch(late) {
+                    break;
+                } else {
+                    late += 1;
+                }
+            }
+            assert!(late < m, "contact count does not match the masks");
+            self.pi.swap(hole, late);
+            self.pj.swap(hole, late);
+            self.sigma.swap(hole, late);
+            (hole, late) = (hole + 1, late + 1);
+        }
     }
 
-    /// Stable three-way partition of the first `m` pairs by their [`group`] now
+    /// Stable three-way partition of the pairs by their [`group`] now
     /// (classified by [`classify`], moved by a counting partition); sets the
     /// evaluated prefix to the first two groups.
-    fn partition(&mut self, sys: &System, m: usize) {
+    fn partition(&mut self, sys: &System) {
         let h = self.near_gap();
-        let (pi, pj, sg) = (&mut self.pi[..m], &mut self.pj[..m], &mut self.sigma[..m]);
+        let m = self.pi.len();
+        let (pi, pj, sg) = (&mut self.pi, &mut self.pj, &mut self.sigma);
         let t = &mut self.tmp;
         t.group_of.resize(m, 0);
         let rows = Rows {
@@ -224,19 +276,30 @@ impl PairList {
             sigma: &*sg,
         };
         classify(sys, rows, h, &mut t.group_of);
-        let mut next = [0usize; 3];
+        // Counters in registers (an array indexed by the group would chain every
+        // pair to the previous one through memory).
+        let (mut c0, mut c1) = (0usize, 0usize);
         for &g in &t.group_of {
-            next[g as usize] += 1;
+            c0 += (g == 0) as usize;
+            c1 += (g == 1) as usize;
         }
-        let live = next[0] + next[1];
-        next = [0, next[0], live];
+        let live = c0 + c1;
+        let (mut n0, mut n1, mut n2) = (0, c0, live);
         t.seq.resize(2 * m, 0);
         t.seq_f.resize(m, 0.0);
         let (si, sj) = t.seq.split_at_mut(m);
         let rows = pi.iter().zip(pj.iter()).zip(sg.iter()).zip(&t.group_of);
         for (((&i, &j), &s), &g) in rows {
-            let o = next[g as usize];
-            next[g as usize] = o + 1;
+            let o = if g == 0 {
+                n0
+            } else if g == 1 {
+                n1
+            } else {
+                n2
+            };
+            n0 += (g == 0) as usize;
+            n1 += (g == 1) as usize;
+            n2 += (g == 2) as usize;
             (si[o], sj[o], t.seq_f[o]) = (i, j, s);
         }
         pi.copy_from_slice(si);
@@ -252,7 +315,7 @@ impl PairList {
         (&self.pi[..m], &self.pj[..m], &self.sigma[..m])
     }
 
-    /// `B` at the last full partition (tests: a prefix repack keeps it).
+    /// `B` at the last full partition (tests: a contact pack keeps it).
     #[cfg(test)]
     pub(crate) fn bound_at_partition(&self) -> f64 {
         self.bound_at_partition
@@ -606,34 +669,47 @@ mod tests {
     }
 
     #[test]
-    fn repack_prefix_partitions_only_the_evaluated_pairs() {
+    fn pack_contacts_swaps_only_the_misplaced_pairs_in_order() {
         let (mut sys, mut list) = dense_sheared_list();
         nudge(&mut sys, 0.04);
         list.advance(0.01, 1.0, 0.0, sys.cell.strain(), sys.cell.side());
         let before = triples(&list);
         let m = list.pairs().0.len();
-        let g = groups_now(&sys, &list);
+        // The kernel's masks, from the contacts now.
+        let touch: Vec<bool> = groups_now(&sys, &list)[..m]
+            .iter()
+            .map(|&g| g == 0)
+            .collect();
+        let mut masks = vec![0u8; m.div_ceil(4)];
+        for (p, &t) in touch.iter().enumerate() {
+            masks[p / 4] |= (t as u8) << (p % 4);
+        }
+        let c = touch.iter().filter(|&&t| t).count();
+        let holes: Vec<usize> = (0..c).filter(|&p| !touch[p]).collect();
+        let late: Vec<usize> = (c..m).filter(|&p| touch[p]).collect();
         assert!(
-            g[..m].windows(2).any(|w| w[0] > w[1]) && g[..m].contains(&2),
-            "test setup: the move mixes the groups in the prefix"
+            holes.len() > 8,
+            "test setup: the move breaks and makes contacts"
         );
         let (bound, expired) = (list.bound(), list.near_expired());
-        list.repack_prefix(&sys);
+        list.pack_contacts(&masks, c);
         let after = triples(&list);
-        let mut want = Vec::new();
-        for k in 0..3 {
-            want.extend((0..m).filter(|&p| g[p] == k).map(|p| before[p]));
+        let mut want = before.clone();
+        for (&h, &l) in holes.iter().zip(&late) {
+            want.swap(h, l);
         }
-        assert_eq!(&after[..m], &want[..], "stable partition of the prefix");
-        assert_eq!(
-            &after[m..],
-            &before[m..],
-            "pairs beyond the prefix unchanged"
-        );
-        let live = g[..m].iter().filter(|&&k| k < 2).count();
-        assert_eq!(list.pairs().0.len(), live.next_multiple_of(4));
-        assert!(list.pairs().0.len() < m, "the prefix shrinks");
+        assert_eq!(after, want, "k-th hole swapped with the k-th late contact");
+        assert_eq!(list.pairs().0.len(), m, "the prefix keeps its pairs");
         assert_eq!((list.bound(), list.near_expired()), (bound, expired));
+        let g = groups_now(&sys, &list);
+        assert!(g[..c].iter().all(|&k| k == 0) && g[c..m].iter().all(|&k| k != 0));
+        // Packed already: nothing moves.
+        let mut packed = vec![0u8; m.div_ceil(4)];
+        for p in 0..c {
+            packed[p / 4] |= 1 << (p % 4);
+        }
+        list.pack_contacts(&packed, c);
+        assert_eq!(triples(&list), after);
     }
 
     #[test]
