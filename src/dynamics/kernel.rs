@@ -590,7 +590,10 @@ mod tests {
     /// One pass through `pair_forces` (or the lane path if `scalar`): the sums,
     /// the pair forces and (LF) their dissipative parts, per slot, and the chunk
     /// contact masks.
-    fn run<const LF: bool>(inp: &PairInput<'_>, scalar: bool) -> (Sums, Vec<Vec2>, Vec<Vec2>) {
+    fn run<const LF: bool>(
+        inp: &PairInput<'_>,
+        scalar: bool,
+    ) -> (PairSums, Vec<Vec2>, Vec<Vec2>, Vec<u8>) {
         let s = stride(LF);
         let mut out = vec![0.0; s * inp.pos.len()];
         // Filled with a value no chunk produces: every chunk must write its mask.
@@ -605,25 +608,7 @@ mod tests {
                 .map(|c| Vec2::new(c[k], c[k + 1]))
                 .collect::<Vec<_>>()
         };
-        (
-            Sums { sums, masks },
-            row(0),
-            if LF { row(2) } else { Vec::new() },
-        )
-    }
-
-    /// What [`run`] returns besides the forces.
-    #[derive(Debug, PartialEq)]
-    struct Sums {
-        sums: PairSums,
-        masks: Vec<u8>,
-    }
-
-    impl std::ops::Deref for Sums {
-        type Target = PairSums;
-        fn deref(&self) -> &PairSums {
-            &self.sums
-        }
+        (sums, row(0), if LF { row(2) } else { Vec::new() }, masks)
     }
 
     #[test]
@@ -685,7 +670,7 @@ mod tests {
             let mut sys = System::bidisperse(256, phi, 9).unwrap();
             sys.shear_affinely(strain);
             let fx = Fixture::new(sys);
-            let (sums, force, _) = run::<false>(&fx.input(0.0, 0.0), false);
+            let (sums, force, _, _) = run::<false>(&fx.input(0.0, 0.0), false);
             let ev = evaluate(&fx.sys, Pairs::AllImages, Harmonic::default(), false);
             assert_eq!(sums.contacts as usize, ev.contacts);
             let tol = 1e-13 * (1.0 + ev.energy.abs());
@@ -740,13 +725,14 @@ mod tests {
                 .count();
             odd_chunk |= full % 2 == 1;
             for lf in [false, true] {
-                let ((a, fa, da), (b, fb, db)) = if lf {
+                let ((a, fa, da, ma), (b, fb, db, mb)) = if lf {
                     (run::<true>(&inp, false), run::<true>(&inp, true))
                 } else {
                     (run::<false>(&inp, false), run::<false>(&inp, true))
                 };
-                assert_eq!(a, b, "sums and masks, lf = {lf}, case {k}");
-                for (p, m) in (0..pi.len()).map(|p| (p, a.masks[p / 4] >> (p % 4) & 1)) {
+                assert_eq!(a, b, "sums, lf = {lf}, case {k}");
+                assert_eq!(ma, mb, "masks, lf = {lf}, case {k}");
+                for (p, m) in (0..pi.len()).map(|p| (p, ma[p / 4] >> (p % 4) & 1)) {
                     assert_eq!(m == 1, contact(p), "mask bit of pair {p}, case {k}");
                 }
                 assert_eq!(fa, fb, "forces, lf = {lf}, case {k}");
@@ -791,7 +777,7 @@ mod tests {
             rate,
             zeta,
         };
-        let (s, force, fd) = run::<true>(&inp, false);
+        let (s, force, fd, _) = run::<true>(&inp, false);
         assert!((fd[0] - want_fd).norm() < 1e-15);
         assert!((fd[1] + want_fd).norm() < 1e-15);
         assert!((force[0] - want_fc - want_fd).norm() < 1e-15);
@@ -819,7 +805,7 @@ mod tests {
                 rate: 0.0,
                 zeta: 0.0,
             };
-            let (s, force, _) = run::<false>(&inp, false);
+            let (s, force, _, _) = run::<false>(&inp, false);
             assert_eq!(force[0], Vec2::new(2.0 * sign, 0.0));
             assert_eq!(s.energy, 1.0);
         }

@@ -218,41 +218,13 @@ impl PairList {
             masks.len() == m.div_ceil(4) && contacts <= m,
             "masks of another prefix"
         );
-        let touch = |p: usize| masks[p / 4] >> (p % 4) & 1 == 1;
-        // Eight chunks (32 pairs) at a time where they all touch or all do not.
-        let word = |p: usize| {
-            masks
-                .get(p / 4..p / 4 + 8)
-                .map(|b| u64::from_le_bytes(b.try_into().unwrap()))
-        };
-        const FULL: u64 = 0x0f0f_0f0f_0f0f_0f0f;
         let (mut hole, mut late) = (0, contacts);
         loop {
-            while hole < contacts {
-                if hole % 32 == 0 && hole + 32 <= contacts && word(hole) == Some(FULL) {
-                    hole += 32;
-                } else if hole % 4 == 0 && hole + 4 <= contacts && masks[hole / 4] == 0b1111 {
-                    hole += 4;
-                } else if touch(hole) {
-                    hole += 1;
-                } else {
-                    break;
-                }
-            }
+            hole = next_with_bit(masks, hole, contacts, false);
             if hole == contacts {
                 return;
             }
-            while late < m {
-                if late % 32 == 0 && word(late) == Some(0) {
-                    late += 32;
-                } else if late % 4 == 0 && masks[late / 4] == 0 {
-                    late += 4;
-                } else if touch(late) {
-                    break;
-                } else {
-                    late += 1;
-                }
-            }
+            late = next_with_bit(masks, late, m, true);
             assert!(late < m, "contact count does not match the masks");
             self.pi.swap(hole, late);
             self.pj.swap(hole, late);
@@ -387,6 +359,33 @@ impl PairList {
     pub fn near_expired(&self) -> bool {
         !(self.bound - self.bound_at_partition < self.near_gap())
     }
+}
+
+/// The first position `p` in `from..end` whose bit in the chunk masks (bit
+/// `p % 4` of `masks[p / 4]`) is `want`, or `end`. Chunks that lie wholly in the
+/// range with all four bits the other way are skipped whole, eight at a time
+/// where possible.
+fn next_with_bit(masks: &[u8], from: usize, end: usize, want: bool) -> usize {
+    let other: u8 = if want { 0 } else { 0b1111 };
+    let other8 = u64::from_le_bytes([other; 8]);
+    let mut p = from;
+    while p < end {
+        if p.is_multiple_of(32) && p + 32 <= end {
+            let w = &masks[p / 4..p / 4 + 8];
+            if u64::from_le_bytes(w.try_into().unwrap()) == other8 {
+                p += 32;
+                continue;
+            }
+        }
+        if p.is_multiple_of(4) && p + 4 <= end && masks[p / 4] == other {
+            p += 4;
+        } else if (masks[p / 4] >> (p % 4) & 1 == 1) == want {
+            return p;
+        } else {
+            p += 1;
+        }
+    }
+    end
 }
 
 /// The group of a pair with `r² = r2` and contact distance `s`: 0 contact,
