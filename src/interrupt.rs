@@ -3,9 +3,11 @@
 //! Contract:
 //! - [`install`] (called by the `jamflow` commands whose loops poll the flag:
 //!   `md`, `qs`, `flowcurve`, `reproduce`) makes the first SIGINT,
-//!   SIGTERM or SIGQUIT set a process-wide flag instead of killing the process; a
-//!   second one ends the process at once with exit status 130 (for a run that is
-//!   stuck in its shutdown).
+//!   SIGTERM, SIGQUIT or SIGHUP set a process-wide flag instead of killing the
+//!   process; a second one ends the process at once with exit status 130 (for a
+//!   run that is stuck in its shutdown). SIGHUP (the terminal of a long run
+//!   closing) is routed only when the process did not start with it ignored:
+//!   under `nohup` a hang-up still changes nothing.
 //! - Long loops (MD steps, QS steps) poll [`requested`] once per step; when it is
 //!   set they write their checkpoint (and the outputs that go with it) and return
 //!   [`Interrupted`], which the binary reports with exit status 130. `--resume`
@@ -29,7 +31,11 @@ pub fn install() -> std::io::Result<()> {
         return Ok(());
     }
     let flag = Arc::new(AtomicBool::new(false));
-    for &sig in signal_hook::consts::TERM_SIGNALS {
+    let mut signals = signal_hook::consts::TERM_SIGNALS.to_vec();
+    if !ignored(signal_hook::consts::SIGHUP)? {
+        signals.push(signal_hook::consts::SIGHUP);
+    }
+    for &sig in &signals {
         // The shutdown must be registered first: it fires only once the flag is
         // already set, i.e. on the second signal.
         signal_hook::flag::register_conditional_shutdown(sig, EXIT_STATUS as i32, flag.clone())?;
@@ -37,6 +43,17 @@ pub fn install() -> std::io::Result<()> {
     }
     let _ = FLAG.set(flag);
     Ok(())
+}
+
+/// True if `sig`'s disposition is "ignore" (what `nohup` sets for SIGHUP).
+fn ignored(sig: i32) -> std::io::Result<bool> {
+    // SAFETY: with a null new action, sigaction(2) only writes the current
+    // disposition into `old`, a zero-initialised plain C struct.
+    let mut old: libc::sigaction = unsafe { std::mem::zeroed() };
+    if unsafe { libc::sigaction(sig, std::ptr::null(), &mut old) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(old.sa_sigaction == libc::SIG_IGN)
 }
 
 /// True once a termination signal has arrived (never without [`install`]).

@@ -1,5 +1,5 @@
-//! A termination signal stops `jamflow md`, `qs` and `flowcurve` gracefully: exit
-//! status 130, a message naming the step and `--resume`, the checkpoint written
+//! A termination signal (SIGINT here; SIGHUP in its own test, and ignored under
+//! `nohup`) stops `jamflow md`, `qs` and `flowcurve` gracefully: exit status 130, a message naming the step and `--resume`, the checkpoint written
 //! for the step reached and no `summary.json`; `--resume` then ends bit for bit
 //! as the uninterrupted run (checked on every output but the timing).
 
@@ -32,10 +32,16 @@ fn config(dir: &Path) -> std::path::PathBuf {
     cfg
 }
 
-/// Starts `args` into `out`, waits for its first checkpoint (`out/ckpt`), sends
-/// SIGINT and returns the exit status and stderr.
-fn interrupt(args: &[&str], out: &Path, ckpt: &str) -> (Option<i32>, String) {
-    let mut child = jamflow()
+/// Starts `cmd args` into `out`, waits for its first checkpoint (`out/ckpt`),
+/// sends `signal` (a `kill` name) and returns the exit status and stderr.
+fn interrupt(
+    mut cmd: Command,
+    args: &[&str],
+    out: &Path,
+    ckpt: &str,
+    signal: &str,
+) -> (Option<i32>, String) {
+    let mut child = cmd
         .args(args)
         .arg("-o")
         .arg(out)
@@ -60,7 +66,7 @@ fn interrupt(args: &[&str], out: &Path, ckpt: &str) -> (Option<i32>, String) {
         child.try_wait().unwrap().is_none(),
         "the run ended before the signal"
     );
-    ok(Command::new("kill").args(["-INT", &child.id().to_string()]));
+    ok(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]));
     let res = child.wait_with_output().unwrap();
     (
         res.status.code(),
@@ -68,9 +74,9 @@ fn interrupt(args: &[&str], out: &Path, ckpt: &str) -> (Option<i32>, String) {
     )
 }
 
-/// Runs `args` uninterrupted and interrupted + resumed; `ckpt` is the checkpoint
-/// to wait for and `files` the outputs compared (paths relative to `-o`).
-fn check(args: &[&str], ckpt: &str, files: &[&str]) {
+/// Runs `args` uninterrupted and interrupted by `signal` + resumed; `ckpt` is the
+/// checkpoint to wait for and `files` the outputs compared (paths relative to `-o`).
+fn check(args: &[&str], ckpt: &str, files: &[&str], signal: &str) {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path());
     let mut full_args: Vec<&str> = vec![args[0], cfg.to_str().unwrap()];
@@ -78,7 +84,7 @@ fn check(args: &[&str], ckpt: &str, files: &[&str]) {
     let (full, cut) = (d.path().join("full"), d.path().join("cut"));
     ok(jamflow().args(&full_args).arg("-o").arg(&full));
 
-    let (code, err) = interrupt(&full_args, &cut, ckpt);
+    let (code, err) = interrupt(jamflow(), &full_args, &cut, ckpt, signal);
     assert_eq!(
         code,
         Some(130),
@@ -133,7 +139,35 @@ fn an_interrupted_md_run_checkpoints_and_resumes_bit_for_bit() {
             "summary.json",
             "final.data",
         ],
+        "INT",
     );
+}
+
+#[test]
+fn a_hang_up_checkpoints_an_md_run_which_resumes_bit_for_bit() {
+    let args = [&["md", "--rate", "1e-3"][..], &DRAG].concat();
+    check(
+        &args,
+        "checkpoint.bin",
+        &["timeseries.csv", "summary.json"],
+        "HUP",
+    );
+}
+
+#[test]
+fn under_nohup_a_hang_up_changes_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(d.path());
+    let args = [&["md", cfg.to_str().unwrap(), "--rate", "1e-3"][..], &DRAG].concat();
+    let (full, hup) = (d.path().join("full"), d.path().join("hup"));
+    ok(jamflow().args(&args).arg("-o").arg(&full));
+    let mut nohup = Command::new("nohup");
+    nohup.arg(env!("CARGO_BIN_EXE_jamflow"));
+    let (code, err) = interrupt(nohup, &args, &hup, "checkpoint.bin", "HUP");
+    assert_eq!(code, Some(0), "a hang-up stopped a run under nohup: {err}");
+    for f in ["timeseries.csv", "summary.json", "final.data"] {
+        assert_eq!(read(&hup.join(f)), read(&full.join(f)), "{f}");
+    }
 }
 
 #[test]
@@ -142,6 +176,7 @@ fn an_interrupted_qs_run_checkpoints_and_resumes_bit_for_bit() {
         &["qs", "--steps", "4000", "--checkpoint-every", "50"],
         "checkpoint.bin",
         &["steps.csv", "p_delta_y.csv", "summary.json", "final.data"],
+        "INT",
     );
 }
 
@@ -158,5 +193,6 @@ fn an_interrupted_flowcurve_checkpoints_every_rate_and_resumes_bit_for_bit() {
             "rate_2e-3/summary.json",
             "rate_4e-3/p_delta_y.csv",
         ],
+        "INT",
     );
 }
