@@ -33,7 +33,14 @@
 //!   down to 4 blocks (`shear_stress_blocking`): an error still rising below 16
 //!   blocks means the run is short for its correlation time and the error bar a
 //!   lower bound (seen for LF near jamming, where single runs are dominated by
-//!   rare collision bursts; `tests/md_lammps_stats.rs`).
+//!   rare collision bursts; `tests/md_lammps_stats.rs`). No automatic
+//!   "converged" flag: the optimal-block rule of Wolff and Lee et al. (smallest
+//!   `B = 2^k` with `B³ > 2n (s_k/s_0)⁴`, as in pyblock) was tried on jamflow's
+//!   per-step σ and rejected. For ν = 1 at φ = 0.82, γ̇ = 3·10⁻⁴ (N = 256, strain
+//!   7 averaged) it picks 14 blocks with the plateau's error (0.97×), but for
+//!   the bursty LF run at γ̇ = 10⁻⁶ (strain 0.7 averaged) it picks 427 blocks
+//!   with 0.38× the 16-block error while the curve still rises by 1.3× and 1.7×
+//!   at 13 and 6 blocks: it would have certified the worst error bar.
 //! - `P(Δ_y)`: fixed linear bins, by default 1000 bins of width 0.1 on
 //!   `[−50, 50)`, with under- and overflow counts (a NaN counts as underflow); the
 //!   density is `count/(total·width)` with `total` including the outliers. Not
