@@ -48,11 +48,10 @@ pub enum Preset {
     Tiny,
     /// The default: every figure and the table in ≲ 15 minutes on 2 cores.
     Quick,
-    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 35–60
-    /// CPU-hours (1–1.5 days with 2 workers; the longest job ≈ 3–5 h), estimated
-    /// from the measured costs per particle-step (MD ν = 1 ≈ 48 ns, LF 25–57 ns
-    /// depending on its contacts; a QS step ≈ 0.04 s at N = 1024) on a 2.0 GHz
-    /// Xeon. Checkpointed: a rerun continues.
+    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 14 CPU-hours
+    /// (≈ 7–8 h with 2 workers; the longest job, the MD ν = 1 plateau check at
+    /// γ̇ = 3·10⁻⁷, ≈ 1.2 h), estimated from costs measured on a 2.6 GHz core
+    /// ([`Job::cost`]). Checkpointed: a rerun continues.
     Full,
 }
 
@@ -246,6 +245,12 @@ impl Plan {
         }
     }
 
+    /// The study's estimated CPU time in hours ([`Job::cost`]; wall time ≈ this
+    /// divided by the workers, the longest job permitting).
+    pub fn estimated_cpu_hours(&self) -> f64 {
+        self.jobs().iter().map(|j| j.cost(self) as f64).sum::<f64>() / 3.6e9
+    }
+
     /// The regime of a model's jobs.
     pub fn regime(&self, model: Model) -> &Regime {
         match model {
@@ -413,21 +418,32 @@ impl Job {
         }
     }
 
-    /// Rough cost in particle-steps (for the progress bar's ETA).
+    /// Estimated CPU time in microseconds on one core of the reference machine
+    /// (for the order of the jobs, the study's ETA and [`Plan::estimated_cpu_hours`]).
+    /// From costs measured at N = 1024 with [`Preset::Full`]'s configurations
+    /// (machine C, 2026-12-16, 2.6 GHz; the first 10⁶ MD steps at γ̇ = 10⁻⁶ and
+    /// the first 1000 QS steps of a job): an MD step with drag of any ν ≈ 13 ns
+    /// per particle (12–15 ns at φ = 0.78 and 0.835), with LF ≈ 7.5 ns (6.5–8.3);
+    /// a QS step ≈ 2 MD steps per force evaluation, and CG needs
+    /// `100·exp((φ − 0.78)/0.0215)` evaluations per step (97 at φ = 0.78, 1277
+    /// at 0.835: 0.0028 and 0.028 s per step), φ capped at 0.84.
     pub fn cost(&self, plan: &Plan) -> u64 {
-        match &self.kind {
+        let particle_ns = |ns: f64| ns * plan.n as f64 * 1e-3;
+        let us = match &self.kind {
             Kind::Md { rate, model, .. } => {
                 let steps = plan.regime(*model).strain / (rate * plan.dt);
-                let w = if matches!(model, Model::Drag(nu) if (*nu - 1.0).abs() > 1e-12) {
-                    2.0
-                } else {
-                    1.0
+                let ns = match model {
+                    Model::Drag(_) => 13.0,
+                    Model::Lf => 7.5,
                 };
-                (steps * w) as u64 * plan.n as u64
+                steps * particle_ns(ns)
             }
-            // A QS step costs ≈ 300 force evaluations (measured, CG).
-            Kind::Qs { .. } => plan.qs_steps * 300 * plan.n as u64,
-        }
+            Kind::Qs { phi } => {
+                let evals = 100.0 * ((phi.min(0.84) - 0.78) / 0.0215).exp();
+                plan.qs_steps as f64 * evals * particle_ns(2.0 * 13.0)
+            }
+        };
+        us as u64
     }
 }
 
@@ -510,6 +526,13 @@ pub fn run_study(
         bail!("--jobs must be ≥ 1");
     }
     let plan = Plan::new(preset);
+    eprintln!(
+        "reproduce {}: {} jobs, ≈ {:.2} CPU-hours estimated on one 2.6 GHz core \
+         (finished jobs are skipped, interrupted ones resume)",
+        format!("{preset:?}").to_lowercase(),
+        plan.jobs().len(),
+        plan.estimated_cpu_hours()
+    );
     std::fs::create_dir_all(dir.join("configs"))
         .with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(dir.join("jobs"))?;
@@ -593,6 +616,26 @@ mod tests {
         assert!(costs.windows(2).all(|w| w[0] >= w[1]), "{costs:?}");
         // The longest job of the quick preset: the LF plateau check.
         assert_eq!(jobs[order[0]].name, "md_lf_phi0.8300_zeta0.1_rate1e-6");
+    }
+
+    #[test]
+    fn the_full_preset_is_an_overnight_run_led_by_its_plateau_checks() {
+        let plan = Plan::new(Preset::Full);
+        let jobs = plan.jobs();
+        let order = longest_first(&jobs, &plan);
+        let hours = |k: usize| jobs[k].cost(&plan) as f64 / 3.6e9;
+        let total = plan.estimated_cpu_hours();
+        eprintln!(
+            "full preset: {total:.1} CPU-h, longest {} {:.2} h, next {} {:.2} h",
+            jobs[order[0]].name,
+            hours(order[0]),
+            jobs[order[1]].name,
+            hours(order[1])
+        );
+        // The figures the README and `--help` quote.
+        assert!((10.0..20.0).contains(&total), "{total}");
+        assert_eq!(jobs[order[0]].name, "md_nu1_phi0.8350_zeta0.1_rate3e-7");
+        assert!((1.0..1.5).contains(&hours(order[0])), "{}", hours(order[0]));
     }
 
     #[test]
