@@ -22,14 +22,28 @@ pub struct ReproduceArgs {
     pub seed: u64,
 }
 
+/// `h` hours as "≈ 1.2 h", "≈ 34 min" or "< 1 min".
+fn cpu_time(h: f64) -> String {
+    if h >= 1.0 {
+        format!("≈ {h:.1} h")
+    } else if h * 60.0 >= 1.0 {
+        format!("≈ {:.0} min", h * 60.0)
+    } else {
+        "< 1 min".into()
+    }
+}
+
 /// Runs `jamflow reproduce`.
 pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
     let plan = Plan::new(a.preset);
     eprintln!(
-        "jamflow reproduce: preset {:?}, {} jobs, N = {}, into {} with {} worker(s)",
+        "jamflow reproduce: preset {:?}, {} jobs, N = {}, {} of CPU estimated on one \
+         2.6 GHz core, into {} with {} worker(s) (finished jobs are skipped, \
+         interrupted ones resume)",
         a.preset,
         plan.jobs().len(),
         plan.n,
+        cpu_time(plan.estimated_cpu_hours()),
         a.output.display(),
         a.jobs
     );

@@ -426,7 +426,9 @@ impl Job {
     /// per particle (12–15 ns at φ = 0.78 and 0.835), with LF ≈ 7.5 ns (6.5–8.3);
     /// a QS step ≈ 2 MD steps per force evaluation, and CG needs
     /// `100·exp((φ − 0.78)/0.0215)` evaluations per step (97 at φ = 0.78, 1277
-    /// at 0.835: 0.0028 and 0.028 s per step), φ capped at 0.84.
+    /// at 0.835: 0.0028 and 0.028 s per step), φ capped at 0.84. At N = 256 the
+    /// costs per particle are lower: the quick preset, estimated at 4 CPU-minutes,
+    /// took 2.5.
     pub fn cost(&self, plan: &Plan) -> u64 {
         let particle_ns = |ns: f64| ns * plan.n as f64 * 1e-3;
         let us = match &self.kind {
@@ -526,13 +528,6 @@ pub fn run_study(
         bail!("--jobs must be ≥ 1");
     }
     let plan = Plan::new(preset);
-    eprintln!(
-        "reproduce {}: {} jobs, ≈ {:.2} CPU-hours estimated on one 2.6 GHz core \
-         (finished jobs are skipped, interrupted ones resume)",
-        format!("{preset:?}").to_lowercase(),
-        plan.jobs().len(),
-        plan.estimated_cpu_hours()
-    );
     std::fs::create_dir_all(dir.join("configs"))
         .with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(dir.join("jobs"))?;
