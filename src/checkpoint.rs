@@ -9,8 +9,14 @@
 //!   arguments there). MD in jamflow draws no random numbers, so there is no RNG
 //!   state to save. "Run 2n" and "run n, save, load, run n" give bit-identical
 //!   states and summaries (tested below).
-//! - Encoding: a magic tag and a format version, then the body, serialised with
-//!   `postcard` (compact, deterministic, `f64` stored bit for bit).
+//! - Encoding ([`seal`] / [`unseal`], shared with the QS checkpoint of
+//!   `jamflow qs`): a magic tag (8 bytes), the format version (`u32` LE), the body
+//!   serialised with `postcard` (compact, deterministic, `f64` stored bit for
+//!   bit), then the FNV-1a-64 ([`fnv1a`]) of everything before it (`u64` LE). A
+//!   file whose checksum does not match is refused: FNV-1a changes its state
+//!   bijectively with every byte, so any change confined to one byte (a flipped
+//!   bit, a torn sector of one byte) is always caught, others with probability
+//!   `1 − 2⁻⁶⁴`.
 //! - [`save`] writes atomically ([`crate::io::atomic::write_atomic`]: temporary file
 //!   in the same directory, `fsync`, rename): a crash leaves the previous
 //!   checkpoint intact. [`load`] validates the tag, the version and the state.
@@ -23,8 +29,8 @@ use std::path::Path;
 
 /// Magic tag at the start of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"JAMFLOWC";
-/// Format version; bump on any change of the serialised types.
-pub const VERSION: u32 = 2;
+/// Format version; bump on any change of the serialised types (3: checksum).
+pub const VERSION: u32 = 3;
 
 /// A saved run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -33,13 +39,6 @@ pub struct Checkpoint {
     pub observer: Observer,
     /// Free-form caller data (e.g. the command line as JSON).
     pub extra: String,
-}
-
-#[derive(Serialize, Deserialize)]
-struct Envelope {
-    magic: [u8; 8],
-    version: u32,
-    body: Checkpoint,
 }
 
 impl Checkpoint {
@@ -57,44 +56,109 @@ impl Checkpoint {
         Ok((Md::from_state(self.state)?, self.observer))
     }
 
-    /// Serialises to bytes (tag, version, postcard body).
+    /// Serialises to bytes ([`seal`]ed postcard body).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        #[derive(Serialize)]
-        struct EnvelopeRef<'a> {
-            magic: [u8; 8],
-            version: u32,
-            body: &'a Checkpoint,
-        }
-        postcard::to_stdvec(&EnvelopeRef {
-            magic: MAGIC,
-            version: VERSION,
-            body: self,
-        })
-        .map_err(|e| Error::param("checkpoint", "state", format!("cannot be serialised: {e}")))
+        let body = postcard::to_stdvec(self).map_err(|e| {
+            Error::param("checkpoint", "state", format!("cannot be serialised: {e}"))
+        })?;
+        Ok(seal(&MAGIC, VERSION, &body))
     }
 
     /// Parses bytes written by [`Checkpoint::to_bytes`]; `origin` names the source
     /// in errors.
     pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Self> {
-        let bad = |reason: String| Error::Parse {
-            file: origin.to_path_buf(),
-            line: 0,
-            field: "checkpoint".into(),
-            reason,
-        };
-        if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
-            return Err(bad("not a jamflow checkpoint (bad magic tag)".into()));
-        }
-        let env: Envelope =
-            postcard::from_bytes(bytes).map_err(|e| bad(format!("corrupt checkpoint: {e}")))?;
-        if env.version != VERSION {
-            return Err(bad(format!(
-                "checkpoint format version {} (this build reads {VERSION})",
-                env.version
-            )));
-        }
-        Ok(env.body)
+        let body = unseal(bytes, &MAGIC, VERSION, "MD", origin)?;
+        postcard::from_bytes(body)
+            .map_err(|e| corrupt(origin, format!("corrupt checkpoint body: {e}")))
     }
+}
+
+/// FNV-1a, 64 bit (checkpoint checksums, configuration fingerprints).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// `magic ‖ version (u32 LE) ‖ body ‖ fnv1a(magic ‖ version ‖ body) (u64 LE)`.
+pub fn seal(magic: &[u8; 8], version: u32, body: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(20 + body.len());
+    out.extend_from_slice(magic);
+    out.extend_from_slice(&version.to_le_bytes());
+    out.extend_from_slice(body);
+    let sum = fnv1a(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+/// The body of a [`seal`]ed file after checking its tag, version and checksum;
+/// `what` names the kind of checkpoint and `origin` the file in errors.
+pub fn unseal<'a>(
+    bytes: &'a [u8],
+    magic: &[u8; 8],
+    version: u32,
+    what: &str,
+    origin: &Path,
+) -> Result<&'a [u8]> {
+    if bytes.len() < 20 || bytes[..8] != magic[..] {
+        return Err(corrupt(
+            origin,
+            format!("not a jamflow {what} checkpoint (bad magic tag or too short)"),
+        ));
+    }
+    let v = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if v != version {
+        return Err(corrupt(
+            origin,
+            format!("{what} checkpoint format version {v} (this build reads {version})"),
+        ));
+    }
+    let (framed, sum) = bytes.split_at(bytes.len() - 8);
+    if fnv1a(framed).to_le_bytes() != sum {
+        return Err(corrupt(
+            origin,
+            "checksum mismatch: the file is damaged (truncated or altered); resume from \
+             an intact copy or start the run again"
+                .into(),
+        ));
+    }
+    Ok(&framed[12..])
+}
+
+fn corrupt(origin: &Path, reason: String) -> Error {
+    Error::Parse {
+        file: origin.to_path_buf(),
+        line: 0,
+        field: "checkpoint".into(),
+        reason,
+    }
+}
+
+/// Prepares the output directory of an MD or QS run: a fresh run (`resume`
+/// false) is refused where a run already left `checkpoint.bin` or
+/// `summary.json` (nothing is overwritten; continue with `--resume` or use
+/// another directory); the directory is created and the temporaries of a killed
+/// writer are removed ([`crate::io::atomic::remove_stale_temporaries`]).
+pub fn prepare_run_dir(dir: &Path, resume: bool) -> Result<()> {
+    if !resume {
+        for f in ["checkpoint.bin", "summary.json"] {
+            if dir.join(f).exists() {
+                return Err(Error::param(
+                    "-o",
+                    dir.display(),
+                    format!(
+                        "already holds a run ({f}): continue it with --resume, or write to \
+                         another directory"
+                    ),
+                ));
+            }
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    crate::io::atomic::remove_stale_temporaries(dir)
 }
 
 /// Writes `ckpt` to `path` atomically.

@@ -123,6 +123,24 @@ pub struct MdParams {
     pub guard: Guard,
 }
 
+/// Largest drag exponent: the range in which `|c|^ν`, `γ̇^ν` and `|Δ|^(1+ν)` stay
+/// inside f64 for every magnitude in `[10⁻²⁰, 10²⁰]` (the paper studies
+/// ν = 2/3 … 4/3).
+pub const MAX_NU: f64 = 10.0;
+
+/// A drag exponent must be finite and lie in `(0, MAX_NU]` ([`MAX_NU`]).
+pub fn check_nu(nu: f64) -> Result<()> {
+    if nu.is_finite() && nu > 0.0 && nu <= MAX_NU {
+        Ok(())
+    } else {
+        Err(Error::param(
+            "nu",
+            crate::error::num(nu),
+            format!("the drag exponent must lie in (0, {MAX_NU}]"),
+        ))
+    }
+}
+
 impl MdParams {
     /// Parameters with the default skin (0.3) and guard.
     pub fn new(dt: f64, rate: f64, dissipation: Dissipation) -> Self {
@@ -156,16 +174,13 @@ impl MdParams {
             Dissipation::None => {}
             Dissipation::Drag { zeta, nu } => {
                 fin("zeta", zeta)?;
-                fin("nu", nu)?;
+                check_nu(nu)?;
                 if zeta < 0.0 {
                     return Err(Error::param(
                         "zeta",
                         zeta,
                         "the friction coefficient must be ≥ 0",
                     ));
-                }
-                if nu <= 0.0 {
-                    return Err(Error::param("nu", nu, "the drag exponent must be positive"));
                 }
             }
             Dissipation::Lf { zeta } => {

@@ -66,6 +66,16 @@ impl Error {
     }
 }
 
+/// `x` for a message: plain in `[10⁻⁴, 10⁶)`, in exponent form outside (f64's
+/// `Display` would print 1e300 with 301 digits).
+pub fn num(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) || !x.is_finite() {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Checks that `x` is finite, naming the parameter otherwise.
 pub fn finite(name: &'static str, x: f64) -> Result<f64> {
     if x.is_finite() {

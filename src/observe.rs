@@ -628,6 +628,26 @@ impl Observer {
     }
 }
 
+/// The viscosity scale `|γ̇|^ν` of `η = σ/|γ̇|^ν`, refused when it is not a normal
+/// float (underflow to 0 or a subnormal, overflow to ∞): η would be ±∞, NaN or
+/// rounding noise. `source` says where the rate came from.
+/// The one rule for `jamflow md` (checked before the run) and `jamflow analyze`
+/// ([`Observer::summary_of`] divides by this scale).
+pub fn viscosity_scale(rate: f64, nu: f64, source: &str) -> crate::Result<f64> {
+    let scale = rate.abs().powf(nu);
+    if scale.is_normal() {
+        Ok(scale)
+    } else {
+        Err(crate::Error::param(
+            "nu",
+            crate::error::num(nu),
+            format!(
+                "with rate {rate:e} ({source}) the viscosity scale |γ̇|^ν = {scale:e} is not a normal float (underflow or overflow), so η = σ/|γ̇|^ν is meaningless"
+            ),
+        ))
+    }
+}
+
 /// Run-level facts of a [`Summary`] that do not come from the averages (what
 /// [`Observer::summary`] reads from an [`Md`]).
 #[derive(Clone, Debug, PartialEq)]

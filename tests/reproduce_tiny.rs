@@ -92,8 +92,14 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
 #[test]
 fn a_failing_job_stops_the_study_with_its_name_and_keeps_the_finished_ones() {
     let a = tempfile::tempdir().unwrap();
-    // A malformed starting configuration at one φ (configs that exist are reused).
+    // A malformed starting configuration at one φ of a study of this preset
+    // and seed (configs that exist are reused).
     std::fs::create_dir_all(a.path().join("configs")).unwrap();
+    std::fs::write(
+        a.path().join("study.json"),
+        "{\"preset\": \"tiny\", \"seed\": 1}\n",
+    )
+    .unwrap();
     std::fs::write(
         a.path().join("configs/phi_0.8200.data"),
         "not a data file\n",

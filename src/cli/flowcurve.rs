@@ -10,7 +10,9 @@
 //!   depend on the number of threads (`--threads`, default: all cores) or on the
 //!   scheduling. Rates run in parallel with rayon, one thread per run.
 //! - `DIR/flowcurve.csv` (atomic) has one row per rate in the given order:
-//!   [`FLOWCURVE_HEADER`].
+//!   [`FLOWCURVE_HEADER`]; it is written only when every rate has finished (a
+//!   failed or interrupted rate leaves the finished rates' directories, not a
+//!   partial table). At most [`super::MAX_THREADS`] threads.
 //! - Progress: one indicatif bar per rate on stderr, hidden when stderr is not a
 //!   terminal.
 //! - A termination signal ([`crate::interrupt`]) stops every rate with a
@@ -142,9 +144,7 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
         .collect();
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = a.threads {
-        if t == 0 {
-            bail!("--threads must be ≥ 1");
-        }
+        super::check_threads("--threads", t)?;
         builder = builder.num_threads(t);
     }
     let pool = builder.build().context("building the thread pool")?;
@@ -174,7 +174,11 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
             Err(e) => failures.push(format!("{e:#}")),
         }
     }
-    write_atomic(&a.output.join("flowcurve.csv"), csv.as_bytes())?;
+    // The combined table only when every rate finished: a partial one would
+    // look complete (the finished rates' directories hold their results).
+    if failures.is_empty() {
+        write_atomic(&a.output.join("flowcurve.csv"), csv.as_bytes())?;
+    }
     if let Some(e) = interrupted {
         // Every rate not finished has a checkpoint (a run not yet started
         // checkpoints its step 0), so --resume continues all of them.

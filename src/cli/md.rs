@@ -6,15 +6,24 @@
 //!   `v = γ̇ y x̂` (`--init-velocity keep` keeps the file's velocities), runs until
 //!   the strain has grown by `S` (`⌈S/(|γ̇| dt)⌉` steps, at most [`MAX_STEPS`]),
 //!   averaging after `S0`.
+//! - Refused before anything is written: invalid parameters, a strain below one
+//!   step, a viscosity scale `|γ̇|^ν` outside the normal floats
+//!   ([`crate::observe::viscosity_scale`]), and a fresh run into a directory that
+//!   already holds one ([`crate::checkpoint::prepare_run_dir`]).
 //! - Writes into `DIR`, every file atomically (temporary file, fsync, rename):
 //!   `timeseries.csv` (one row every `--sample-every` steps, columns in
 //!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`]: the
-//!   histogram of `Δ_y = c_y/γ̇`, see [`crate::observe`]), `summary.json`
-//!   ([`crate::observe::Summary`] plus the run configuration), `final.data` (the
-//!   last configuration), and `checkpoint.bin` every `K` steps and at the end.
-//! - `--resume` continues from `DIR/checkpoint.bin` bit for bit (the parameters
-//!   must agree with the checkpoint's; `--strain` may extend the run). The time
-//!   series on disk is cut back to the checkpoint's step before appending.
+//!   histogram of `Δ_y = c_y/γ̇`, see [`crate::observe`]), `final.data` (the
+//!   last configuration), `checkpoint.bin` every `K` steps and at the end, and
+//!   last `summary.json` ([`crate::observe::Summary`], the run configuration and
+//!   the run's [`warnings`], e.g. an energy ledger that does not close): its
+//!   presence marks a finished run.
+//! - `--resume` continues from `DIR/checkpoint.bin` bit for bit. The checkpoint
+//!   holds the run settings and a fingerprint of the configuration file; only
+//!   `--strain` (extending the run, never below the steps done) and
+//!   `--checkpoint-every` may change, and the configuration file must have the
+//!   same content. The time series on disk is cut back to the checkpoint's step
+//!   before appending.
 //! - A termination signal ([`crate::interrupt`]) stops the run before its next
 //!   step: the checkpoint and the time series are written for the step reached,
 //!   `summary.json` is not written, and the error is [`crate::interrupt::Interrupted`].
@@ -165,6 +174,14 @@ impl RunConfig {
         if self.sample_every == 0 {
             bail!("--sample-every must be ≥ 1");
         }
+        crate::observe::viscosity_scale(self.params.rate, self.params.dissipation.nu(), "--rate")?;
+        let step_strain = self.params.rate.abs() * self.params.dt;
+        if self.strain < step_strain * (1.0 - 1e-9) {
+            bail!(
+                "--strain {} is less than the strain of one step, |rate| × dt = {step_strain:e}",
+                self.strain
+            );
+        }
         let steps = self.strain / (self.params.rate.abs() * self.params.dt);
         if !(steps <= MAX_STEPS as f64) {
             bail!(
@@ -252,6 +269,29 @@ struct SummaryFile<'a> {
     #[serde(flatten)]
     summary: &'a Summary,
     config: &'a RunConfig,
+    /// [`warnings`] of the run.
+    warnings: Vec<String>,
+}
+
+/// Largest `|residual/W|` of the energy ledger before a run is flagged: 50× the
+/// bound `tests/md_ledger.rs` asserts at the default dt (2e−4 … 8e−4).
+pub const LEDGER_WARN: f64 = 1e-2;
+
+/// What makes a finished run's numbers suspect (listed in `summary.json` and
+/// printed on stderr): an energy ledger that does not close (the time step is
+/// too large for the run, or the dissipation too stiff for it).
+pub fn warnings(s: &Summary) -> Vec<String> {
+    let r = s.ledger.relative_residual;
+    let mut out = Vec::new();
+    if !(r.abs() <= LEDGER_WARN) {
+        out.push(format!(
+            "the energy ledger does not close: residual/W = {r:.3e} (|·| > {LEDGER_WARN:e}); \
+             the time step dt = {} is probably too large for this run, so its averages are \
+             unreliable",
+            s.dt
+        ));
+    }
+    out
 }
 
 fn write_outputs(
@@ -265,30 +305,72 @@ fn write_outputs(
     let json = serde_json::to_string_pretty(&SummaryFile {
         summary: &summary,
         config: cfg,
+        warnings: warnings(&summary),
     })?;
-    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
     write_atomic(&dir.join("timeseries.csv"), series.as_bytes())?;
     write_atomic(
         &dir.join("p_delta_y.csv"),
         obs.histogram().to_csv().as_bytes(),
     )?;
-    let title = format!(
-        "jamflow md step {} strain = {:?}",
-        md.step_count(),
-        md.strain()
-    );
+    let title = format!("jamflow md step {}", md.step_count());
     write_data(&dir.join("final.data"), &md.system(), &title)?;
+    // Last: its presence marks the run as complete (`reproduce` skips such jobs).
+    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
     Ok(summary)
+}
+
+/// What a checkpoint must agree with to be resumed (its `extra`, as JSON).
+#[derive(Serialize, Deserialize)]
+struct ResumeKey {
+    run: RunConfig,
+    /// [`crate::checkpoint::fnv1a`] of the configuration file's bytes.
+    config_fnv1a: u64,
+}
+
+/// Refuses to resume `saved` with `now` unless they differ only in the strain
+/// (which may extend the run, not cut it below `done` steps), the checkpoint
+/// interval and the configuration file's path (its content must be the same).
+fn check_resume(saved: &ResumeKey, now: &RunConfig, fnv: u64, done: u64) -> anyhow::Result<()> {
+    if saved.config_fnv1a != fnv {
+        bail!(
+            "the checkpoint was made from another configuration file than {} \
+             (its content differs)",
+            now.config.display()
+        );
+    }
+    let norm = |c: &RunConfig| RunConfig {
+        config: PathBuf::new(),
+        strain: 0.0,
+        checkpoint_every: 0,
+        ..c.clone()
+    };
+    if norm(&saved.run) != norm(now) {
+        bail!(
+            "the checkpoint's run settings differ from the command line's (only --strain, \
+             --checkpoint-every and the path of the same configuration may change): \
+             checkpoint {:?}, command line {:?}",
+            norm(&saved.run),
+            norm(now)
+        );
+    }
+    if now.total_steps() < done {
+        bail!(
+            "the checkpoint has {done} steps, more than --strain {} gives ({} steps)",
+            now.strain,
+            now.total_steps()
+        );
+    }
+    Ok(())
 }
 
 fn save_checkpoint(
     dir: &Path,
-    cfg: &RunConfig,
+    key: &ResumeKey,
     md: &Md,
     obs: &Observer,
     series: &str,
 ) -> anyhow::Result<()> {
-    let extra = serde_json::to_string(cfg)?;
+    let extra = serde_json::to_string(key)?;
     checkpoint::save(
         &dir.join("checkpoint.bin"),
         &Checkpoint::capture(md, obs, extra),
@@ -306,19 +388,20 @@ pub fn execute(
     dir: &Path,
     progress: Option<&ProgressBar>,
 ) -> anyhow::Result<Summary> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let bytes = std::fs::read(&cfg.config).map_err(|e| crate::Error::io(&cfg.config, e))?;
+    let key = ResumeKey {
+        run: cfg.clone(),
+        config_fnv1a: checkpoint::fnv1a(&bytes),
+    };
     let ckpt_path = dir.join("checkpoint.bin");
     let (mut md, mut obs, mut series) = if resume {
         let ck = checkpoint::load(&ckpt_path)
             .with_context(|| format!("--resume needs {}", ckpt_path.display()))?;
-        if ck.state.params != cfg.params {
-            bail!(
-                "{} was written with parameters {:?}, the command line gives {:?}",
-                ckpt_path.display(),
-                ck.state.params,
-                cfg.params
-            );
-        }
+        let saved: ResumeKey = serde_json::from_str(&ck.extra).with_context(|| {
+            format!("{}: no run settings in the checkpoint", ckpt_path.display())
+        })?;
+        check_resume(&saved, cfg, key.config_fnv1a, ck.state.step)
+            .with_context(|| format!("cannot resume from {}", ckpt_path.display()))?;
         let (md, obs) = ck.restore()?;
         let series = existing_rows(&dir.join("timeseries.csv"), md.step_count())?;
         (md, obs, series)
@@ -327,7 +410,8 @@ pub fn execute(
         if cfg.init_velocity == InitVelocity::Streaming {
             set_streaming_velocities(&mut sys, cfg.params.rate, None);
         }
-        let md = Md::new(sys, cfg.params)?;
+        let md = Md::new(sys, cfg.params)
+            .with_context(|| format!("starting the run from {}", cfg.config.display()))?;
         let ocfg = ObserveConfig {
             transient_strain: cfg.transient,
             every: cfg.sample_every,
@@ -339,6 +423,7 @@ pub fn execute(
         timeseries_row(&mut series, md.sample(), &md);
         (md, obs, series)
     };
+    checkpoint::prepare_run_dir(dir, resume)?;
     let total = cfg.total_steps();
     if let Some(p) = progress {
         p.set_length(total);
@@ -346,7 +431,7 @@ pub fn execute(
     }
     while md.step_count() < total {
         if crate::interrupt::requested() {
-            save_checkpoint(dir, cfg, &md, &obs, &series)?;
+            save_checkpoint(dir, &key, &md, &obs, &series)?;
             return Err(crate::interrupt::Interrupted {
                 step: md.step_count(),
                 total,
@@ -356,11 +441,7 @@ pub fn execute(
         }
         if let Err(e) = md.step() {
             if let Some(good) = md.last_good() {
-                let title = format!(
-                    "jamflow md last good state, step {} strain = {:?}",
-                    good.step,
-                    good.sys.cell.strain()
-                );
+                let title = format!("jamflow md last good state, step {}", good.step);
                 write_data(&dir.join("last_good.data"), &good.system(), &title)?;
             }
             return Err(e).with_context(|| {
@@ -376,7 +457,7 @@ pub fn execute(
             timeseries_row(&mut series, md.sample(), &md);
         }
         if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 && step < total {
-            save_checkpoint(dir, cfg, &md, &obs, &series)?;
+            save_checkpoint(dir, &key, &md, &obs, &series)?;
         }
         if let Some(p) = progress {
             if step % 256 == 0 {
@@ -384,7 +465,7 @@ pub fn execute(
             }
         }
     }
-    save_checkpoint(dir, cfg, &md, &obs, &series)?;
+    save_checkpoint(dir, &key, &md, &obs, &series)?;
     let summary = write_outputs(dir, cfg, &md, &obs, &series)?;
     if let Some(p) = progress {
         p.set_position(total);
@@ -407,6 +488,9 @@ pub fn run(args: &MdArgs) -> anyhow::Result<()> {
     let bar = progress_bar(cfg.total_steps(), "md");
     let summary = execute(&cfg, args.run.resume, &args.output, Some(&bar))?;
     bar.finish_and_clear();
+    for w in warnings(&summary) {
+        eprintln!("jamflow md: warning: {w}");
+    }
     println!(
         "eta = {:.6e} ± {:.2e}, <sigma> = {:.6e} ± {:.2e}, <Gamma> = {:.6e}, Z = {:.3}, ledger residual/W = {:.2e} ({})",
         summary.eta,
@@ -526,7 +610,8 @@ mod tests {
         let mut c = args(&part, &data);
         c.run.resume = true;
         c.run.dt = 0.04;
-        assert!(run(&c).unwrap_err().to_string().contains("parameters"));
+        let e = format!("{:#}", run(&c).unwrap_err());
+        assert!(e.contains("cannot resume") && e.contains("run settings differ"), "{e}");
     }
 
     #[test]

@@ -17,6 +17,18 @@ pub mod progress;
 pub mod qs;
 pub mod reproduce;
 
+/// Most worker threads a command accepts (`--threads`, `--jobs`): far above any
+/// useful count on one machine, low enough that starting them is instant.
+pub const MAX_THREADS: usize = 256;
+
+/// Checks a worker-thread count given as `flag`.
+pub fn check_threads(flag: &str, n: usize) -> anyhow::Result<()> {
+    if !(1..=MAX_THREADS).contains(&n) {
+        anyhow::bail!("{flag} must lie in 1..={MAX_THREADS}, got {n}");
+    }
+    Ok(())
+}
+
 /// jamflow: sheared soft disks close to jamming (Andreotti, Barrat, Heussinger 2012).
 #[derive(Debug, Parser)]
 #[command(name = "jamflow", version, about)]
@@ -25,26 +37,36 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Subcommands.
+/// Subcommands (each accepts negative numbers as values, so that `--phi -0.1`
+/// is reported as an invalid φ rather than as an unknown flag).
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Generate a quenched bidisperse configuration and write it as a LAMMPS data file.
+    #[command(allow_negative_numbers = true)]
     Init(init::InitArgs),
     /// Energy, forces, virial stress and contacts of a configuration.
+    #[command(allow_negative_numbers = true)]
     Forces(forces::ForcesArgs),
     /// Time a neighbour-list build and a force evaluation (single thread).
+    #[command(allow_negative_numbers = true)]
     BenchForces(bench::BenchArgs),
     /// Sheared MD run (drag or LF dissipation): time series, P(Δ_y), summary with η and the energy ledger.
+    #[command(allow_negative_numbers = true)]
     Md(md::MdArgs),
     /// Sheared MD at several shear rates in parallel: one directory per rate and a combined CSV.
+    #[command(allow_negative_numbers = true)]
     Flowcurve(flowcurve::FlowcurveArgs),
     /// Write a LAMMPS deck (MD or QS), the data file and a README into a directory.
+    #[command(allow_negative_numbers = true)]
     ExportLammps(export::ExportArgs),
     /// Quasistatic shear: affine steps + CG/FIRE minimisation; per-step CSV, P(Δ_y), η_QS.
+    #[command(allow_negative_numbers = true)]
     Qs(qs::QsArgs),
     /// Observables of LAMMPS text dumps (MD or QS) through jamflow's own observer code.
+    #[command(allow_negative_numbers = true)]
     Analyze(analyze::AnalyzeArgs),
     /// Reproduce the paper's figures and table (quick by default, full on demand).
+    #[command(allow_negative_numbers = true)]
     Reproduce(reproduce::ReproduceArgs),
 }
 

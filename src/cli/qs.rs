@@ -23,6 +23,7 @@
 //! termination signal ([`crate::interrupt`]) before the next step, which then
 //! ends the run with [`crate::interrupt::Interrupted`].
 
+use crate::checkpoint;
 use crate::error::Error;
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data_string};
@@ -89,8 +90,8 @@ pub struct QsArgs {
 
 /// Checkpoint magic and version.
 pub const MAGIC: [u8; 8] = *b"JAMFLOWQ";
-/// Checkpoint format version.
-pub const VERSION: u32 = 1;
+/// Checkpoint format version (2: checksum).
+pub const VERSION: u32 = 2;
 
 /// The complete state of a QS run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -107,44 +108,23 @@ pub struct QsState {
 }
 
 impl QsState {
-    /// Checkpoint bytes: magic, version (LE u32), postcard body.
+    /// Checkpoint bytes ([`crate::checkpoint::seal`]ed postcard body).
     pub fn to_bytes(&self) -> crate::Result<Vec<u8>> {
         let body = postcard::to_stdvec(self)
             .map_err(|e| Error::Blowup(format!("checkpoint serialisation failed: {e}")))?;
-        let mut out = Vec::with_capacity(12 + body.len());
-        out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&VERSION.to_le_bytes());
-        out.extend_from_slice(&body);
-        Ok(out)
+        Ok(checkpoint::seal(&MAGIC, VERSION, &body))
     }
 
     /// Parses checkpoint bytes; `origin` names the file in errors.
     pub fn from_bytes(bytes: &[u8], origin: &Path) -> crate::Result<Self> {
-        let bad = |reason: String| Error::Parse {
+        let body = checkpoint::unseal(bytes, &MAGIC, VERSION, "QS", origin)?;
+        postcard::from_bytes(body).map_err(|e| Error::Parse {
             file: origin.to_path_buf(),
             line: 0,
             field: "checkpoint".into(),
-            reason,
-        };
-        if bytes.len() < 12 || bytes[..8] != MAGIC {
-            return Err(bad("not a jamflow QS checkpoint (bad magic)".into()));
-        }
-        let v = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if v != VERSION {
-            return Err(bad(format!("version {v}, this jamflow reads {VERSION}")));
-        }
-        postcard::from_bytes(&bytes[12..]).map_err(|e| bad(format!("corrupt body: {e}")))
+            reason: format!("corrupt body: {e}"),
+        })
     }
-}
-
-/// FNV-1a, 64 bit.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
 }
 
 /// The parameters the arguments stand for.
@@ -264,7 +244,7 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     }
     let (params, observe) = params(a)?;
     let bytes = std::fs::read(&a.config).map_err(|e| Error::io(&a.config, e))?;
-    let fingerprint = fnv1a(&bytes);
+    let fingerprint = checkpoint::fnv1a(&bytes);
     let ckpt = a.output.join("checkpoint.bin");
     let mut st = if a.resume {
         let raw = std::fs::read(&ckpt).map_err(|e| Error::io(&ckpt, e))?;
@@ -311,7 +291,7 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     // Refused before anything is written (qs::step checks it too).
     st.system
         .check_affine_strain("--gamma0", st.params.gamma0)?;
-    std::fs::create_dir_all(&a.output).map_err(|e| Error::io(&a.output, e))?;
+    checkpoint::prepare_run_dir(&a.output, a.resume)?;
     let start_step = st.step;
     let t0 = Instant::now();
     while st.step < a.steps {

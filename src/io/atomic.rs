@@ -1,7 +1,9 @@
 //! Atomic file output: the content goes to a temporary file in the destination's
 //! directory, is flushed and `fsync`ed, then renamed over the destination. A reader
 //! sees the old file or the complete new one, never a partial one; a failed write
-//! leaves no file behind.
+//! leaves no file behind. A process killed mid-write (SIGKILL, a second Ctrl-C)
+//! leaves its temporary `.jamflow-*` file; [`remove_stale_temporaries`] clears
+//! them when a run starts again in that directory.
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -27,7 +29,7 @@ pub fn write_atomic_with(path: &Path, produce: impl FnOnce(&Path) -> Result<()>)
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
     let tmp = tempfile::Builder::new()
-        .prefix(".jamflow-")
+        .prefix(TEMP_PREFIX)
         .suffix(&suffix)
         .tempfile_in(dir)
         .map_err(|e| Error::io(dir, e))?;
@@ -47,9 +49,44 @@ pub fn write_atomic_with(path: &Path, produce: impl FnOnce(&Path) -> Result<()>)
     Ok(())
 }
 
+/// Prefix of the temporary files of [`write_atomic_with`].
+const TEMP_PREFIX: &str = ".jamflow-";
+
+/// Removes the temporary files a killed writer left in `dir` (one run per
+/// directory: no other process may be writing there). A missing `dir` is fine.
+pub fn remove_stale_temporaries(dir: &Path) -> Result<()> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(Error::io(dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let stale = entry.file_name().to_string_lossy().starts_with(TEMP_PREFIX)
+            && entry.file_type().is_ok_and(|t| t.is_file());
+        if stale {
+            let path = entry.path();
+            std::fs::remove_file(&path).map_err(|e| Error::io(path, e))?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stale_temporaries_are_removed_and_results_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let keep = dir.path().join("summary.json");
+        write_atomic(&keep, b"{}").unwrap();
+        let stale = dir.path().join(".jamflow-abc123.csv");
+        std::fs::write(&stale, b"partial").unwrap();
+        remove_stale_temporaries(dir.path()).unwrap();
+        assert!(!stale.exists() && keep.exists());
+        remove_stale_temporaries(&dir.path().join("missing")).unwrap();
+    }
 
     #[test]
     fn writes_and_replaces() {

@@ -143,14 +143,21 @@ impl Default for QsParams {
     }
 }
 
+/// Smallest `|γ₀|` ([`QsParams::validate`]).
+pub const MIN_GAMMA0: f64 = 1e-12;
+
 impl QsParams {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<()> {
-        if !(self.gamma0.is_finite() && self.gamma0 != 0.0) {
+        if !(self.gamma0.is_finite() && self.gamma0.abs() >= MIN_GAMMA0) {
             return Err(Error::param(
                 "gamma0",
                 self.gamma0,
-                "must be finite and non-zero",
+                format!(
+                    "must be finite with |γ₀| ≥ {MIN_GAMMA0:e}: a smaller affine step is \
+                     within ≈ 10⁴ rounding units of the positions, and Δ = δ/γ₀ would be \
+                     rounding noise (or overflow)"
+                ),
             ));
         }
         if !(self.skin.is_finite() && self.skin > 0.0) {

@@ -106,8 +106,8 @@ impl QsObserver {
                 "must be finite and ≥ 0",
             ));
         }
-        if let Some(nu) = config.nus.iter().find(|nu| !(nu.is_finite() && **nu > 0.0)) {
-            return Err(crate::Error::param("nu", nu, "must be finite and > 0"));
+        for &nu in &config.nus {
+            crate::dynamics::check_nu(nu)?;
         }
         let k = config.nus.len();
         Ok(Self {

@@ -6,9 +6,10 @@
 //!   its exact command-line arguments ([`Job::args`]), so any point of any figure
 //!   can be rerun by hand. Starting configurations are `jamflow init` states, one
 //!   per φ, seeded by `--seed`.
-//! - Layout of the output directory: `configs/phi_<φ>.data`, `jobs/<name>/` (the
-//!   job's own outputs, `summary.json` last), then the figures, `table.md`,
-//!   `table.csv` and `report.md` ([`report`]).
+//! - Layout of the output directory: `study.json` (preset and seed; a rerun with
+//!   others is refused), `configs/phi_<φ>.data`, `jobs/<name>/` (the job's own
+//!   outputs, `summary.json` last), then the figures, `table.md`, `table.csv`
+//!   and `report.md` ([`report`]).
 //! - A job whose `summary.json` exists is finished and skipped when the study is
 //!   rerun; an interrupted job resumes from its checkpoint. Jobs are independent
 //!   and deterministic, so the results do not depend on `--jobs` (bitwise); the
@@ -517,6 +518,58 @@ pub fn longest_first(jobs: &[Job], plan: &Plan) -> Vec<usize> {
     order
 }
 
+/// What a study directory was made for (`study.json`).
+#[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+struct StudyKey {
+    preset: String,
+    seed: u64,
+}
+
+/// Records `preset` and `seed` in `dir/study.json`, or checks that an existing
+/// study there was made with the same ones (finished jobs are reused, so another
+/// seed or preset would silently mix two studies). A directory with
+/// configurations but no `study.json` is refused too.
+fn claim_study_dir(dir: &Path, preset: Preset, seed: u64) -> anyhow::Result<()> {
+    let key = StudyKey {
+        preset: format!("{preset:?}").to_lowercase(),
+        seed,
+    };
+    let path = dir.join("study.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let old: StudyKey = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a study description", path.display()))?;
+            if old != key {
+                bail!(
+                    "{} holds a study with --preset {} --seed {}, not --preset {} --seed {}: \
+                     rerun with those to continue it, or write to another directory",
+                    dir.display(),
+                    old.preset,
+                    old.seed,
+                    key.preset,
+                    key.seed
+                );
+            }
+            Ok(())
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if dir.join("configs").exists() || dir.join("jobs").exists() {
+                bail!(
+                    "{} holds study outputs without a study.json (an older jamflow or another \
+                     program made them): write to another directory",
+                    dir.display()
+                );
+            }
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            let mut json = serde_json::to_string_pretty(&key)?;
+            json.push('\n');
+            crate::io::atomic::write_atomic(&path, json.as_bytes())?;
+            Ok(())
+        }
+        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+    }
+}
+
 /// Runs the whole study into `dir` with `jobs` worker threads, then the report.
 pub fn run_study(
     preset: Preset,
@@ -524,10 +577,9 @@ pub fn run_study(
     jobs: usize,
     seed: u64,
 ) -> anyhow::Result<report::Report> {
-    if jobs == 0 {
-        bail!("--jobs must be ≥ 1");
-    }
+    crate::cli::check_threads("--jobs", jobs)?;
     let plan = Plan::new(preset);
+    claim_study_dir(dir, preset, seed)?;
     std::fs::create_dir_all(dir.join("configs"))
         .with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(dir.join("jobs"))?;
