@@ -8,7 +8,11 @@
 //! Like `jamflow md`, an MD export starts by default from the streaming profile
 //! `v = γ̇ y x̂` (`--init-velocity keep` keeps the file's velocities), so the two
 //! commands simulate the same run. Bad parameters are rejected before anything is
-//! written.
+//! written, among them every count or interval above LAMMPS's `int`
+//! (2³¹ − 1: `--steps`, `--dump-every`, `--thermo-every`, `--maxiter`,
+//! `--maxeval`) and tables above `--table-n 10000000`
+//! ([`crate::export::table::MAX_N`]); the MD cadence defaults derived from
+//! `--steps` never exceed it, so they are in range whenever `--steps` is.
 
 use crate::cli::md::InitVelocity;
 use crate::dynamics::{set_streaming_velocities, Dissipation, MdParams};
@@ -57,13 +61,14 @@ pub struct MdExportArgs {
     /// Time step.
     #[arg(long, default_value_t = 0.05)]
     pub dt: f64,
-    /// Number of steps.
+    /// Number of steps, at most 2147483647 (LAMMPS's `run N` is an int).
     #[arg(long)]
     pub steps: u64,
-    /// Dump every K steps (default: steps/100, at least 1).
+    /// Dump every K steps (default: steps/100, at least 1; at most 2147483647).
     #[arg(long)]
     pub dump_every: Option<u64>,
-    /// Thermo output every K steps (default: 10, at most the dump interval).
+    /// Thermo output every K steps (default: 10, at most the dump interval; at
+    /// most 2147483647).
     #[arg(long)]
     pub thermo_every: Option<u64>,
     /// Verlet skin.
@@ -87,7 +92,7 @@ pub enum LineSearchArg {
 /// `export-lammps … qs`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct QsExportArgs {
-    /// Number of QS steps.
+    /// Number of QS steps, at most 2147483647 (LAMMPS's `variable loop N` is an int).
     #[arg(long)]
     pub steps: u64,
     /// Strain step γ0.
@@ -102,13 +107,23 @@ pub struct QsExportArgs {
     /// `minimize` relative energy tolerance.
     #[arg(long, default_value_t = 0.0)]
     pub etol: f64,
-    /// `minimize` maximum iterations per step.
+    /// `minimize` maximum iterations per step (a LAMMPS int: at most 2147483647).
     #[arg(long, default_value_t = 100_000)]
     pub maxiter: u64,
-    /// `minimize` maximum force evaluations per step.
+    /// `minimize` maximum force evaluations per step (a LAMMPS int: at most
+    /// 2147483647).
     #[arg(long, default_value_t = 1_000_000)]
     pub maxeval: u64,
-    /// Nodes of the pair table (per type pair).
+    /// Nodes of the pair table per type pair, 2 to 10000000 (10⁷).
+    ///
+    /// LAMMPS's `pair_style table linear N` takes an int, but the table is
+    /// written as text, one ~67-byte row per node and type pair, and LAMMPS
+    /// holds ~8 doubles per node and pair: 10⁷ nodes are already ~0.67 GB of
+    /// file (and of LAMMPS memory) per type pair, 2 GB for a bidisperse system
+    /// (measured: LAMMPS 29 Sep 2021 reads that in 45 s, 1.9 GB resident),
+    /// while the interpolation error, ∝ 1/N², is then near double round-off
+    /// (≤ 2e-16 in energy). Hence at most 10⁷ nodes, and at most 3·10⁷ rows
+    /// over all type pairs.
     #[arg(long, default_value_t = TableSpec::default().n)]
     pub table_n: usize,
     /// Inner end of the pair table, as a fraction of σ.
@@ -117,6 +132,16 @@ pub struct QsExportArgs {
     /// Output directory (created if missing).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
+}
+
+/// The dump and thermo intervals: the flags, or the defaults `max(steps/100, 1)`
+/// and `max(min(10, dump), 1)`. A default never exceeds `max(steps, 1)`, so it is a
+/// valid LAMMPS int whenever `steps` is ([`MdExport::validate`] checks `steps`
+/// first and names it).
+fn cadences(steps: u64, dump_every: Option<u64>, thermo_every: Option<u64>) -> (u64, u64) {
+    let dump_every = dump_every.unwrap_or((steps / 100).max(1));
+    let thermo_every = thermo_every.unwrap_or(10.min(dump_every).max(1));
+    (dump_every, thermo_every)
 }
 
 /// Runs `jamflow export-lammps`.
@@ -135,8 +160,7 @@ pub fn run(a: &ExportArgs) -> anyhow::Result<()> {
             };
             let mut params = MdParams::new(m.dt, m.rate, dissipation);
             params.skin = m.skin;
-            let dump_every = m.dump_every.unwrap_or((m.steps / 100).max(1));
-            let thermo_every = m.thermo_every.unwrap_or(10.min(dump_every).max(1));
+            let (dump_every, thermo_every) = cadences(m.steps, m.dump_every, m.thermo_every);
             let e = MdExport {
                 params,
                 steps: m.steps,
@@ -181,4 +205,48 @@ pub fn run(a: &ExportArgs) -> anyhow::Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::export::LAMMPS_INT_MAX;
+
+    fn md(steps: u64, dump: Option<u64>, thermo: Option<u64>) -> MdExport {
+        let (dump_every, thermo_every) = cadences(steps, dump, thermo);
+        MdExport {
+            params: MdParams::new(0.05, 1e-3, Dissipation::Drag { zeta: 1.0, nu: 1.0 }),
+            steps,
+            dump_every,
+            thermo_every,
+        }
+    }
+
+    #[test]
+    fn derived_cadences_are_valid_whenever_steps_is() {
+        assert_eq!(cadences(10, None, None), (1, 1));
+        assert_eq!(cadences(5000, None, None), (50, 10));
+        assert_eq!(cadences(5000, Some(3), None), (3, 3));
+        for steps in [1, 99, 100, 12345, LAMMPS_INT_MAX] {
+            md(steps, None, None).validate().unwrap();
+        }
+        // Above the limit the error names `steps`, not the defaults derived from it.
+        for steps in [LAMMPS_INT_MAX + 1, 100 * (LAMMPS_INT_MAX + 1), u64::MAX] {
+            let msg = md(steps, None, None).validate().unwrap_err().to_string();
+            assert!(
+                msg.starts_with("invalid parameter `steps`") && msg.contains("`run N`"),
+                "{msg}"
+            );
+        }
+        let msg = md(10, Some(LAMMPS_INT_MAX + 1), None)
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("`dump_every`"), "{msg}");
+        let msg = md(10, None, Some(LAMMPS_INT_MAX + 1))
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("`thermo_every`"), "{msg}");
+    }
 }

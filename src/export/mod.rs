@@ -65,6 +65,21 @@
 //! deck does once the accumulated strain reaches ½). With the same strain-step
 //! literal the two decks give bit-identical output.
 //!
+//! Integers in decks: every count or interval a deck passes to LAMMPS is a C `int`
+//! there, so [`MdExport::validate`] and [`QsExport::validate`] refuse values above
+//! [`LAMMPS_INT_MAX`] = 2³¹ − 1, naming the parameter. Checked against LAMMPS
+//! 29 Sep 2021 (Debian `lmp`): `run N` parses a bigint but stops above 2³¹ − 1
+//! ("Invalid run command N value", `run.cpp`; read_data starts at step 0, so the
+//! bigint step counter, < 2⁶³, never overflows: ≤ 2³¹ − 1 MD steps, ≤ (2³¹ − 1)²
+//! QS iterations); `dump … N` ("Invalid dump frequency"), `thermo N` and
+//! `fix ave/time 1 N N` ("Illegal fix ave/time command"), `variable s loop N`
+//! ("Illegal variable command"), `minimize … maxiter` ("Too many iterations"),
+//! and `minimize … maxeval`, which LAMMPS silently wraps to a negative value (every
+//! minimisation then stops at once with "max force evaluations"). The MD defaults
+//! derived from `steps` (dump every `max(steps/100, 1)`, thermo every
+//! `min(10, dump)`) never exceed `steps`, which is checked first. The pair table's
+//! size is bounded in [`table`].
+//!
 //! Every deck is a plain string; [`write_bundle`] writes it with the data file, the
 //! table (QS) and a README into a directory, each file atomically.
 
@@ -94,32 +109,72 @@ pub const README_FILE: &str = "README.md";
 /// File name of the pair table in a QS bundle.
 pub const TABLE_FILE: &str = "harmonic.table";
 
+/// Largest value of a LAMMPS `int` argument (`MAXSMALLINT`, 2³¹ − 1): the bound of
+/// every count and interval written into a deck.
+pub const LAMMPS_INT_MAX: u64 = i32::MAX as u64;
+
+/// Refuses `value > LAMMPS_INT_MAX`: `command` is the deck command that takes
+/// it, `above` what LAMMPS does with a larger value.
+fn lammps_int(name: &'static str, value: u64, command: &str, above: &str) -> Result<()> {
+    if value > LAMMPS_INT_MAX {
+        return Err(Error::param(
+            name,
+            value,
+            format!(
+                "{command} takes a LAMMPS int, at most {LAMMPS_INT_MAX} (2^31 - 1); above it {above}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// An MD deck: the engine's parameters plus the run length and output cadence.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MdExport {
     /// Time step, shear rate, dissipation, skin (the guard is jamflow-only).
     pub params: MdParams,
-    /// Steps to run (≥ 1).
+    /// Steps to run (1 ≤ steps ≤ [`LAMMPS_INT_MAX`]).
     pub steps: u64,
-    /// Dump every this many steps (≥ 1; step 0 is dumped too).
+    /// Dump every this many steps (1 ..= [`LAMMPS_INT_MAX`]; step 0 is dumped too).
     pub dump_every: u64,
-    /// Thermo output (and the averaging window of `f_avg`) every this many steps.
+    /// Thermo output (and the averaging window of `f_avg`) every this many steps
+    /// (1 ..= [`LAMMPS_INT_MAX`]).
     pub thermo_every: u64,
 }
 
 impl MdExport {
-    /// Validates the parameters ([`MdParams::validate`]) and the cadences.
+    /// Validates the parameters ([`MdParams::validate`]), the run length and the
+    /// cadences (each ≥ 1 and a LAMMPS int; `steps` first, so an error about a
+    /// cadence derived from it never hides the real cause).
     pub fn validate(&self) -> Result<()> {
         self.params.validate()?;
         if self.steps == 0 {
             return Err(Error::param("steps", 0, "the run needs at least one step"));
         }
+        lammps_int(
+            "steps",
+            self.steps,
+            "`run N`",
+            "LAMMPS 29 Sep 2021 stops with \"Invalid run command N value\"",
+        )?;
         if self.dump_every == 0 {
             return Err(Error::param("dump_every", 0, "must be ≥ 1"));
         }
+        lammps_int(
+            "dump_every",
+            self.dump_every,
+            "the dump interval (`dump traj all custom N`)",
+            "LAMMPS stops with \"Invalid dump frequency\"",
+        )?;
         if self.thermo_every == 0 {
             return Err(Error::param("thermo_every", 0, "must be ≥ 1"));
         }
+        lammps_int(
+            "thermo_every",
+            self.thermo_every,
+            "the thermo interval (`thermo N`, `fix ave/time 1 N N`)",
+            "LAMMPS stops with \"Illegal fix ave/time command\"",
+        )?;
         Ok(())
     }
 }
@@ -148,12 +203,13 @@ impl LineSearch {
 pub struct QsExport {
     /// Strain step γ0 (non-zero, |γ0| < ½).
     pub gamma0: f64,
-    /// Number of QS steps (≥ 1).
+    /// Number of QS steps (1 ..= [`LAMMPS_INT_MAX`]).
     pub steps: u64,
     /// Line search.
     pub line: LineSearch,
     /// `minimize etol ftol maxiter maxeval` (jamflow's CG defaults: 0, 1e−12,
-    /// 100000, 1000000; ftol on the 2-norm of the force vector).
+    /// 100000, 1000000; ftol on the 2-norm of the force vector; maxiter and
+    /// maxeval in 1 ..= [`LAMMPS_INT_MAX`]).
     pub etol: f64,
     pub ftol: f64,
     pub maxiter: u64,
@@ -198,6 +254,12 @@ impl QsExport {
                 "the run needs at least one QS step",
             ));
         }
+        lammps_int(
+            "steps",
+            self.steps,
+            "the QS loop (`variable s loop N`)",
+            "LAMMPS stops with \"Illegal variable command\"",
+        )?;
         for (name, x) in [("etol", self.etol), ("ftol", self.ftol)] {
             crate::error::finite(name, x)?;
             if x < 0.0 {
@@ -218,6 +280,19 @@ impl QsExport {
                 "must be ≥ 1",
             ));
         }
+        lammps_int(
+            "maxiter",
+            self.maxiter,
+            "`minimize etol ftol maxiter maxeval`",
+            "LAMMPS stops with \"Too many iterations\"",
+        )?;
+        lammps_int(
+            "maxeval",
+            self.maxeval,
+            "`minimize etol ftol maxiter maxeval`",
+            "LAMMPS 29 Sep 2021 wraps it to a negative number and silently stops every \
+             minimisation at once (\"max force evaluations\")",
+        )?;
         if !(self.dmax > 0.0 && self.dmax.is_finite()) {
             return Err(Error::param(
                 "dmax",
@@ -433,5 +508,112 @@ mod tests {
         }
         .validate()
         .is_err());
+    }
+
+    /// The error of `r`, which must name `name` and LAMMPS's int limit.
+    fn int_error(r: Result<()>, name: &str) -> String {
+        let msg = r.unwrap_err().to_string();
+        assert!(
+            msg.starts_with(&format!("invalid parameter `{name}`"))
+                && msg.contains("at most 2147483647 (2^31 - 1)"),
+            "{msg}"
+        );
+        msg
+    }
+
+    #[test]
+    fn counts_and_intervals_are_lammps_ints() {
+        let max = LAMMPS_INT_MAX;
+        assert_eq!(max, 2_147_483_647);
+        let p = MdParams::new(0.05, 1e-3, Dissipation::Drag { zeta: 1.0, nu: 1.0 });
+        let md = MdExport {
+            params: p,
+            steps: max,
+            dump_every: max,
+            thermo_every: max,
+        };
+        md.validate().unwrap();
+        let msg = int_error(
+            MdExport {
+                steps: u64::MAX,
+                ..md
+            }
+            .validate(),
+            "steps",
+        );
+        assert!(msg.contains("`run N`") && msg.contains("Invalid run command N value"));
+        int_error(
+            MdExport {
+                steps: max + 1,
+                ..md
+            }
+            .validate(),
+            "steps",
+        );
+        let msg = int_error(
+            MdExport {
+                dump_every: max + 1,
+                ..md
+            }
+            .validate(),
+            "dump_every",
+        );
+        assert!(msg.contains("Invalid dump frequency"), "{msg}");
+        int_error(
+            MdExport {
+                thermo_every: max + 1,
+                ..md
+            }
+            .validate(),
+            "thermo_every",
+        );
+        // The MD deck refuses them too (it validates), so no deck is ever built.
+        let s = System::bidisperse(8, 0.8, 1).unwrap();
+        assert!(md_deck(
+            &s,
+            &MdExport {
+                steps: max + 1,
+                ..md
+            },
+            "t"
+        )
+        .is_err());
+        assert!(md_deck(&s, &md, "t")
+            .unwrap()
+            .contains("\nrun             2147483647\n"));
+
+        let q = QsExport {
+            steps: max,
+            maxiter: max,
+            maxeval: max,
+            ..QsExport::default()
+        };
+        q.validate().unwrap();
+        let msg = int_error(
+            QsExport {
+                steps: max + 1,
+                ..q
+            }
+            .validate(),
+            "steps",
+        );
+        assert!(msg.contains("variable s loop N"), "{msg}");
+        int_error(
+            QsExport {
+                maxiter: max + 1,
+                ..q
+            }
+            .validate(),
+            "maxiter",
+        );
+        let msg = int_error(
+            QsExport {
+                maxeval: u64::MAX,
+                ..q
+            }
+            .validate(),
+            "maxeval",
+        );
+        assert!(msg.contains("silently"), "{msg}");
     }
 }

@@ -13,10 +13,12 @@ use std::fmt::Write as _;
 /// `qs`: dumps `${out}.pre.S` and `${out}.post.S`, `id xu yu` sorted by id).
 ///
 /// Errors when a pair of `sys` is closer than the table's inner end `r_lo`
-/// (LAMMPS would stop with "Pair distance < table inner cutoff").
+/// (LAMMPS would stop with "Pair distance < table inner cutoff"), and when the
+/// table would be too large ([`table::TableSpec::validate_rows`]).
 pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     e.validate()?;
     let pairs = type_pairs(sys)?;
+    e.table.validate_rows(pairs.len())?;
     let mut closest = f64::INFINITY;
     for_each_image_pair(sys, 0.0, |i, j, d| {
         let sigma = sys.radius[i] + sys.radius[j];
@@ -214,5 +216,27 @@ mod tests {
         let e = QsExport::default();
         let msg = qs_deck(&s, &e, "t").unwrap_err().to_string();
         assert!(msg.contains("inner end"), "{msg}");
+    }
+
+    #[test]
+    fn refuses_tables_too_large_for_the_type_pairs() {
+        let mut s = System::bidisperse(16, 0.6, 3).unwrap();
+        crate::quench::quench(&mut s, &crate::minimize::Fire::default()).unwrap();
+        let e = QsExport {
+            table: table::TableSpec {
+                n: table::MAX_N,
+                rlo_frac: 0.8,
+            },
+            ..QsExport::default()
+        };
+        qs_deck(&s, &e, "t").unwrap(); // 3 pairs × 10⁷ rows: the budget exactly
+                                       // A third type (same radius as type 2): 6 pairs.
+        let k = s.kind.iter().position(|&t| t == 2).unwrap();
+        s.kind[k] = 3;
+        let msg = qs_deck(&s, &e, "t").unwrap_err().to_string();
+        assert!(
+            msg.contains("`table n`") && msg.contains("6 type pairs"),
+            "{msg}"
+        );
     }
 }

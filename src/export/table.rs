@@ -22,14 +22,35 @@
 //!   (`(F/r)(u) = (2/σ)(u^{−1/2} − 1/σ)`, second derivative `(3/(2σ)) u^{−5/2}`);
 //!   [`TableSpec::energy_bound`] and [`TableSpec::force_bound`] give these numbers.
 //!   Pairs closer than `r_lo` stop LAMMPS ("Pair distance < table inner cutoff").
+//! - Size: `2 ≤ n ≤` [`MAX_N`] `= 10⁷` nodes per section and at most [`MAX_ROWS`]
+//!   `= 3·10⁷` rows in the file (all sections), refused as parameter `table n`
+//!   before anything is built. LAMMPS's own limit is far above (its table length
+//!   is an `int`, 2³¹ − 1), but a row takes ~67 bytes of file and LAMMPS keeps
+//!   ~8 doubles per node and pair (measured at n = 10⁷, 3 pairs: 2.0 GB file
+//!   written in 33 s with 2.0 GB resident here; LAMMPS 1.9 GB resident and 45 s
+//!   to read it and run one step), while the interpolation error at n = 10⁷
+//!   (≤ 1.6·10⁻¹⁶ in E, ≤ 7.4·10⁻¹⁶/σ in F for r_lo = 0.8σ, ∝ 1/n²) is already
+//!   down to ~20 ulps of E ≤ 0.04 and ~10 ulps of F ≤ 0.4/σ: larger tables cost
+//!   gigabytes and buy next to nothing.
 
 use crate::error::{Error, Result};
 use std::fmt::Write as _;
 
+/// Largest number of nodes per section: the interpolation error at 10⁷ nodes is
+/// near double round-off, and the file already holds ~0.67 GB per type pair.
+pub const MAX_N: usize = 10_000_000;
+
+/// Largest number of rows in a table file (all sections): a bidisperse system
+/// (3 type pairs) at [`MAX_N`], ~2 GB of file and of LAMMPS memory.
+pub const MAX_ROWS: usize = 3 * MAX_N;
+
+/// Bytes reserved per row of the table text (the longest row is 74 bytes).
+const ROW_BYTES: usize = 80;
+
 /// Resolution of the tabulated potential.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TableSpec {
-    /// Number of nodes per section (`pair_style table linear n`), ≥ 2.
+    /// Number of nodes per section (`pair_style table linear n`), 2 ..= [`MAX_N`].
     pub n: usize,
     /// Inner end of each section as a fraction of σ, in (0, 1).
     pub rlo_frac: f64,
@@ -46,16 +67,45 @@ impl Default for TableSpec {
 }
 
 impl TableSpec {
-    /// Checks `n ≥ 2` and `0 < rlo_frac < 1`.
+    /// Checks `2 ≤ n ≤ MAX_N` and `0 < rlo_frac < 1`.
     pub fn validate(&self) -> Result<()> {
         if self.n < 2 {
             return Err(Error::param("table n", self.n, "needs at least 2 nodes"));
+        }
+        if self.n > MAX_N {
+            return Err(Error::param(
+                "table n",
+                self.n,
+                format!(
+                    "at most {MAX_N} nodes per section: there the interpolation error is already \
+                     near double round-off, and the table file holds ~0.67 GB per type pair \
+                     (LAMMPS needs as much memory)"
+                ),
+            ));
         }
         if !(self.rlo_frac > 0.0 && self.rlo_frac < 1.0) {
             return Err(Error::param(
                 "table rlo_frac",
                 self.rlo_frac,
                 "the inner end r_lo/σ must lie in (0, 1)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks that a table of `npairs` sections has at most [`MAX_ROWS`] rows.
+    pub fn validate_rows(&self, npairs: usize) -> Result<()> {
+        let rows = npairs.saturating_mul(self.n);
+        if rows > MAX_ROWS {
+            return Err(Error::param(
+                "table n",
+                self.n,
+                format!(
+                    "{npairs} type pairs x {} nodes = {rows} table rows, more than {MAX_ROWS} \
+                     (~2 GB of file and of LAMMPS memory); use at most {} nodes",
+                    self.n,
+                    MAX_ROWS / npairs.max(1)
+                ),
             ));
         }
         Ok(())
@@ -95,8 +145,17 @@ pub fn section_name(i: u32, j: u32) -> String {
 /// The table file for the given `(i, j, σ_ij)` type pairs.
 pub fn table_text(pairs: &[(u32, u32, f64)], spec: &TableSpec, provenance: &str) -> Result<String> {
     spec.validate()?;
+    spec.validate_rows(pairs.len())?;
     let n = spec.n;
-    let mut s = String::with_capacity(pairs.len() * n * 80 + 256);
+    let bytes = pairs.len() * n * ROW_BYTES + 256; // ≤ MAX_ROWS·80 + 256: no overflow
+    let mut s = String::new();
+    s.try_reserve(bytes).map_err(|_| {
+        Error::param(
+            "table n",
+            n,
+            format!("cannot allocate {bytes} bytes for the table text; lower it"),
+        )
+    })?;
     let _ = writeln!(
         s,
         "# jamflow harmonic disks: E = (1 - r/sigma)^2, F = (2/sigma)(1 - r/sigma); {}",
@@ -207,5 +266,38 @@ mod tests {
         .is_err());
         assert_eq!(section_name(1, 2), "SIG12");
         assert_eq!(section_name(3, 12), "SIG_3_12");
+    }
+
+    #[test]
+    fn size_is_bounded_before_anything_is_allocated() {
+        let at = |n| TableSpec { n, rlo_frac: 0.8 };
+        at(MAX_N).validate().unwrap();
+        at(MAX_N).validate_rows(3).unwrap();
+        for n in [MAX_N + 1, 100_000_000_000, usize::MAX] {
+            let msg = at(n).validate().unwrap_err().to_string();
+            assert!(
+                msg.starts_with("invalid parameter `table n`") && msg.contains("at most 10000000"),
+                "{msg}"
+            );
+            // table_text refuses it without reserving n rows (the old abort).
+            let msg = table_text(&[(1, 1, 1.0), (1, 2, 1.2), (2, 2, 1.4)], &at(n), "t")
+                .unwrap_err()
+                .to_string();
+            assert!(msg.contains("table n"), "{msg}");
+        }
+        // The row budget over all sections: 4 pairs at MAX_N is too much.
+        let msg = at(MAX_N).validate_rows(4).unwrap_err().to_string();
+        assert!(
+            msg.contains("4 type pairs") && msg.contains("use at most 7500000 nodes"),
+            "{msg}"
+        );
+        at(MAX_ROWS / 4).validate_rows(4).unwrap();
+        let pairs: Vec<_> = (1..=4).map(|i| (i, i, 1.0)).collect();
+        assert!(table_text(&pairs, &at(MAX_N), "t").is_err());
+        // The interpolation error the bound is justified by (r_lo = 0.8σ).
+        for sigma in [1.0, 1.4] {
+            assert!(at(MAX_N).energy_bound(sigma) < 1.6e-16);
+            assert!(at(MAX_N).force_bound(sigma) < 7.5e-16 / sigma);
+        }
     }
 }
