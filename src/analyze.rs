@@ -9,8 +9,10 @@
 //!   frames is held at a time (the first, the current one and one of look-ahead),
 //!   so memory does not depend on the number of frames.
 //! - Orthogonal or triclinic boxes (bounding-box convention undone by the
-//!   reader), square, of fixed side; columns in any order; rows in any order (they
-//!   are sorted by id); the same set of ids in every frame.
+//!   reader), periodic in x and y (`pp`), square, of fixed side; columns in any
+//!   order; rows in any order (they are sorted by id); atom ids exactly `1..=N`,
+//!   each once, with the same `N` in every frame (the reader names the row of an
+//!   id outside `1..=N` or repeated).
 //! - Coordinates `x y` (wrapped, as LAMMPS leaves them: an atom may sit slightly
 //!   outside the box between neighbour rebuilds) or unwrapped `xu yu`. Image flags
 //!   (`ix iy`) are accepted and not needed: everything that compares positions goes
@@ -157,7 +159,10 @@ impl Options {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks the options on their own (before any file is read): finite values,
+    /// one ν in MD, and no option the mode would ignore (`lf_pairs` other than
+    /// [`LfPairs::Overlap`] in MD; `rate`, `dt` in QS).
+    pub fn validate(&self) -> Result<()> {
         if let Some(r) = self.rate {
             if !(r.is_finite() && r != 0.0) {
                 return Err(Error::param("rate", r, "must be finite and non-zero"));
@@ -171,8 +176,8 @@ impl Options {
         if !(self.zeta.is_finite() && self.zeta >= 0.0) {
             return Err(Error::param("zeta", self.zeta, "must be finite and ≥ 0"));
         }
-        if let Some(nu) = self.nus.iter().find(|nu| !(nu.is_finite() && **nu > 0.0)) {
-            return Err(Error::param("nu", nu, "must be finite and > 0"));
+        for &nu in &self.nus {
+            crate::dynamics::check_nu(nu)?;
         }
         if self.mode == Mode::Md && self.nus.len() != 1 {
             return Err(Error::param(
@@ -187,6 +192,36 @@ impl Options {
         let h = self.lf_pairs.gap();
         if !(h.is_finite() && h >= 0.0) {
             return Err(Error::param("lf gap", h, "must be finite and ≥ 0"));
+        }
+        match self.mode {
+            Mode::Md => {
+                if let LfPairs::Gap(h) = self.lf_pairs {
+                    return Err(Error::param(
+                        "lf gap",
+                        h,
+                        "--lf-gap is only for QS mode (the pair set of η_QS,LF); MD mode has no LF pair set",
+                    ));
+                }
+                if let Some(r) = self.rate {
+                    crate::observe::viscosity_scale(r, self.nus[0], "--rate")?;
+                }
+            }
+            Mode::Qs => {
+                if let Some(r) = self.rate {
+                    return Err(Error::param(
+                        "rate",
+                        r,
+                        "--rate is only for MD mode; QS mode takes its strain steps from the tilts",
+                    ));
+                }
+                if let Some(dt) = self.dt {
+                    return Err(Error::param(
+                        "dt",
+                        dt,
+                        "--dt is only for MD mode (time and rate inference); QS steps have no time step",
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -315,7 +350,8 @@ pub struct FrameStream {
     bytes_done: u64,
     bytes: Rc<Cell<u64>>,
     strict: bool,
-    ids: Option<Vec<u64>>,
+    /// Atoms of the first frame.
+    atoms: Option<usize>,
     prev: Option<Previous>,
     /// Frames accepted so far.
     pub frames: u64,
@@ -339,7 +375,7 @@ impl FrameStream {
             bytes_done: 0,
             bytes: Rc::new(Cell::new(0)),
             strict,
-            ids: None,
+            atoms: None,
             prev: None,
             frames: 0,
             skipped: 0,
@@ -420,27 +456,18 @@ impl FrameStream {
         if n == 0 {
             return Err(origin.error("the frame has no atoms"));
         }
+        // The reader guarantees ids exactly 1..=n (each once, any row order), so
+        // sorting gives the id order and equal counts mean equal id sets.
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_unstable_by_key(|&k| f.id[k]);
         let id: Vec<u64> = order.iter().map(|&k| f.id[k]).collect();
-        if let Some(w) = id.windows(2).find(|w| w[0] == w[1]) {
-            return Err(origin.error(format!("atom id {} appears twice", w[0])));
-        }
-        match &self.ids {
-            None => self.ids = Some(id.clone()),
-            Some(first) => {
-                if first.len() != n {
-                    return Err(
-                        origin.error(format!("{n} atoms, the first frame had {}", first.len()))
-                    );
-                }
-                if let Some(k) = (0..n).find(|&k| first[k] != id[k]) {
-                    return Err(origin.error(format!(
-                        "atom ids differ from the first frame's (id {} here, {} there)",
-                        id[k], first[k]
-                    )));
-                }
+        debug_assert!(id.iter().zip(1..).all(|(&a, b)| a == b), "ids 1..=n");
+        match self.atoms {
+            None => self.atoms = Some(n),
+            Some(first) if first != n => {
+                return Err(origin.error(format!("{n} atoms, the first frame had {first}")));
             }
+            Some(_) => {}
         }
         let side = f.side;
         let strain = match &self.prev {
@@ -725,6 +752,9 @@ fn analyze_md(
             ))
         }
     };
+    if inferred {
+        crate::observe::viscosity_scale(rate, nu, "inferred from the tilts")?;
+    }
     prov.rate_source = Some(if inferred { "inferred" } else { "--rate" }.into());
     prov.strain_per_step = strain_per_step;
     prov.dt = (inferred || opts.dt.is_some()).then_some(dt);
@@ -1093,28 +1123,83 @@ mod tests {
         assert_eq!((lines.get(), bytes.get()), (3, 9));
     }
 
-    #[test]
-    fn duplicate_ids_are_an_error_naming_the_frame() {
+    /// Writes two MD frames of 4 atoms (rows on lines 10..=13 and 23..=26) with
+    /// `edit` applied to the text, and analyses them with `opts`.
+    fn analyze_text(
+        edit: impl FnOnce(String) -> String,
+        opts: &Options,
+    ) -> (tempfile::TempDir, PathBuf, Result<Analysis>) {
         let dir = tempfile::tempdir().unwrap();
-        let s = System::bidisperse(4, 0.5, 1).unwrap();
+        let mut s = System::bidisperse(4, 0.5, 1).unwrap();
         let mut text = String::new();
         crate::io::dump::write_frame(&mut text, &s, 0);
-        let text = text.replacen("\n2 ", "\n1 ", 1);
-        let p = dir.path().join("dup.dump");
-        std::fs::write(&p, text).unwrap();
-        let e = analyze(
-            std::slice::from_ref(&p),
-            &Options::new(Mode::Md),
-            None,
-            &mut |_| {},
-        )
-        .unwrap_err()
-        .to_string();
+        s.shear_affinely(1e-3);
+        crate::io::dump::write_frame(&mut text, &s, 10);
+        let p = dir.path().join("t.dump");
+        std::fs::write(&p, edit(text)).unwrap();
+        let r = analyze(std::slice::from_ref(&p), opts, None, &mut |_| {});
+        (dir, p, r)
+    }
+
+    #[test]
+    fn bad_ids_are_named_on_their_row_and_frame() {
+        let md = Options::new(Mode::Md);
+        // The row of id 2 (line 11) says 1.
+        let (_d, p, r) = analyze_text(|t| t.replacen("\n2 ", "\n1 ", 1), &md);
+        let e = r.unwrap_err().to_string();
         assert!(
-            e.contains(&format!("{}:1:", p.display())) && e.contains("frame 1"),
+            e.contains(&format!("{}:11:", p.display())) && e.contains("frame 1"),
             "{e}"
         );
-        assert!(e.contains("appears twice"), "{e}");
+        assert!(
+            e.contains("atom id 1 appears twice (first on line 10)"),
+            "{e}"
+        );
+        // An id outside 1..=N in frame 1 (line 12), not a mismatch in frame 2.
+        let (_d, p, r) = analyze_text(|t| t.replacen("\n3 ", "\n999 ", 1), &md);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("{}:12:", p.display())) && e.contains("frame 1"),
+            "{e}"
+        );
+        assert!(e.contains("atom id 999 is outside 1..=4"), "{e}");
+        let (_d, _p, r) = analyze_text(|t| t, &md);
+        r.unwrap();
+    }
+
+    #[test]
+    fn a_drag_exponent_outside_the_domain_is_refused() {
+        let mut o = Options::new(Mode::Md);
+        o.nus = vec![1e300];
+        let (_d, _p, r) = analyze_text(|t| t, &o);
+        let e = r.unwrap_err().to_string();
+        assert!(e.contains("`nu` = 1e300") && e.contains("(0, 10]"), "{e}");
+    }
+
+    #[test]
+    fn viscosity_scale_must_be_a_normal_float() {
+        assert_eq!(
+            crate::observe::viscosity_scale(-1e-3, 1.0, "--rate").unwrap(),
+            1e-3
+        );
+        assert!(
+            (crate::observe::viscosity_scale(1e-3, 2.0, "--rate").unwrap() - 1e-6).abs() < 1e-20
+        );
+        for (rate, nu) in [
+            (1e-3, 1e300),
+            (1e-3, 103.0),
+            (1e3, 400.0),
+            (0.5, 1050.0),
+            (0.5, 1075.0),
+        ] {
+            let e = crate::observe::viscosity_scale(rate, nu, "--rate")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("`nu`") && e.contains("--rate") && e.contains("normal"),
+                "{e}"
+            );
+        }
     }
 
     #[test]
@@ -1129,5 +1214,37 @@ mod tests {
         o.lf_pairs = LfPairs::Gap(-1.0);
         assert!(o.validate().is_err());
         assert!(Options::new(Mode::Qs).validate().is_ok());
+        // Options the mode would ignore are refused.
+        let mut o = Options::new(Mode::Md);
+        o.lf_pairs = LfPairs::Gap(0.1);
+        let e = o.validate().unwrap_err().to_string();
+        assert!(e.contains("--lf-gap is only for QS mode"), "{e}");
+        let mut o = Options::new(Mode::Qs);
+        o.lf_pairs = LfPairs::Gap(0.1);
+        o.validate().unwrap();
+        o.rate = Some(1e-3);
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--rate is only for MD"));
+        let mut o = Options::new(Mode::Qs);
+        o.dt = Some(0.05);
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--dt is only for MD"));
+        // A given rate whose |γ̇|^ν underflows.
+        let mut o = Options::new(Mode::Md);
+        o.rate = Some(1e-40);
+        o.nus = vec![10.0];
+        let e = o.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`nu` = 10") && e.contains("1e-40 (--rate)"),
+            "{e}"
+        );
+        o.nus = vec![2.0];
+        o.validate().unwrap();
     }
 }

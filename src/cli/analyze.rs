@@ -8,7 +8,11 @@
 //! validity bounds) and `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`], the
 //! format of jamflow's own runs). A malformed or truncated dump is an error naming
 //! the file, line and frame, with a non-zero exit status and nothing written.
-//! The progress bar (bytes read) is drawn only when stderr is a terminal.
+//! Options the mode would ignore (`--lf-gap` in MD; `--rate`, `--dt` in QS) and an
+//! MD viscosity scale `|γ̇|^ν` that is not a normal float are refused before
+//! anything is written. The one-line report on stderr never prints NaN: without
+//! radii it says that η and Z need them. The progress bar (bytes read) is drawn
+//! only when stderr is a terminal.
 
 use crate::analyze::{analyze, Mode, Options, Particles};
 use crate::io::atomic::write_atomic;
@@ -97,9 +101,72 @@ fn progress_bar(len: u64) -> ProgressBar {
     )
 }
 
+/// A summary value for the console: `fmt` of the number, `n/a` when the key is
+/// missing or not a finite number (serde writes NaN as `null`).
+fn show(v: &serde_json::Value, fmt: impl Fn(f64) -> String) -> String {
+    match v.as_f64() {
+        Some(x) if x.is_finite() => fmt(x),
+        _ => "n/a".into(),
+    }
+}
+
+/// The one-line report on stderr. Never prints NaN: a quantity that needs radii is
+/// replaced by the reason when the frames had none (MD without `--data` or a
+/// `radius` column), any other missing value by `n/a`.
+fn console_line(an: &crate::analyze::Analysis, output: &std::path::Path) -> String {
+    let s = &an.summary;
+    let p = &an.provenance;
+    let sci = |k: &serde_json::Value| show(k, |x| format!("{x:e}"));
+    let est = |k: &str, d: usize| {
+        let (m, e) = match (&s[k]["mean"], &s[k]["err"]) {
+            (serde_json::Value::Null, _) => (&s[k], &s[format!("{k}_err").as_str()]),
+            me => me,
+        };
+        format!(
+            "{} ± {}",
+            show(m, |x| format!("{x:.d$e}")),
+            show(e, |x| format!("{x:.2e}"))
+        )
+    };
+    match p.mode {
+        Mode::Md => {
+            let radius_part = if s.get("eta").is_none() && s.get("z").is_none() {
+                "eta, Z: not computed (they need radii: give --data CONFIG.data or dump the `radius` column)".to_string()
+            } else {
+                format!(
+                    "eta = {}, Z = {}",
+                    est("eta", 6),
+                    show(&s["z"], |x| format!("{x:.3}"))
+                )
+            };
+            format!(
+                "jamflow analyze: {} frames ({} averaged), rate = {}, <Δ_y²> = {}, {radius_part}, wrote {}",
+                p.frames,
+                p.samples,
+                sci(&s["rate"]),
+                est("delta_y2", 6),
+                output.display()
+            )
+        }
+        Mode::Qs => format!(
+            "jamflow analyze: {} frames, {} QS steps, gamma0 = {}, <Δ_y²>^½ = {}, eta_QS,LF = {}, Z = {}, wrote {}",
+            p.frames,
+            p.samples,
+            sci(&s["gamma0"]),
+            show(&s["delta_y_rms"]["mean"], |x| format!("{x:.4}")),
+            show(&s["eta_qs_lf"]["mean"], |x| format!("{x:.6e}")),
+            show(&s["z"]["mean"], |x| format!("{x:.3}")),
+            output.display()
+        ),
+    }
+}
+
 /// Runs `jamflow analyze`.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let opts = a.options();
+    // Usage errors before any file is read.
+    opts.validate()
+        .context("jamflow analyze: nothing written")?;
     let particles = match &a.data {
         Some(p) => {
             let (sys, _) = read_data(p).with_context(|| format!("reading {}", p.display()))?;
@@ -128,32 +195,79 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let mut json = serde_json::to_string_pretty(&an.summary)?;
     json.push('\n');
     write_atomic(&a.output.join("summary.json"), json.as_bytes())?;
-    let s = &an.summary;
-    let num = |k: &str| s.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-    let p = &an.provenance;
-    match p.mode {
-        Mode::Md => eprintln!(
-            "jamflow analyze: {} frames ({} averaged), rate = {:e}, <Δ_y²> = {:.6e} ± {:.2e}, eta = {:.6e} ± {:.2e}, Z = {:.3}, wrote {}",
-            p.frames,
-            p.samples,
-            num("rate"),
-            s["delta_y2"]["mean"].as_f64().unwrap_or(f64::NAN),
-            s["delta_y2"]["err"].as_f64().unwrap_or(f64::NAN),
-            num("eta"),
-            num("eta_err"),
-            num("z"),
-            a.output.display()
-        ),
-        Mode::Qs => eprintln!(
-            "jamflow analyze: {} frames, {} QS steps, gamma0 = {:e}, <Δ_y²>^½ = {:.4}, eta_QS,LF = {:.6e}, Z = {:.3}, wrote {}",
-            p.frames,
-            p.samples,
-            num("gamma0"),
-            s["delta_y_rms"]["mean"].as_f64().unwrap_or(f64::NAN),
-            s["eta_qs_lf"]["mean"].as_f64().unwrap_or(f64::NAN),
-            s["z"]["mean"].as_f64().unwrap_or(f64::NAN),
-            a.output.display()
-        ),
-    }
+    eprintln!("{}", console_line(&an, &a.output));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::dump::write_frame;
+    use crate::System;
+
+    /// `analyze` of two MD frames, with the `radius` column or without it.
+    fn md_analysis(radius: bool) -> crate::analyze::Analysis {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = System::bidisperse(16, 0.8, 4).unwrap();
+        let mut text = String::new();
+        write_frame(&mut text, &s, 0);
+        s.shear_affinely(1e-3);
+        write_frame(&mut text, &s, 10);
+        if !radius {
+            text = text
+                .lines()
+                .map(|l| match l.strip_suffix(" radius") {
+                    Some(h) => format!("{h}\n"),
+                    None if !l.starts_with("ITEM") && l.split(' ').count() == 9 => {
+                        format!("{}\n", l.rsplit_once(' ').unwrap().0)
+                    }
+                    None => format!("{l}\n"),
+                })
+                .collect();
+        }
+        let p = dir.path().join("t.dump");
+        std::fs::write(&p, text).unwrap();
+        let o = crate::analyze::Options::new(Mode::Md);
+        analyze(std::slice::from_ref(&p), &o, None, &mut |_| {}).unwrap()
+    }
+
+    #[test]
+    fn console_line_never_prints_nan() {
+        let out = std::path::Path::new("OUT");
+        let an = md_analysis(false);
+        assert_eq!(an.provenance.radii, "none");
+        let line = console_line(&an, out);
+        assert!(!line.contains("NaN"), "{line}");
+        assert!(
+            line.contains("eta, Z: not computed (they need radii: give --data"),
+            "{line}"
+        );
+        let line = console_line(&md_analysis(true), out);
+        assert!(!line.contains("NaN") && !line.contains("n/a"), "{line}");
+        assert!(line.contains("eta = ") && line.contains("Z = "), "{line}");
+    }
+
+    #[test]
+    fn lf_gap_in_md_mode_is_a_usage_error() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            a: AnalyzeArgs,
+        }
+        let parse = |extra: &[&str]| {
+            let mut v = vec!["jamflow", "x.dump", "-o", "out"];
+            v.extend_from_slice(extra);
+            Cli::parse_from(v).a
+        };
+        let e = run(&parse(&["--mode", "md", "--lf-gap", "0.1"])).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("--lf-gap is only for QS mode"), "{msg}");
+        assert!(
+            !msg.contains("x.dump"),
+            "refused before any file is read: {msg}"
+        );
+        let e = run(&parse(&["--mode", "qs", "--rate", "1e-3"])).unwrap_err();
+        assert!(format!("{e:#}").contains("--rate is only for MD mode"));
+    }
 }

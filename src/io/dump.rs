@@ -7,9 +7,16 @@
 //! parallelogram modulo the lattice). Floats in shortest round-trip form.
 //!
 //! [`DumpReader`] streams frames from any `BufRead` (memory independent of the
-//! number of frames). It accepts orthogonal and triclinic bounds, columns in any
-//! order among `id type x y xu yu vx vy radius …`, and reports malformed or
-//! truncated input as an error naming the frame (1-based), line and field.
+//! number of frames). It accepts orthogonal (`ITEM: BOX BOUNDS BX BY BZ`, two
+//! numbers a line) and triclinic (`ITEM: BOX BOUNDS xy xz yz BX BY BZ`, three
+//! numbers a line, `xz = yz = 0`) bounds, columns in any order among
+//! `id type x y xu yu vx vy radius …`, and reports malformed or truncated input as
+//! an error naming the frame (1-based), line and field. Rules checked per frame:
+//! - boundary flags `BX = BY = pp` (jamflow's box is periodic in x and y; `BZ` is
+//!   not checked: a 2D LAMMPS run is periodic in z anyway);
+//! - a square box (`xhi − xlo = yhi − ylo` to 10⁻⁹ relative), named on the y line;
+//! - atom ids exactly `1..=N` (`N` = `NUMBER OF ATOMS`), each once, in any row
+//!   order: an id outside is named on its row, a repeated id on its second row.
 
 use crate::error::{Error, Result};
 use crate::geometry::{ShearBox, Vec2};
@@ -108,9 +115,13 @@ impl<R: BufRead> DumpReader<R> {
     }
 
     fn err(&self, field: &str, reason: impl Into<String>) -> Error {
+        self.err_at(self.line, field, reason)
+    }
+
+    fn err_at(&self, line: usize, field: &str, reason: impl Into<String>) -> Error {
         Error::Parse {
             file: self.file.clone(),
-            line: self.line,
+            line,
             field: format!("frame {}: {field}", self.frame),
             reason: reason.into(),
         }
@@ -137,7 +148,8 @@ impl<R: BufRead> DumpReader<R> {
         }
     }
 
-    fn numbers(&self, line: &str, what: &str, min: usize) -> Result<Vec<f64>> {
+    /// Exactly `count` finite numbers (a bounds line).
+    fn numbers(&self, line: &str, what: &str, count: usize) -> Result<Vec<f64>> {
         let v: Vec<f64> = line
             .split_whitespace()
             .map(|t| {
@@ -145,8 +157,8 @@ impl<R: BufRead> DumpReader<R> {
                     .map_err(|_| self.err(what, format!("`{t}` is not a number")))
             })
             .collect::<Result<_>>()?;
-        if v.len() < min || v.iter().any(|x| !x.is_finite()) {
-            return Err(self.err(what, format!("expected {min} finite numbers in `{line}`")));
+        if v.len() != count || v.iter().any(|x| !x.is_finite()) {
+            return Err(self.err(what, format!("expected {count} finite numbers in `{line}`")));
         }
         Ok(v)
     }
@@ -176,30 +188,40 @@ impl<R: BufRead> DumpReader<R> {
             return Err(self.err("ITEM: NUMBER OF ATOMS", format!("found `{l}`")));
         }
         let l = self.expect_line("number of atoms")?;
+        let count_line = self.line;
         let n = l
             .parse::<usize>()
             .map_err(|_| self.err("number of atoms", format!("`{l}` is not a count")))?;
         let l = self.expect_line("ITEM: BOX BOUNDS")?;
-        if !l.starts_with("ITEM: BOX BOUNDS") {
-            return Err(self.err("ITEM: BOX BOUNDS", format!("found `{l}`")));
-        }
-        let triclinic = l.contains("xy");
+        let triclinic = self.box_header(&l)?;
         let want = if triclinic { 3 } else { 2 };
         let lx = self.expect_line("x bounds")?;
         let bx = self.numbers(&lx, "x bounds", want)?;
-        let ly = self.expect_line("y bounds")?;
-        let by = self.numbers(&ly, "y bounds", want)?;
-        let lz = self.expect_line("z bounds")?;
-        self.numbers(&lz, "z bounds", want)?;
         let tilt = if triclinic { bx[2] } else { 0.0 };
         // Undo the bounding-box convention: xlo = xlo_bound − min(0, xy), xhi = xhi_bound − max(0, xy).
         let xlo = bx[0] - tilt.min(0.0);
         let xhi = bx[1] - tilt.max(0.0);
         let side = xhi - xlo;
+        let ly = self.expect_line("y bounds")?;
+        let by = self.numbers(&ly, "y bounds", want)?;
+        if triclinic && by[2] != 0.0 {
+            return Err(self.err(
+                "y bounds",
+                format!("tilt xz = {} must be 0 (a 2D box)", by[2]),
+            ));
+        }
         if !(side > 0.0) || ((by[1] - by[0]) - side).abs() > 1e-9 * side {
             return Err(self.err(
                 "box bounds",
                 format!("box must be square, got {side} × {}", by[1] - by[0]),
+            ));
+        }
+        let lz = self.expect_line("z bounds")?;
+        let bz = self.numbers(&lz, "z bounds", want)?;
+        if triclinic && bz[2] != 0.0 {
+            return Err(self.err(
+                "z bounds",
+                format!("tilt yz = {} must be 0 (a 2D box)", bz[2]),
             ));
         }
         let l = self.expect_line("ITEM: ATOMS")?;
@@ -207,6 +229,19 @@ impl<R: BufRead> DumpReader<R> {
             Some(c) => c.split_whitespace().map(str::to_string).collect(),
             None => return Err(self.err("ITEM: ATOMS", format!("found `{l}`"))),
         };
+        let cols_line = self.line;
+        for (k, c) in cols.iter().enumerate() {
+            if let Some(j) = cols[..k].iter().position(|x| x == c) {
+                return Err(self.err(
+                    "ITEM: ATOMS",
+                    format!(
+                        "column `{c}` appears twice (columns {} and {})",
+                        j + 1,
+                        k + 1
+                    ),
+                ));
+            }
+        }
         let col = |name: &str| cols.iter().position(|c| c == name);
         let (ix, iy, unwrapped) = match (col("x"), col("y"), col("xu"), col("yu")) {
             (_, _, Some(a), Some(b)) => (a, b, true),
@@ -215,25 +250,39 @@ impl<R: BufRead> DumpReader<R> {
         };
         let id_col = col("id").ok_or_else(|| self.err("ITEM: ATOMS", "needs an `id` column"))?;
         let (ty, vx, vy, rad) = (col("type"), col("vx"), col("vy"), col("radius"));
+        // Capacity from the header only up to a bound: a corrupt count must be an
+        // error at the end of the file, not an allocation failure.
+        let cap = n.min(MAX_PREALLOC);
+        let first_row = self.line + 1;
         let mut f = Frame {
             timestep,
             side,
             tilt,
             origin: Vec2::new(xlo, by[0]),
-            id: Vec::with_capacity(n),
-            kind: Vec::with_capacity(n),
-            pos: Vec::with_capacity(n),
+            id: Vec::with_capacity(cap),
+            kind: Vec::with_capacity(cap),
+            pos: Vec::with_capacity(cap),
             unwrapped,
-            vel: (vx.is_some() && vy.is_some()).then(|| Vec::with_capacity(n)),
-            radius: rad.map(|_| Vec::with_capacity(n)),
+            vel: (vx.is_some() && vy.is_some()).then(|| Vec::with_capacity(cap)),
+            radius: rad.map(|_| Vec::with_capacity(cap)),
         };
-        for _ in 0..n {
+        for row in 0..n {
             let l = self.expect_line("atom row")?;
+            if l.starts_with("ITEM:") {
+                return Err(self.err(
+                    "atom row",
+                    format!("found `{l}` where atom row {} of {n} was expected: fewer rows than NUMBER OF ATOMS (line {count_line}) says", row + 1),
+                ));
+            }
             let t: Vec<&str> = l.split_whitespace().collect();
             if t.len() != cols.len() {
                 return Err(self.err(
                     "atom row",
-                    format!("expected {} columns, got {}", cols.len(), t.len()),
+                    format!(
+                        "expected {} columns (as named by ITEM: ATOMS on line {cols_line}), got {}",
+                        cols.len(),
+                        t.len()
+                    ),
                 ));
             }
             let num = |k: usize, name: &str| -> Result<f64> {
@@ -249,6 +298,12 @@ impl<R: BufRead> DumpReader<R> {
             let id = t[id_col]
                 .parse::<u64>()
                 .map_err(|_| self.err("id", format!("`{}` is not an id", t[id_col])))?;
+            if id == 0 || id > n as u64 {
+                return Err(self.err(
+                    "id",
+                    format!("atom id {id} is outside 1..={n} (NUMBER OF ATOMS): the ids must be 1..=N, each once"),
+                ));
+            }
             f.id.push(id);
             f.kind.push(match ty {
                 Some(k) => t[k]
@@ -264,9 +319,52 @@ impl<R: BufRead> DumpReader<R> {
                 r.push(num(k, "radius")?);
             }
         }
+        // Every id is in 1..=n and there are n rows: each appears once unless one
+        // repeats (the row `k` is on line `first_row + k`).
+        let mut seen = vec![0usize; n];
+        for (k, &id) in f.id.iter().enumerate() {
+            let slot = &mut seen[id as usize - 1];
+            if *slot != 0 {
+                let first = first_row + *slot - 1;
+                return Err(self.err_at(
+                    first_row + k,
+                    "id",
+                    format!("atom id {id} appears twice (first on line {first}): the ids must be 1..={n}, each once"),
+                ));
+            }
+            *slot = k + 1;
+        }
         Ok(Some(f))
     }
+
+    /// Checks an `ITEM: BOX BOUNDS` line: `[xy xz yz] BX BY BZ`, with `x` and `y`
+    /// periodic (`pp`); `z` may be anything. Returns whether the box is triclinic.
+    fn box_header(&self, l: &str) -> Result<bool> {
+        let what = "ITEM: BOX BOUNDS";
+        let Some(rest) = l.strip_prefix(what) else {
+            return Err(self.err(what, format!("found `{l}`")));
+        };
+        let t: Vec<&str> = rest.split_whitespace().collect();
+        let triclinic = t.len() >= 3 && t[..3] == ["xy", "xz", "yz"];
+        let flags = if triclinic { &t[3..] } else { &t[..] };
+        let form = "expected `ITEM: BOX BOUNDS [xy xz yz] pp pp pp` (boundary flags of x, y, z)";
+        if flags.len() != 3 {
+            return Err(self.err(what, format!("{form}, found `{l}`")));
+        }
+        for (axis, flag) in ["x", "y"].iter().zip(flags) {
+            if *flag != "pp" {
+                return Err(self.err(
+                    what,
+                    format!("boundary `{flag}` in {axis}: jamflow's sheared box needs periodic x and y (`pp`)"),
+                ));
+            }
+        }
+        Ok(triclinic)
+    }
 }
+
+/// Rows reserved from a frame's `NUMBER OF ATOMS` before they are read.
+const MAX_PREALLOC: usize = 1 << 16;
 
 #[cfg(test)]
 mod tests {
@@ -342,5 +440,153 @@ mod tests {
             .collect();
         assert!(s.cell.tilt() < 0.0);
         assert_eq!(v, vec![s.cell.tilt(), l, s.cell.tilt()]);
+    }
+
+    /// Two frames of 4 atoms (`write_frame`: 9 header lines + 4 rows each; frame 2
+    /// starts on line 14, its rows are lines 23..=26) with `edit` applied to the
+    /// lines (0-based), and the error of reading them all.
+    fn read_error(edit: impl FnOnce(&mut Vec<String>)) -> String {
+        let mut s = System::bidisperse(4, 0.5, 2).unwrap();
+        let mut out = String::new();
+        write_frame(&mut out, &s, 0);
+        s.shear_affinely(0.01);
+        write_frame(&mut out, &s, 10);
+        let mut lines: Vec<String> = out.lines().map(str::to_string).collect();
+        edit(&mut lines);
+        let text = lines.join("\n") + "\n";
+        let mut r = DumpReader::new(text.as_bytes(), "e.dump");
+        loop {
+            match r.next_frame() {
+                Ok(Some(_)) => continue,
+                Ok(None) => panic!("accepted:\n{text}"),
+                Err(e) => return e.to_string(),
+            }
+        }
+    }
+
+    /// Replaces the first token of line `k` (an atom row's id).
+    fn set_id(lines: &mut [String], k: usize, id: &str) {
+        let rest = lines[k].split_once(' ').unwrap().1.to_string();
+        lines[k] = format!("{id} {rest}");
+    }
+
+    #[test]
+    fn repeated_id_is_named_on_its_second_row() {
+        // Frame 2, id 3 (line 25) becomes 1 (line 23).
+        let e = read_error(|l| set_id(l, 24, "1"));
+        assert!(e.contains("e.dump:25:") && e.contains("frame 2: id"), "{e}");
+        assert!(
+            e.contains("atom id 1 appears twice (first on line 23)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn id_outside_one_to_n_is_named_on_its_row() {
+        for bad in ["999", "5", "0"] {
+            let e = read_error(|l| set_id(l, 10, bad));
+            assert!(e.contains("e.dump:11:") && e.contains("frame 1: id"), "{e}");
+            assert!(
+                e.contains(&format!("atom id {bad} is outside 1..=4")),
+                "{e}"
+            );
+        }
+        // Rows in any order are fine.
+        let mut s = System::bidisperse(4, 0.5, 2).unwrap();
+        s.shear_affinely(0.1);
+        let mut out = String::new();
+        write_frame(&mut out, &s, 0);
+        let mut lines: Vec<&str> = out.lines().collect();
+        lines[9..].reverse();
+        let text = lines.join("\n") + "\n";
+        let f = DumpReader::new(text.as_bytes(), "r.dump")
+            .next_frame()
+            .unwrap()
+            .unwrap();
+        assert_eq!(f.id, vec![4, 3, 2, 1]);
+    }
+
+    #[test]
+    fn box_must_be_periodic_in_x_and_y() {
+        for (flags, axis) in [
+            ("ff pp pp", "`ff` in x"),
+            ("pp fs pp", "`fs` in y"),
+            ("mm mm pp", "`mm` in x"),
+        ] {
+            let e = read_error(|l| l[17] = format!("ITEM: BOX BOUNDS xy xz yz {flags}"));
+            assert!(
+                e.contains("e.dump:18:") && e.contains("frame 2: ITEM: BOX BOUNDS"),
+                "{e}"
+            );
+            assert!(e.contains(axis) && e.contains("periodic x and y"), "{e}");
+        }
+        // Missing or extra flags, LAMMPS's general-triclinic `abc origin` form.
+        for header in [
+            "ITEM: BOX BOUNDS",
+            "ITEM: BOX BOUNDS xy xz yz",
+            "ITEM: BOX BOUNDS xy xz yz pp pp pp pp",
+            "ITEM: BOX BOUNDS abc origin pp pp pp",
+        ] {
+            let e = read_error(|l| l[4] = header.to_string());
+            assert!(e.contains("e.dump:5:") && e.contains("pp pp pp"), "{e}");
+        }
+        // z is not checked.
+        let mut s = System::bidisperse(4, 0.5, 2).unwrap();
+        s.shear_affinely(0.2);
+        let mut out = String::new();
+        write_frame(&mut out, &s, 0);
+        let text = out.replace("pp pp pp", "pp pp fm");
+        let f = DumpReader::new(text.as_bytes(), "z.dump")
+            .next_frame()
+            .unwrap()
+            .unwrap();
+        assert_eq!(f.tilt, s.cell.tilt());
+    }
+
+    #[test]
+    fn bounds_lines_are_exact_and_two_dimensional() {
+        // A tilt on an orthogonal header would be ignored: refused.
+        let e = read_error(|l| l[4] = "ITEM: BOX BOUNDS pp pp pp".into());
+        assert!(
+            e.contains("e.dump:6:") && e.contains("expected 2 finite"),
+            "{e}"
+        );
+        let e = read_error(|l| l[18].push_str(" 0.0"));
+        assert!(
+            e.contains("e.dump:19:") && e.contains("frame 2: x bounds`: expected 3 finite"),
+            "{e}"
+        );
+        let e = read_error(|l| l[6] = "0.0 9 0.25".into());
+        assert!(e.contains("e.dump:7:") && e.contains("xz = 0.25"), "{e}");
+        let e = read_error(|l| l[7] = "-0.5 0.5 1e-3".into());
+        assert!(e.contains("e.dump:8:") && e.contains("yz = 0.001"), "{e}");
+        let e = read_error(|l| l[6] = "0.0 3.0 0.0".into());
+        assert!(e.contains("e.dump:7:") && e.contains("square"), "{e}");
+    }
+
+    #[test]
+    fn header_and_row_count_mismatches_name_their_lines() {
+        let e = read_error(|l| l[8].push_str(" vx"));
+        assert!(
+            e.contains("e.dump:9:") && e.contains("column `vx` appears twice (columns 6 and 10)"),
+            "{e}"
+        );
+        let e = read_error(|l| l[8].push_str(" c_extra"));
+        assert!(
+            e.contains("e.dump:10:")
+                && e.contains("expected 10 columns (as named by ITEM: ATOMS on line 9), got 9"),
+            "{e}"
+        );
+        // A count larger than the rows: the next frame's header is not a row, and
+        // a huge count is not allocated up front.
+        for count in ["5", "99999999999999999"] {
+            let e = read_error(|l| l[3] = count.into());
+            assert!(
+                e.contains("e.dump:14:") && e.contains("frame 1: atom row"),
+                "{e}"
+            );
+            assert!(e.contains("found `ITEM: TIMESTEP` where atom row 5"), "{e}");
+            assert!(e.contains("NUMBER OF ATOMS (line 4)"), "{e}");
+        }
     }
 }
