@@ -1,7 +1,9 @@
 //! `jamflow init --n N --phi PHI --seed S -o FILE.data`: a seeded bidisperse
 //! configuration, quenched with FIRE to `E = 0` (below jamming) or force balance
 //! (above), written atomically as a LAMMPS data file. Nothing is written unless
-//! every step succeeded.
+//! every step succeeded. `--strain` obeys the resolution rule of affine shears
+//! ([`System::check_affine_strain`], as `forces --strain`): it is refused, before
+//! the quench, when f64 cannot resolve its displacements in the generated box.
 
 use crate::error::Error;
 use crate::io::data::write_data;
@@ -26,7 +28,9 @@ pub struct InitArgs {
     /// Quench force tolerance on max_i |F_i| (the quench also stops at E = 0 exactly).
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
-    /// Apply this affine shear strain after the quench (not re-quenched).
+    /// Apply this affine shear strain after the quench (not re-quenched); refused
+    /// when f64 cannot resolve its displacements in this box (`|strain|·L` above
+    /// ≈ 4.5·10⁶ diameters).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub strain: f64,
     /// Output LAMMPS data file.
@@ -41,6 +45,9 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
     }
     check_memory(a.n)?;
     let mut sys = System::bidisperse(a.n, a.phi, a.seed)?;
+    // Before the quench, which changes neither the box nor the radii the bound
+    // depends on: a shear whose displacements f64 cannot resolve is refused.
+    sys.check_affine_strain("--strain", a.strain)?;
     let fire = Fire {
         ftol: a.ftol,
         ..Fire::default()
@@ -103,5 +110,42 @@ fn check_memory(n: usize) -> anyhow::Result<()> {
         )
         .into()),
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(n: usize, strain: f64, output: PathBuf) -> InitArgs {
+        InitArgs {
+            n,
+            phi: 0.8,
+            seed: 1,
+            ftol: 1e-12,
+            strain,
+            output,
+        }
+    }
+
+    #[test]
+    fn strains_beyond_f64_resolution_are_refused_before_writing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("x.data");
+        // The bound of `System::check_affine_strain` in the generated box.
+        let sys = System::bidisperse(32, 0.8, 1).unwrap();
+        let limit = sys.resolved_extent() / sys.cell.side();
+        for g in [1e300, -1e300, 1e17, 1e12, 1e7, 1.01 * limit, f64::NAN] {
+            let e = run(&args(32, g, out.clone())).unwrap_err().to_string();
+            assert!(e.contains("--strain"), "{g}: {e}");
+            if g.is_finite() {
+                assert!(e.contains(&format!("must be ≤ {limit:e}")), "{g}: {e}");
+            }
+            assert!(!out.exists(), "{g}: nothing written");
+        }
+        // Within the bound the configuration is written, at that strain.
+        run(&args(8, 12.7, out.clone())).unwrap();
+        let (back, extras) = crate::io::data::read_data(&out).unwrap();
+        assert!(extras.strain_from_title && back.cell.strain() == 12.7);
     }
 }

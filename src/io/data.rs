@@ -24,18 +24,42 @@
 //! - Mass 1: the density column is `ρ = 1/(4/3 π r³)`, because LAMMPS's
 //!   `read_data` turns density into mass as for a 3D sphere even in 2D. The reader
 //!   computes `m = 4/3 π r³ ρ` and rejects masses that are not 1 (relative 1e−9).
+//! - Header: a line is a header line when its tokens end with a header keyword
+//!   of LAMMPS's `read_data` (`atoms`, `atom types`, `xlo xhi`, `ylo yhi`,
+//!   `zlo zhi`, `xy xz yz`, and the topology, bonus-data and general-triclinic
+//!   keywords, which are refused), whatever its values: `nan 0.0 0.0 xy xz yz`
+//!   is a bad `xy` at its line, not the end of the header. The header ends at the
+//!   first other line starting with a letter. Each keyword may appear once, with
+//!   exactly its number of values; `N atoms` (N ≥ 1), `T atom types` (T ≥ 1) and
+//!   the `x`/`y` box lines are required; `zlo < zhi` when given.
 //! - The written tilt is the folded tilt; the accumulated strain, which a data file
-//!   cannot hold, is kept in the title (`strain = γ`). The reader takes it when it
+//!   cannot hold, is kept in the title (`strain = γ`, the last occurrence). A title
+//!   that contains `strain = ` must follow it with a finite number (else an error
+//!   at line 1); a title without it is free text. The reader takes `γ` when it
 //!   agrees with the tilt (`L·fold(γ) = xy` within 1e−9 L), otherwise `γ = xy/L`.
+//! - Strain resolution: the tilt read as a strain `xy/L` obeys
+//!   [`System::check_affine_strain`], the rule of `forces --strain` and
+//!   `init --strain` (`|xy|` within ≈ 4.5·10⁶ smallest diameters); beyond it f64
+//!   cannot resolve the tilt (`1e300 0.0 0.0 xy xz yz` would give a strain no
+//!   shear can advance). The error names the tilt line and `xy`. The title's
+//!   accumulated strain, which must reproduce the tilt, is not held to that
+//!   bound: jamflow's golden case `n64_phi0.90_strain1000000.25` (strain 10⁶ in a
+//!   box whose bound is 4.95·10⁵) relies on it.
 //! - The box must be square with `xz = yz = 0`; positions are shifted so that
 //!   `xlo = ylo = 0`, then wrapped; a coordinate so far outside the box that f64
 //!   cannot wrap it to `RESOLUTION` (1e−9) of the smallest diameter is an error
 //!   at its row ([`crate::system`]'s resolution rule). The `z` coordinate and image
 //!   flags are ignored.
-//! - Ids must be exactly `1..=N` (any order); particle `i` gets id `i + 1`.
-//! - Unknown sections (`Pair Coeffs`, …) are skipped; unknown header lines,
-//!   missing or malformed fields, non-finite numbers, non-positive diameters and
-//!   truncated sections are errors naming file, line and field.
+//! - Ids must be exactly `1..=N` (any order); particle `i` gets id `i + 1`. Atom
+//!   types must lie in `1..=T`; they are kept as labels (each row's own diameter
+//!   sets its size).
+//! - Sections: `Atoms` (required) and `Velocities`, each at most once; the other
+//!   sections LAMMPS's `read_data` knows (`Masses`, the `… Coeffs` sections,
+//!   `Bonds`/`Angles`/`Dihedrals`/`Impropers`, `Ellipsoids`/`Lines`/`Triangles`/
+//!   `Bodies`, the `… Type Labels` sections) are skipped; any other section name
+//!   is an error, as in LAMMPS. Unknown header lines, missing or malformed fields,
+//!   non-finite numbers, non-positive diameters and truncated sections are errors
+//!   naming file, line and field.
 
 use crate::error::{Error, Result};
 use crate::geometry::{fold_strain, ShearBox, Vec2};
@@ -140,11 +164,101 @@ impl Parser<'_> {
     fn float(&self, tok: Option<&str>, line: usize, field: &str) -> Result<f64> {
         let x: f64 = self.num(tok, line, field)?;
         if !x.is_finite() {
-            return Err(self.err(line, field, format!("`{x}` is not finite")));
+            let tok = tok.unwrap_or_default();
+            return Err(self.err(line, field, format!("`{tok}` is not finite")));
         }
         Ok(x)
     }
 }
+
+/// The reason of an error, without the parameter name and value
+/// ([`Error::InvalidParameter`]) or file and line ([`Error::Parse`]) it carries.
+fn reason_of(e: Error) -> String {
+    match e {
+        Error::InvalidParameter { reason, .. } | Error::Parse { reason, .. } => reason,
+        other => other.to_string(),
+    }
+}
+
+/// The title's record of the accumulated strain, `… strain = γ` (module doc).
+const TITLE_STRAIN: &str = "strain = ";
+
+/// Header keywords of LAMMPS's `read_data`, each with the number of values that
+/// precede it. The first six are read; the others are recognised (so that a bad
+/// value is reported at its line) and refused.
+const HEADER_KEYWORDS: &[(&str, usize)] = &[
+    ("atoms", 1),
+    ("atom types", 1),
+    ("xlo xhi", 2),
+    ("ylo yhi", 2),
+    ("zlo zhi", 2),
+    ("xy xz yz", 3),
+    ("bonds", 1),
+    ("angles", 1),
+    ("dihedrals", 1),
+    ("impropers", 1),
+    ("bond types", 1),
+    ("angle types", 1),
+    ("dihedral types", 1),
+    ("improper types", 1),
+    ("extra bond per atom", 1),
+    ("extra angle per atom", 1),
+    ("extra dihedral per atom", 1),
+    ("extra improper per atom", 1),
+    ("extra special per atom", 1),
+    ("ellipsoids", 1),
+    ("lines", 1),
+    ("triangles", 1),
+    ("bodies", 1),
+    ("avec", 3),
+    ("bvec", 3),
+    ("cvec", 3),
+    ("abc origin", 3),
+];
+
+/// The header keyword a line's tokens end with, whatever its values are (`nan`,
+/// `abc`, … included, so that they are reported as bad values, not taken for a
+/// section), with its number of values.
+fn header_keyword(toks: &[&str]) -> Option<(&'static str, usize)> {
+    HEADER_KEYWORDS.iter().copied().find(|(kw, _)| {
+        let kw: Vec<&str> = kw.split(' ').collect();
+        toks.len() >= kw.len() && toks[toks.len() - kw.len()..] == kw[..]
+    })
+}
+
+/// Sections of LAMMPS's `read_data` that jamflow does not need: skipped (rows up
+/// to the next keyword line). Any other name but `Atoms` and `Velocities` is an
+/// error, as in LAMMPS (`Unknown identifier in data file`).
+const SKIPPED_SECTIONS: &[&str] = &[
+    "Masses",
+    "Pair Coeffs",
+    "PairIJ Coeffs",
+    "Bond Coeffs",
+    "Angle Coeffs",
+    "Dihedral Coeffs",
+    "Improper Coeffs",
+    "BondBond Coeffs",
+    "BondAngle Coeffs",
+    "MiddleBondTorsion Coeffs",
+    "EndBondTorsion Coeffs",
+    "AngleTorsion Coeffs",
+    "AngleAngleTorsion Coeffs",
+    "BondBond13 Coeffs",
+    "AngleAngle Coeffs",
+    "Bonds",
+    "Angles",
+    "Dihedrals",
+    "Impropers",
+    "Ellipsoids",
+    "Lines",
+    "Triangles",
+    "Bodies",
+    "Atom Type Labels",
+    "Bond Type Labels",
+    "Angle Type Labels",
+    "Dihedral Type Labels",
+    "Improper Type Labels",
+];
 
 /// Strips a `#` comment.
 fn content(line: &str) -> &str {
@@ -160,10 +274,13 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         return Err(p.err(1, "title", "empty file"));
     }
     let mut natoms: Option<usize> = None;
+    let mut ntypes: Option<u32> = None;
     let (mut x, mut y) = (None::<(f64, f64)>, None::<(f64, f64)>);
     let mut tilt = (0.0, 0.0, 0.0);
+    let mut tilt_line = 0;
+    let mut seen: Vec<(&str, usize)> = Vec::new();
     let mut k = 1;
-    // Header: until the first section keyword.
+    // Header: until the first line that is not a header line.
     while k < lines.len() {
         let c = content(lines[k]);
         let ln = k + 1;
@@ -171,45 +288,72 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             k += 1;
             continue;
         }
-        if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
-            break;
-        }
         let toks: Vec<&str> = c.split_whitespace().collect();
-        let kw = toks
-            .iter()
-            .filter(|t| t.starts_with(|ch: char| ch.is_ascii_alphabetic()))
-            .cloned()
-            .collect::<Vec<_>>()
-            .join(" ");
-        match kw.as_str() {
-            "atoms" => natoms = Some(p.num(toks.first().copied(), ln, "atoms")?),
+        let Some((kw, nvals)) = header_keyword(&toks) else {
+            if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
+                break; // the first section keyword
+            }
+            return Err(p.err(ln, "header", format!("unsupported header line `{c}`")));
+        };
+        if let Some(&(_, first)) = seen.iter().find(|(s, _)| *s == kw) {
+            return Err(p.err(
+                ln,
+                kw,
+                format!("repeats the `{kw}` header line of line {first}"),
+            ));
+        }
+        seen.push((kw, ln));
+        let vals = &toks[..toks.len() - kw.split(' ').count()];
+        if vals.len() > nvals {
+            return Err(p.err(
+                ln,
+                kw,
+                format!(
+                    "`{c}`: expected {nvals} value(s) before `{kw}`, got {}",
+                    vals.len()
+                ),
+            ));
+        }
+        let v = |i: usize| vals.get(i).copied();
+        match kw {
+            "atoms" => natoms = Some(p.num(v(0), ln, "atoms")?),
             "atom types" => {
-                let _: u32 = p.num(toks.first().copied(), ln, "atom types")?;
+                let t: u32 = p.num(v(0), ln, "atom types")?;
+                if t == 0 {
+                    return Err(p.err(ln, "atom types", "must be at least 1"));
+                }
+                ntypes = Some(t);
             }
-            "xlo xhi" => {
-                x = Some((
-                    p.float(toks.first().copied(), ln, "xlo")?,
-                    p.float(toks.get(1).copied(), ln, "xhi")?,
-                ))
-            }
-            "ylo yhi" => {
-                y = Some((
-                    p.float(toks.first().copied(), ln, "ylo")?,
-                    p.float(toks.get(1).copied(), ln, "yhi")?,
-                ))
-            }
+            "xlo xhi" => x = Some((p.float(v(0), ln, "xlo")?, p.float(v(1), ln, "xhi")?)),
+            "ylo yhi" => y = Some((p.float(v(0), ln, "ylo")?, p.float(v(1), ln, "yhi")?)),
             "zlo zhi" => {
-                p.float(toks.first().copied(), ln, "zlo")?;
-                p.float(toks.get(1).copied(), ln, "zhi")?;
+                let (zlo, zhi) = (p.float(v(0), ln, "zlo")?, p.float(v(1), ln, "zhi")?);
+                if !(zlo < zhi) {
+                    return Err(p.err(
+                        ln,
+                        "zlo zhi",
+                        format!("zlo = {zlo} must be below zhi = {zhi}"),
+                    ));
+                }
             }
             "xy xz yz" => {
                 tilt = (
-                    p.float(toks.first().copied(), ln, "xy")?,
-                    p.float(toks.get(1).copied(), ln, "xz")?,
-                    p.float(toks.get(2).copied(), ln, "yz")?,
-                )
+                    p.float(v(0), ln, "xy")?,
+                    p.float(v(1), ln, "xz")?,
+                    p.float(v(2), ln, "yz")?,
+                );
+                tilt_line = ln;
             }
-            _ => return Err(p.err(ln, "header", format!("unsupported header line `{c}`"))),
+            _ => {
+                return Err(p.err(
+                    ln,
+                    kw,
+                    format!(
+                        "header line `{c}` is not supported: jamflow reads atom_style sphere \
+                         without molecular topology or bonus data"
+                    ),
+                ))
+            }
         }
         k += 1;
     }
@@ -230,6 +374,13 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             ),
         ));
     }
+    let ntypes = ntypes.ok_or_else(|| {
+        p.err(
+            k.min(lines.len()),
+            "atom types",
+            "header has no `T atom types` line",
+        )
+    })?;
     let (xlo, xhi) = x.ok_or_else(|| p.err(k, "xlo xhi", "missing box line"))?;
     let (ylo, yhi) = y.ok_or_else(|| p.err(k, "ylo yhi", "missing box line"))?;
     let side = xhi - xlo;
@@ -248,16 +399,24 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     }
     let mut strain = tilt.0 / side;
     let mut strain_from_title = false;
-    if let Some(pos) = title.find("strain = ") {
-        if let Some(Ok(g)) = title[pos + 9..]
-            .split_whitespace()
-            .next()
-            .map(str::parse::<f64>)
-        {
-            if g.is_finite() && (side * fold_strain(g) - tilt.0).abs() <= 1e-9 * side {
-                strain = g;
-                strain_from_title = true;
-            }
+    // jamflow's title convention: the writer appends `strain = γ`, so the last
+    // occurrence is the one it wrote; once claimed, it must hold a number.
+    if let Some(pos) = title.rfind(TITLE_STRAIN) {
+        let tok = title[pos + TITLE_STRAIN.len()..].split_whitespace().next();
+        let g = p.float(tok, 1, "strain").map_err(|e| {
+            p.err(
+                1,
+                "strain",
+                format!(
+                    "{} (the title's `{TITLE_STRAIN}…` is jamflow's record of the accumulated \
+                     strain and needs a finite number)",
+                    reason_of(e)
+                ),
+            )
+        })?;
+        if (side * fold_strain(g) - tilt.0).abs() <= 1e-9 * side {
+            strain = g;
+            strain_from_title = true;
         }
     }
     let cell = ShearBox::new(side, strain)?;
@@ -268,6 +427,7 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     let mut kind = vec![0u32; n];
     let mut vel = vec![Vec2::zeros(); n];
     let (mut seen_atoms, mut had_velocities) = (false, false);
+    let mut sections: Vec<(String, usize)> = Vec::new();
     while k < lines.len() {
         let c = content(lines[k]);
         if c.is_empty() {
@@ -280,6 +440,14 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         let section = c.to_string();
         let hint = lines[k].split('#').nth(1).map(str::trim).unwrap_or("");
         let header_line = k + 1;
+        if let Some((_, first)) = sections.iter().find(|(s, _)| *s == section) {
+            return Err(p.err(
+                header_line,
+                "section",
+                format!("repeats the `{section}` section of line {first}"),
+            ));
+        }
+        sections.push((section.clone(), header_line));
         k += 1;
         let rows = |k: &mut usize, what: &str| -> Result<Vec<(usize, Vec<&str>)>> {
             let mut out = Vec::with_capacity(n);
@@ -325,6 +493,16 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                         return Err(p.err(ln, "id", format!("duplicate id {id}")));
                     }
                     let ty: u32 = p.num(Some(t[1]), ln, "type")?;
+                    if ty == 0 || ty > ntypes {
+                        return Err(p.err(
+                            ln,
+                            "type",
+                            format!(
+                                "{ty} is outside 1..={ntypes} (the header declares \
+                                 `{ntypes} atom types`)"
+                            ),
+                        ));
+                    }
                     let d = p.float(Some(t[2]), ln, "diameter")?;
                     if d <= 0.0 {
                         return Err(p.err(ln, "diameter", format!("{d} must be positive")));
@@ -382,8 +560,9 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                 }
                 had_velocities = true;
             }
-            _ => {
-                // Skip an unknown section: its rows until the next keyword line.
+            name if SKIPPED_SECTIONS.contains(&name) => {
+                // A LAMMPS section jamflow does not need: its rows until the next
+                // keyword line.
                 while k < lines.len() {
                     let c = content(lines[k]);
                     if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
@@ -391,6 +570,17 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                     }
                     k += 1;
                 }
+            }
+            name => {
+                return Err(p.err(
+                    header_line,
+                    "section",
+                    format!(
+                        "unknown section `{name}` (jamflow reads `Atoms` and `Velocities` and \
+                         skips the other sections of LAMMPS's read_data: {})",
+                        SKIPPED_SECTIONS.join(", ")
+                    ),
+                ))
             }
         }
     }
@@ -408,6 +598,22 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         return Err(p.err(atom_line[u.index], name, reason));
     }
     let sys = System::new(cell, pos, vel, radius, kind)?;
+    // The resolution rule of affine strains, for the tilt read as the strain
+    // `xy/L`: the strain taken when the title has none. The title's accumulated
+    // strain is not held to it (module doc).
+    let tilt_strain = tilt.0 / side;
+    sys.check_affine_strain("xy/L", tilt_strain).map_err(|e| {
+        let reason = reason_of(e);
+        p.err(
+            tilt_line,
+            "xy",
+            format!(
+                "the tilt {:?} is a strain xy/L = {tilt_strain:?} in this box of side {side:?}: \
+                 {reason}",
+                tilt.0
+            ),
+        )
+    })?;
     Ok((
         sys,
         DataExtras {
@@ -469,5 +675,252 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("rows"), "{e}");
+    }
+
+    /// The sample written, with `edit` applied to its lines, parsed as `f.data`.
+    fn parse_edited(edit: impl FnOnce(&mut Vec<String>)) -> Result<(System, DataExtras)> {
+        let text = write_data_string(&sample(), "t");
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        edit(&mut lines);
+        parse_data(&lines.join("\n"), Path::new("f.data"))
+    }
+
+    /// 1-based number of the first line of the sample containing `needle`.
+    fn line_of(needle: &str) -> usize {
+        let text = write_data_string(&sample(), "t");
+        text.lines().position(|l| l.contains(needle)).unwrap() + 1
+    }
+
+    /// Asserts an error at `f.data:line` naming `field` and containing `needles`.
+    fn fails_at(r: Result<(System, DataExtras)>, line: usize, field: &str, needles: &[&str]) {
+        let e = r.expect_err("must be refused").to_string();
+        assert!(
+            e.starts_with(&format!("f.data:{line}: field `{field}`")),
+            "{e}"
+        );
+        for n in needles {
+            assert!(e.contains(n), "{n:?} not in {e}");
+        }
+    }
+
+    fn set(lines: &mut [String], needle: &str, text: &str) {
+        let i = lines.iter().position(|l| l.contains(needle)).unwrap();
+        lines[i] = text.to_string();
+    }
+
+    #[test]
+    fn header_lines_are_known_by_their_keywords_whatever_their_values() {
+        let tl = line_of("xy xz yz");
+        for bad in ["nan", "NaN", "-nan", "inf", "-inf", "abc", "1e400"] {
+            let r = parse_edited(|l| set(l, "xy xz yz", &format!("{bad} 0.0 0.0 xy xz yz")));
+            fails_at(r, tl, "xy", &[bad]);
+        }
+        let r = parse_edited(|l| set(l, "xy xz yz", "0.1 abc 0.0 xy xz yz"));
+        fails_at(r, tl, "xz", &["abc", "not a valid number"]);
+        let r = parse_edited(|l| set(l, "xy xz yz", "0.0 0.0 xy xz yz"));
+        fails_at(r, tl, "yz", &["missing"]);
+        let r = parse_edited(|l| set(l, "xy xz yz", "0.0 0.0 0.0 0.0 xy xz yz"));
+        fails_at(r, tl, "xy xz yz", &["expected 3 value(s)", "got 4"]);
+        let xl = line_of("xlo xhi");
+        let r = parse_edited(|l| set(l, "xlo xhi", "NaN 3.0 xlo xhi"));
+        fails_at(r, xl, "xlo", &["NaN", "not finite"]);
+        let al = line_of(" atoms");
+        let r = parse_edited(|l| set(l, " atoms", "nan atoms"));
+        fails_at(r, al, "atoms", &["`nan` is not a valid number"]);
+        let r = parse_edited(|l| set(l, " atoms", "eight atoms"));
+        fails_at(r, al, "atoms", &["eight"]);
+        let tyl = line_of("atom types");
+        let r = parse_edited(|l| set(l, "atom types", "abc atom types"));
+        fails_at(r, tyl, "atom types", &["abc"]);
+        // Recognised LAMMPS header keywords jamflow does not read are refused by name.
+        let r = parse_edited(|l| set(l, "xy xz yz", "abc bonds"));
+        fails_at(r, tl, "bonds", &["not supported"]);
+        // Digits with no keyword, as before.
+        let r = parse_edited(|l| set(l, "xy xz yz", "16 atomz"));
+        fails_at(r, tl, "header", &["unsupported header line `16 atomz`"]);
+    }
+
+    #[test]
+    fn repeated_header_lines_and_bad_z_bounds_are_refused() {
+        let al = line_of(" atoms");
+        let r = parse_edited(|l| l.insert(al, "16 atoms".into()));
+        fails_at(
+            r,
+            al + 1,
+            "atoms",
+            &[&format!("repeats the `atoms` header line of line {al}")],
+        );
+        let tl = line_of("xy xz yz");
+        let r = parse_edited(|l| l.insert(tl, "0.0 0.0 0.0 xy xz yz".into()));
+        fails_at(r, tl + 1, "xy xz yz", &["repeats"]);
+        let zl = line_of("zlo zhi");
+        for (z, shown) in [
+            ("0.5 -0.5", "0.5 must be below zhi = -0.5"),
+            ("0.5 0.5", "0.5 must be below zhi = 0.5"),
+        ] {
+            let r = parse_edited(|l| set(l, "zlo zhi", &format!("{z} zlo zhi")));
+            fails_at(r, zl, "zlo zhi", &[shown]);
+        }
+        // Any other z extent is fine, and so is none.
+        assert!(parse_edited(|l| set(l, "zlo zhi", "-3 7 zlo zhi")).is_ok());
+        assert!(parse_edited(|l| set(l, "zlo zhi", "")).is_ok());
+    }
+
+    #[test]
+    fn atom_types_must_lie_in_the_declared_range() {
+        let s = sample();
+        let first_large = s.kind.iter().position(|&k| k == 2).unwrap();
+        let row = line_of("Atoms") + 2 + first_large;
+        let row_text = |ty: &str| {
+            let text = write_data_string(&s, "t");
+            let mut t: Vec<String> = text
+                .lines()
+                .nth(row - 1)
+                .unwrap()
+                .split(' ')
+                .map(str::to_string)
+                .collect();
+            t[1] = ty.into();
+            t.join(" ")
+        };
+        for ty in ["3", "0"] {
+            let r = parse_edited(|l| l[row - 1] = row_text(ty));
+            fails_at(
+                r,
+                row,
+                "type",
+                &[&format!("{ty} is outside 1..=2"), "`2 atom types`"],
+            );
+        }
+        let r = parse_edited(|l| set(l, "atom types", "1 atom types"));
+        fails_at(r, row, "type", &["2 is outside 1..=1"]);
+        let tyl = line_of("atom types");
+        let r = parse_edited(|l| set(l, "atom types", "0 atom types"));
+        fails_at(r, tyl, "atom types", &["at least 1"]);
+        let r = parse_edited(|l| set(l, "atom types", ""));
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains("field `atom types`") && e.contains("no `T atom types` line"),
+            "{e}"
+        );
+        // More declared types than used is valid LAMMPS, and the system is unchanged.
+        let (back, _) = parse_edited(|l| set(l, "atom types", "5 atom types")).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn unknown_sections_are_refused_and_known_ones_skipped() {
+        let vl = line_of("Velocities");
+        let r = parse_edited(|l| set(l, "Velocities", "Foo"));
+        fails_at(r, vl, "section", &["unknown section `Foo`", "Masses"]);
+        let r = parse_edited(|l| set(l, "Velocities", "velocities"));
+        fails_at(r, vl, "section", &["unknown section `velocities`"]);
+        // A row that starts with a letter inside the header ends it: unknown too.
+        let tl = line_of("xy xz yz");
+        let r = parse_edited(|l| set(l, "xy xz yz", "nan 0.0 0.0 xy xz zy"));
+        fails_at(
+            r,
+            tl,
+            "section",
+            &["unknown section `nan 0.0 0.0 xy xz zy`"],
+        );
+        // LAMMPS sections jamflow does not need are skipped, before or after Atoms.
+        let (back, extras) = parse_edited(|l| {
+            let at = l.iter().position(|x| x.starts_with("Atoms")).unwrap();
+            for (k, t) in [
+                "Masses",
+                "",
+                "1 1.0",
+                "2 1.96",
+                "",
+                "Pair Coeffs # granular",
+                "",
+                "1 1 1.0",
+                "",
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                l.insert(at + k, t.to_string());
+            }
+            l.extend(
+                [
+                    "",
+                    "Bond Coeffs",
+                    "",
+                    "1 300.0 1.0",
+                    "",
+                    "Atom Type Labels",
+                    "",
+                    "1 A",
+                    "2 B",
+                ]
+                .map(String::from),
+            );
+        })
+        .unwrap();
+        assert_eq!(back, sample());
+        assert!(extras.had_velocities);
+        // A section given twice is refused.
+        let r = parse_edited(|l| {
+            let v: Vec<String> = l[vl - 1..].to_vec();
+            l.push(String::new());
+            l.extend(v);
+        });
+        let e = r.unwrap_err().to_string();
+        assert!(e.contains("repeats the `Velocities` section"), "{e}");
+    }
+
+    #[test]
+    fn a_claimed_title_strain_must_be_a_finite_number() {
+        for bad in ["nan", "abc", "inf", ""] {
+            let r = parse_edited(|l| l[0] = format!("LAMMPS data file strain = {bad}"));
+            fails_at(r, 1, "strain", &["accumulated strain"]);
+        }
+        // A title without the convention is free text: γ = xy/L.
+        let s = sample();
+        let (back, extras) =
+            parse_edited(|l| l[0] = "LAMMPS data file via write_data".into()).unwrap();
+        assert!(!extras.strain_from_title);
+        assert_eq!(back.cell.strain(), s.cell.tilt() / s.cell.side());
+        // The writer appends its `strain = γ`: the last occurrence is the one read.
+        let text = write_data_string(&s, "t (from a run at strain = 0.3)");
+        let (back, extras) = parse_data(&text, Path::new("f.data")).unwrap();
+        assert!(extras.strain_from_title);
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn tilts_beyond_f64_resolution_are_refused_at_their_line() {
+        let s = sample();
+        let (l, limit) = (s.cell.side(), s.resolved_extent() / s.cell.side());
+        // The title's accumulated strain is not held to the bound (the golden case
+        // `n64_phi0.90_strain1000000.25` lies beyond it): read when it agrees.
+        for g in [0.99 * limit, 2.0 * limit + 0.25, -3.0 * limit] {
+            let mut t = s.clone();
+            t.cell.set_strain(g);
+            let text = write_data_string(&t, "t");
+            let (back, extras) = parse_data(&text, Path::new("f.data")).unwrap();
+            assert!(extras.strain_from_title && back.cell.strain() == g, "{g}");
+        }
+        // The tilt, read as the strain xy/L (no title strain).
+        let tl = line_of("xy xz yz");
+        for xy in [1e300, -2.0 * limit * l, 1e17] {
+            let r = parse_edited(|lines| {
+                lines[0] = "LAMMPS data file".into();
+                set(lines, "xy xz yz", &format!("{xy:?} 0.0 0.0 xy xz yz"));
+            });
+            fails_at(r, tl, "xy", &[&format!("{xy:?}"), "xy/L", "must be ≤"]);
+        }
+        let (back, _) = parse_edited(|lines| {
+            lines[0] = "LAMMPS data file".into();
+            set(
+                lines,
+                "xy xz yz",
+                &format!("{:?} 0.0 0.0 xy xz yz", 0.5 * limit * l),
+            );
+        })
+        .unwrap();
+        assert_eq!(back.cell.strain(), 0.5 * limit * l / l);
     }
 }
