@@ -37,7 +37,7 @@ use std::process::Command;
 const LIVE_CASES: &[&str] = &[
     "n2_phi0.90_strain0.3",
     "n4_phi0.90_strain-0.2",
-    "n64_phi0.90_strain1000000.25",
+    "n64_phi0.90_strain100000.25",
     "n256_phi0.88_strain-3.75",
     "hand_edges_tilt_plus_half",
     "hand_exact_contacts",

@@ -611,7 +611,10 @@ mod tests {
         c.run.resume = true;
         c.run.dt = 0.04;
         let e = format!("{:#}", run(&c).unwrap_err());
-        assert!(e.contains("cannot resume") && e.contains("run settings differ"), "{e}");
+        assert!(
+            e.contains("cannot resume") && e.contains("run settings differ"),
+            "{e}"
+        );
     }
 
     #[test]

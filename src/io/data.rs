@@ -43,8 +43,8 @@
 //!   cannot resolve the tilt (`1e300 0.0 0.0 xy xz yz` would give a strain no
 //!   shear can advance). The error names the tilt line and `xy`. The title's
 //!   accumulated strain, which must reproduce the tilt, is not held to that
-//!   bound: jamflow's golden case `n64_phi0.90_strain1000000.25` (strain 10⁶ in a
-//!   box whose bound is 4.95·10⁵) relies on it.
+//!   bound: it is bookkeeping (its fold is exact and moves no particle), and a
+//!   long run writes titles far beyond it.
 //! - The box must be square with `xz = yz = 0`; positions are shifted so that
 //!   `xlo = ylo = 0`, then wrapped; a coordinate so far outside the box that f64
 //!   cannot wrap it to `RESOLUTION` (1e−9) of the smallest diameter is an error
@@ -894,8 +894,8 @@ mod tests {
     fn tilts_beyond_f64_resolution_are_refused_at_their_line() {
         let s = sample();
         let (l, limit) = (s.cell.side(), s.resolved_extent() / s.cell.side());
-        // The title's accumulated strain is not held to the bound (the golden case
-        // `n64_phi0.90_strain1000000.25` lies beyond it): read when it agrees.
+        // The title's accumulated strain is not held to the bound (bookkeeping, its
+        // fold exact): read when it agrees with the tilt.
         for g in [0.99 * limit, 2.0 * limit + 0.25, -3.0 * limit] {
             let mut t = s.clone();
             t.cell.set_strain(g);
