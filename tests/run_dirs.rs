@@ -223,6 +223,19 @@ fn runs_whose_results_would_be_inf_or_nan_are_refused() {
         ],
         &["nu", "(0, 10]"],
     );
+    fails_with(
+        &[
+            "qs",
+            s(&cfg),
+            "--steps",
+            "3",
+            "--max-evaluations",
+            "0",
+            "-o",
+            s(&out),
+        ],
+        &["max_evaluations", "≥ 1"],
+    );
     assert!(!out.exists(), "a refused run writes nothing");
 }
 

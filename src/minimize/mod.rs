@@ -149,6 +149,14 @@ impl Criteria {
         if !(self.etol.is_finite() && self.etol >= 0.0) {
             return Err(Error::param("etol", self.etol, "must be finite and ≥ 0"));
         }
+        // The first evaluation is always made (it decides E = 0 and the force
+        // tolerance), so a limit of 0 would silently act as 1.
+        if self.max_evaluations == 0 {
+            return Err(Error::param("max_evaluations", 0, "must be ≥ 1"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::param("max_iterations", 0, "must be ≥ 1"));
+        }
         Ok(())
     }
 
