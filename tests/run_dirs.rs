@@ -53,10 +53,15 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `base` then `extra`, owned.
+fn owned(base: &[&str], extra: &[&str]) -> Vec<String> {
+    base.iter().chain(extra).map(|x| x.to_string()).collect()
+}
+
 /// `md` on `cfg` into `out` (strain 0.05 at γ̇ = 10⁻³: 1000 steps) plus `extra`;
 /// [`STRAIN`] and [`NU`] index the values of `--strain` and `--nu`.
 fn md(cfg: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a: Vec<String> = [
+    let base = [
         "md",
         s(cfg),
         "--rate",
@@ -71,12 +76,8 @@ fn md(cfg: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
         "200",
         "-o",
         s(out),
-    ]
-    .iter()
-    .map(|x| x.to_string())
-    .collect();
-    a.extend(extra.iter().map(|x| x.to_string()));
-    a
+    ];
+    owned(&base, extra)
 }
 
 const NU: usize = 7;
@@ -239,6 +240,25 @@ fn runs_whose_results_would_be_inf_or_nan_are_refused() {
     assert!(!out.exists(), "a refused run writes nothing");
 }
 
+/// `flowcurve` on `cfg` at `rates` (drag ν = 1, ζ = 1) into `out`, plus `extra`.
+fn flowcurve(cfg: &Path, rates: &str, strain: &str, out: &Path, extra: &[&str]) -> Vec<String> {
+    let base = [
+        "flowcurve",
+        s(cfg),
+        "--rates",
+        rates,
+        "--zeta",
+        "1",
+        "--nu",
+        "1",
+        "--strain",
+        strain,
+        "-o",
+        s(out),
+    ];
+    owned(&base, extra)
+}
+
 #[test]
 fn a_flow_curve_with_a_failed_rate_writes_no_combined_table() {
     let d = tempfile::tempdir().unwrap();
@@ -246,41 +266,20 @@ fn a_flow_curve_with_a_failed_rate_writes_no_combined_table() {
     let out = d.path().join("fc");
     // γ̇ = 10 with dt = 0.05 (strain 0.5 per step) blows up; 10⁻³ finishes.
     fails_with(
-        &[
-            "flowcurve",
-            s(&cfg),
-            "--rates",
-            "1e-3,10",
-            "--zeta",
-            "1",
-            "--nu",
-            "1",
-            "--strain",
-            "1",
-            "-o",
-            s(&out),
-        ],
+        &refs(&flowcurve(&cfg, "1e-3,10", "1", &out, &[])),
         &["1 of 2 rates failed"],
     );
     assert!(out.join("rate_1e-3/summary.json").exists());
     assert!(!out.join("flowcurve.csv").exists());
+    let fc2 = d.path().join("fc2");
     fails_with(
-        &[
-            "flowcurve",
-            s(&cfg),
-            "--rates",
+        &refs(&flowcurve(
+            &cfg,
             "1e-3",
-            "--zeta",
-            "1",
-            "--nu",
-            "1",
-            "--strain",
             "0.05",
-            "--threads",
-            "100000",
-            "-o",
-            s(&d.path().join("fc2")),
-        ],
+            &fc2,
+            &["--threads", "100000"],
+        )),
         &["--threads must lie in 1..=256"],
     );
 }
