@@ -84,7 +84,13 @@ fn check(args: &[&str], ckpt: &str, files: &[&str], signal: &str) {
     let (full, cut) = (d.path().join("full"), d.path().join("cut"));
     ok(jamflow().args(&full_args).arg("-o").arg(&full));
 
-    let (code, err) = interrupt(jamflow(), &full_args, &cut, ckpt, signal);
+    // The signal's default disposition restored (`env --default-signal`,
+    // coreutils): a test run under `nohup` or from a non-interactive shell's
+    // background job inherits SIGHUP ignored, which jamflow deliberately keeps.
+    let mut cmd = Command::new("env");
+    cmd.arg(format!("--default-signal={signal}"))
+        .arg(env!("CARGO_BIN_EXE_jamflow"));
+    let (code, err) = interrupt(cmd, &full_args, &cut, ckpt, signal);
     assert_eq!(
         code,
         Some(130),
