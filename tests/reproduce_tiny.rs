@@ -2,6 +2,7 @@
 //! SVG and CSV, the table in markdown and CSV, `report.md`; finite values; η/ζ
 //! rising with φ; results bitwise independent of the number of worker threads;
 //! a rerun skips finished jobs; an insta snapshot of the table guards the numbers;
+//! jobs whose summaries carry warnings are listed in `report.md`;
 //! a failing job stops the study with its name and leaves finished jobs intact;
 //! an unfinished job (checkpoint, no `summary.json`: what an interrupted run
 //! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one.
@@ -85,8 +86,27 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
         .modified()
         .unwrap();
     assert_eq!(before, after, "finished job was rerun");
+    assert!(!read(&a.path().join("report.md")).contains("## Warnings"));
 
     insta::assert_snapshot!("tiny_table", read(&a.path().join("table.md")));
+
+    // A job whose summary flags itself (an energy ledger that does not close)
+    // is listed in the report.
+    let job = a
+        .path()
+        .join("jobs/md_nu1_phi0.8000_zeta0.1_rate1e-2/summary.json");
+    let mut v: serde_json::Value = serde_json::from_str(&read(&job)).unwrap();
+    v["warnings"] = serde_json::json!(["the energy ledger does not close: test"]);
+    std::fs::write(&job, serde_json::to_string(&v).unwrap()).unwrap();
+    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    let report = read(&a.path().join("report.md"));
+    assert!(
+        report.contains("## Warnings")
+            && report.contains(
+                "- `md_nu1_phi0.8000_zeta0.1_rate1e-2`: the energy ledger does not close: test"
+            ),
+        "{report}"
+    );
 }
 
 #[test]

@@ -166,7 +166,15 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
     let mut interrupted = None;
     for (cfg, r) in configs.iter().zip(results) {
         match r {
-            Ok(s) => row(&mut csv, cfg.params.rate, &s),
+            Ok(s) => {
+                for w in super::md::warnings(&s) {
+                    eprintln!(
+                        "jamflow flowcurve: rate {:e}: warning: {w}",
+                        cfg.params.rate
+                    );
+                }
+                row(&mut csv, cfg.params.rate, &s)
+            }
             Err(e) if crate::interrupt::is_interrupted(&e) => {
                 failures.push(format!("{e:#}"));
                 interrupted.get_or_insert(e);

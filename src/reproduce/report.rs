@@ -706,6 +706,27 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
          block-average errors; shoulder = where ln P(|Δ_y|) falls fastest, on locally regressed slopes, \
          `reproduce/shoulder.rs`).\n"
     );
+    let warned: Vec<String> = plan
+        .jobs()
+        .iter()
+        .filter_map(|j| {
+            let v = read_json(&job_dir(dir, j).join("summary.json")).ok()?;
+            let ws: Vec<String> = v
+                .get("warnings")?
+                .as_array()?
+                .iter()
+                .filter_map(|w| w.as_str().map(str::to_string))
+                .collect();
+            (!ws.is_empty()).then(|| format!("- `{}`: {}", j.name, ws.join("; ")))
+        })
+        .collect();
+    if !warned.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Warnings\n\nJobs whose summaries flag their own numbers as suspect:\n\n{}\n",
+            warned.join("\n")
+        );
+    }
     let _ = writeln!(md, "## Figures\n");
     for f in &rep.figures {
         let _ = writeln!(
