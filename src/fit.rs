@@ -148,7 +148,9 @@ fn residuals(phi: &[f64], y: &[f64], s: &[f64], p: &Vector3<f64>) -> (DVector<f6
 
 /// Fit with φ_c free (Levenberg–Marquardt from the best fixed-φ_c scan point).
 pub fn fit_free(phi: &[f64], y: &[f64], s: &[f64]) -> Result<PowerLaw> {
-    check(phi, y, s, 3)?;
+    // Three parameters: with three points the fit is exact (dof = 0) and says
+    // nothing about its own error.
+    check(phi, y, s, 4)?;
     let top = phi.iter().copied().fold(f64::MIN, f64::max);
     // Scan φ_c ∈ (top, top + 0.2] on a log grid of gaps for a starting point.
     let mut best: Option<PowerLaw> = None;

@@ -2,7 +2,9 @@
 //! SVG and CSV, the table in markdown and CSV, `report.md`; finite values; η/ζ
 //! rising with φ; results bitwise independent of the number of worker threads;
 //! a rerun skips finished jobs; an insta snapshot of the table guards the numbers;
-//! jobs whose summaries carry warnings are listed in `report.md`;
+//! jobs whose summaries carry warnings are listed in `report.md`; damaged job
+//! outputs (another job's summary, no η, a short histogram row, an overflowing
+//! error bar) stop the report with the file named, never a panic or a hang;
 //! a failing job stops the study with its name and leaves finished jobs intact;
 //! an unfinished job (checkpoint, no `summary.json`: what an interrupted run
 //! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one.
@@ -207,5 +209,86 @@ fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
             "{} differs after the resume",
             path.display()
         );
+    }
+}
+
+/// Copies the directory tree `from` to `to`.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dst = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &dst);
+        } else {
+            std::fs::copy(e.path(), dst).unwrap();
+        }
+    }
+}
+
+#[test]
+fn damaged_job_outputs_stop_the_report_with_the_file_named() {
+    let base = tempfile::tempdir().unwrap();
+    run_study(Preset::Tiny, base.path(), 2, 1).unwrap();
+    // Each case: a damage to the finished outputs, and what the error names.
+    type Damage = fn(&Path);
+    let cases: [(&str, Damage, &[&str]); 4] = [
+        (
+            "another job's summary",
+            |d| {
+                std::fs::copy(
+                    d.join("jobs/md_lf_phi0.8200_zeta0.1_rate1e-2/summary.json"),
+                    d.join("jobs/md_nu1_phi0.8200_zeta0.1_rate1e-2/summary.json"),
+                )
+                .map(|_| ())
+                .unwrap()
+            },
+            &["md_nu1_phi0.8200_zeta0.1_rate1e-2/summary.json", "model"],
+        ),
+        (
+            "no eta",
+            |d| {
+                let p = d.join("jobs/md_nu1_phi0.8200_zeta0.1_rate1e-2/summary.json");
+                let mut v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                v["eta"] = serde_json::Value::Null;
+                std::fs::write(&p, v.to_string()).unwrap();
+            },
+            &[
+                "md_nu1_phi0.8200_zeta0.1_rate1e-2/summary.json",
+                "no finite eta",
+            ],
+        ),
+        (
+            "a short histogram row",
+            |d| {
+                let p = d.join("jobs/md_nu1_phi0.8200_zeta0.1_rate1e-2/p_delta_y.csv");
+                let t = std::fs::read_to_string(&p).unwrap();
+                let mut lines: Vec<&str> = t.lines().collect();
+                lines[4] = "1,2";
+                std::fs::write(&p, lines.join("\n")).unwrap();
+            },
+            &["p_delta_y.csv:5", "is not a finite number"],
+        ),
+        (
+            "an error bar of 1e308 on a log axis (plotters would not return)",
+            |d| {
+                let p = d.join("jobs/md_nu1_phi0.8200_zeta0.1_rate1e-1/summary.json");
+                let mut v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                v["shear_stress_err"] = serde_json::json!(1e308);
+                std::fs::write(&p, v.to_string()).unwrap();
+            },
+            &["log axis", "corrupt"],
+        ),
+    ];
+    for (what, damage, needles) in cases {
+        let d = tempfile::tempdir().unwrap();
+        copy_tree(base.path(), d.path());
+        damage(d.path());
+        let e = format!("{:#}", run_study(Preset::Tiny, d.path(), 2, 1).unwrap_err());
+        for n in needles {
+            assert!(e.contains(n), "{what}: the error lacks `{n}`: {e}");
+        }
     }
 }

@@ -7,7 +7,8 @@
 //! `<stem>.png` and `<stem>.svg` atomically and the data as `<stem>.csv` beside
 //! them (columns `series,x,y,err`). Non-finite points, and non-positive ones on a
 //! log axis, are dropped from the drawing (never from the CSV); a figure with
-//! nothing drawable still renders its axes.
+//! nothing drawable still renders its axes. A log axis spanning more than
+//! [`MAX_LOG_SPAN`] (corrupt or overflowed input) is an error, not a hang.
 
 use crate::error::{Error, Result};
 use crate::io::atomic::{write_atomic, write_atomic_with};
@@ -128,6 +129,10 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Widest ratio of a log axis (plotters' tick search does not end on spans
+/// like 10⁻³⁰⁰ … 10³⁰⁰; no figure of the study needs more than a few decades).
+const MAX_LOG_SPAN: f64 = 1e60;
+
 impl Figure {
     fn drawable(&self, x: f64, y: f64) -> bool {
         x.is_finite() && y.is_finite() && (!self.log_x || x > 0.0) && (!self.log_y || y > 0.0)
@@ -177,6 +182,14 @@ impl Figure {
         root.fill(&WHITE).map_err(|e| fail(&e))?;
         let (x0, x1) = self.range(0);
         let (y0, y1) = self.range(1);
+        for (log, lo, hi, axis) in [(self.log_x, x0, x1, "x"), (self.log_y, y0, y1, "y")] {
+            if log && !(hi / lo <= MAX_LOG_SPAN) {
+                return Err(fail(&format!(
+                    "the {axis} values (with error bars) span {lo:e} … {hi:e}, more than \
+                     {MAX_LOG_SPAN:e} on a log axis: some input is corrupt or overflowed"
+                )));
+            }
+        }
         let mut builder = ChartBuilder::on(&root);
         builder
             .caption(&self.title, ("sans-serif", 22))

@@ -16,7 +16,7 @@ use super::{job_dir, Kind, Model, Plan};
 use crate::fit::{fit_fixed, fit_free, PowerLaw};
 use crate::io::atomic::write_atomic;
 use crate::plot::{Figure, Series, Style};
-use anyhow::{anyhow, Context};
+use anyhow::{anyhow, bail, Context};
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -68,14 +68,62 @@ fn est(v: &Value, key: &str) -> Option<Est> {
     Some(Est { value: m, err: e })
 }
 
-/// A job's summary.
+/// A job's summary, checked to be the summary of that job ([`check_summary`]).
 fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Value> {
     let job = plan
         .jobs()
         .into_iter()
         .find(|j| &j.kind == kind)
         .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))?;
-    read_json(&job_dir(dir, &job).join("summary.json"))
+    let path = job_dir(dir, &job).join("summary.json");
+    let v = read_json(&path)?;
+    check_summary(&v, kind).with_context(|| {
+        format!(
+            "{}: not a finished summary of job {}",
+            path.display(),
+            job.name
+        )
+    })?;
+    Ok(v)
+}
+
+/// A summary must carry its job's settings (MD: model, ν, ζ, γ̇ to 1e−12) and a
+/// finite η (MD) or an `eta_qs` table (QS): a file copied from another job, or
+/// damaged, is refused instead of entering the figures.
+fn check_summary(v: &Value, kind: &Kind) -> anyhow::Result<()> {
+    let num = |k: &str| v.get(k).and_then(Value::as_f64);
+    let same = |k: &str, want: f64| match num(k) {
+        Some(x) if (x - want).abs() <= 1e-12 * want.abs() => Ok(()),
+        other => Err(anyhow!("{k} = {other:?}, the job's is {want:e}")),
+    };
+    match kind {
+        Kind::Md {
+            model, zeta, rate, ..
+        } => {
+            same("rate", *rate)?;
+            same("zeta", *zeta)?;
+            let m = v.get("model").and_then(Value::as_str);
+            match model {
+                Model::Lf if m != Some("lf") => bail!("model {m:?}, the job's is lf"),
+                Model::Drag(nu) => {
+                    if m != Some("drag") {
+                        bail!("model {m:?}, the job's is drag");
+                    }
+                    same("nu", *nu)?;
+                }
+                _ => {}
+            }
+            if !num("eta").is_some_and(f64::is_finite) {
+                bail!("no finite eta");
+            }
+        }
+        Kind::Qs { .. } => {
+            if !v.get("eta_qs").is_some_and(Value::is_object) {
+                bail!("no eta_qs table");
+            }
+        }
+    }
+    Ok(())
 }
 
 /// P(Δ_y) of a job as `(Δ_y centre, density, count)`.
@@ -89,22 +137,39 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f
     let path = jd.join("p_delta_y.csv");
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |n: &str| header.iter().position(|h| *h == n);
-    let (c_count, c_dens) = (
-        col("count").ok_or_else(|| anyhow!("{}: no count column", path.display()))?,
-        col("density").ok_or_else(|| anyhow!("{}: no density column", path.display()))?,
-    );
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().map_or("", |(_, l)| l).split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| anyhow!("{}: no {n} column", path.display()))
+    };
+    let (c_x, c_count, c_dens) = (col("delta_y")?, col("count")?, col("density")?);
     let mut out = Vec::new();
-    for l in lines {
-        let f: Vec<f64> = l
-            .split(',')
-            .map(|x| x.trim().parse::<f64>().unwrap_or(f64::NAN))
-            .collect();
-        let x =
-            f[col("delta_y").ok_or_else(|| anyhow!("{}: no delta_y column", path.display()))?];
-        out.push((x, f[c_dens], f[c_count]));
+    for (k, l) in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let get = |c: usize, name: &str| -> anyhow::Result<f64> {
+            let t = f.get(c).map(|t| t.trim()).unwrap_or("");
+            t.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{}:{}: field `{name}`: `{t}` is not a finite number",
+                        path.display(),
+                        k + 1
+                    )
+                })
+        };
+        out.push((
+            get(c_x, "delta_y")?,
+            get(c_dens, "density")?,
+            get(c_count, "count")?,
+        ));
     }
     Ok(out)
 }
@@ -119,6 +184,7 @@ fn ratio(a: Est, b: Est) -> Est {
 
 fn fmt(e: Option<Est>) -> String {
     match e {
+        Some(e) if !e.value.is_finite() => "n/a (not finite)".into(),
         Some(e) if e.err.is_finite() => format!("{:.4} ± {:.2}", e.value, e.err),
         Some(e) => format!("{:.4}", e.value),
         None => "—".into(),
@@ -127,7 +193,7 @@ fn fmt(e: Option<Est>) -> String {
 
 fn deviation(e: Option<Est>, paper: Option<f64>) -> String {
     match (e, paper) {
-        (Some(e), Some(p)) => {
+        (Some(e), Some(p)) if e.value.is_finite() => {
             let rel = (e.value - p) / p * 100.0;
             if e.err.is_finite() && e.err > 0.0 {
                 format!("{:+.0} % ({:+.1} σ)", rel, (e.value - p) / e.err)
@@ -148,6 +214,8 @@ fn row(quantity: &str, e: Option<Est>, paper: &str, paper_value: Option<f64>) ->
     }
 }
 
+/// Pushes the φ_c-fixed and φ_c-free rows of a power-law fit (a fit that cannot
+/// be made says why in its row) and returns the fixed fit.
 fn fit_row(
     rows: &mut Vec<Row>,
     what: &str,
@@ -155,7 +223,7 @@ fn fit_row(
     ys: &[Est],
     paper: &str,
     pv: Option<f64>,
-) -> Option<(PowerLaw, PowerLaw)> {
+) -> Option<PowerLaw> {
     let y: Vec<f64> = ys.iter().map(|e| e.value).collect();
     let s: Vec<f64> = ys
         .iter()
@@ -167,33 +235,41 @@ fn fit_row(
             }
         })
         .collect();
-    let fixed = fit_fixed(phis, &y, &s, PHI_C).ok();
-    let free = fit_free(phis, &y, &s).ok();
+    // A fit that cannot be made says why in its row (e.g. too few points, η ≤ 0).
+    let why = |e: &crate::Error| match e {
+        crate::Error::InvalidParameter { value, reason, .. } => {
+            format!("n/a: {reason}, got {value}")
+        }
+        other => format!("n/a: {other}"),
+    };
+    let fixed = fit_fixed(phis, &y, &s, PHI_C);
+    let free = fit_free(phis, &y, &s);
+    let alpha = |f: &PowerLaw| Est {
+        value: f.alpha,
+        err: f.alpha_err,
+    };
     rows.push(row(
-        &format!("{what} (φ_c = {PHI_C} fixed)"),
-        fixed.map(|f| Est {
-            value: f.alpha,
-            err: f.alpha_err,
-        }),
+        &match &fixed {
+            Ok(_) => format!("{what} (φ_c = {PHI_C} fixed)"),
+            Err(e) => format!("{what} (φ_c = {PHI_C} fixed; {})", why(e)),
+        },
+        fixed.as_ref().ok().map(alpha),
         paper,
         pv,
     ));
     rows.push(row(
         &format!(
             "{what} (φ_c free: {})",
-            free.map_or("—".into(), |f| format!(
-                "{:.4} ± {:.4}",
-                f.phi_c, f.phi_c_err
-            ))
+            match &free {
+                Ok(f) => format!("{:.4} ± {:.4}", f.phi_c, f.phi_c_err),
+                Err(e) => why(e),
+            }
         ),
-        free.map(|f| Est {
-            value: f.alpha,
-            err: f.alpha_err,
-        }),
+        free.as_ref().ok().map(alpha),
         paper,
         pv,
     ));
-    Some((fixed?, free?))
+    fixed.ok()
 }
 
 /// Builds the figures' data, fits and the table.
@@ -306,8 +382,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         } else {
             "— (not quoted)"
         };
-        if let Some((fixed, _)) =
-            fit_row(&mut rows, &format!("α, {label}"), &plan.phis, ys, paper, pv)
+        if let Some(fixed) = fit_row(&mut rows, &format!("α, {label}"), &plan.phis, ys, paper, pv)
         {
             let grid: Vec<f64> = (0..50)
                 .map(|k| {
@@ -393,7 +468,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             .and_then(|r| r.jamflow)
     };
     for (label, beta) in [("α, QS ν = 1", beta_qs), ("α, MD ν = 1", beta_md)] {
-        if let (Some(a), Some((b, _))) = (alpha_of(&rows, label), beta) {
+        if let (Some(a), Some(b)) = (alpha_of(&rows, label), beta) {
             rows.push(row(
                 &format!("{label} / (β (1+ν)), φ_c fixed"),
                 Some(ratio(
