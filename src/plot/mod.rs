@@ -8,7 +8,7 @@
 //! them (columns `series,x,y,err`). Non-finite points, and non-positive ones on a
 //! log axis, are dropped from the drawing (never from the CSV); a figure with
 //! nothing drawable still renders its axes. A log axis spanning more than
-//! [`MAX_LOG_SPAN`] (corrupt or overflowed input) is an error, not a hang.
+//! `MAX_LOG_SPAN` = 10⁶⁰ (corrupt or overflowed input) is an error, not a hang.
 
 use crate::error::{Error, Result};
 use crate::io::atomic::{write_atomic, write_atomic_with};
