@@ -135,7 +135,7 @@ pub fn check_nu(nu: f64) -> Result<()> {
     } else {
         Err(Error::param(
             "nu",
-            crate::error::num(nu),
+            nu,
             format!("the drag exponent must lie in (0, {MAX_NU}]"),
         ))
     }

@@ -50,9 +50,16 @@ impl Error {
         value: impl std::fmt::Display,
         reason: impl Into<String>,
     ) -> Self {
+        // f64's `Display` writes 1e-300 with 300 digits: long float renderings
+        // are shortened here, for every parameter ([`num`]).
+        let value = value.to_string();
+        let value = match value.parse::<f64>() {
+            Ok(x) if value.len() > 24 => num(x),
+            _ => value,
+        };
         Error::InvalidParameter {
             name,
-            value: value.to_string(),
+            value,
             reason: reason.into(),
         }
     }
@@ -68,7 +75,7 @@ impl Error {
 
 /// `x` for a message: plain in `[10⁻⁴, 10⁶)`, in exponent form outside (f64's
 /// `Display` would print 1e300 with 301 digits).
-pub fn num(x: f64) -> String {
+fn num(x: f64) -> String {
     if x == 0.0 || (1e-4..1e6).contains(&x.abs()) || !x.is_finite() {
         format!("{x}")
     } else {
@@ -82,5 +89,20 @@ pub fn finite(name: &'static str, x: f64) -> Result<f64> {
         Ok(x)
     } else {
         Err(Error::param(name, x, "must be a finite number"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_float_values_are_shortened_in_messages() {
+        let e = Error::param("gamma0", 1e-300, "too small").to_string();
+        assert!(e.contains("`gamma0` = 1e-300: too small"), "{e}");
+        let e = Error::param("nu", 0.5, "x").to_string();
+        assert!(e.contains("`nu` = 0.5"), "{e}");
+        let e = Error::param("steps", u64::MAX, "x").to_string();
+        assert!(e.contains(&u64::MAX.to_string()), "{e}");
     }
 }

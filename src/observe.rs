@@ -640,7 +640,7 @@ pub fn viscosity_scale(rate: f64, nu: f64, source: &str) -> crate::Result<f64> {
     } else {
         Err(crate::Error::param(
             "nu",
-            crate::error::num(nu),
+            nu,
             format!(
                 "with rate {rate:e} ({source}) the viscosity scale |γ̇|^ν = {scale:e} is not a normal float (underflow or overflow), so η = σ/|γ̇|^ν is meaningless"
             ),
