@@ -9,9 +9,10 @@
 //!   N/2 of diameter 1.4 (type 2), uniform positions, `L = √(Σπr²/φ)`. It uses only
 //!   IEEE-exact operations (`+ − × ÷ √`), so the same seed gives a bitwise-identical
 //!   configuration on every machine.
-//! - Construction validates everything: finite values, positive radii, even N > 0
-//!   and `N ≤` [`MAX_PARTICLES`],
-//!   `0 < φ < 1`.
+//! - Construction validates everything: finite values, positive radii,
+//!   `0 < N ≤` [`MAX_PARTICLES`], and a packing fraction `φ = Σπr²/L²` at most
+//!   [`MAX_PACKING_FRACTION`] ([`check_packing_fraction`]). The generator also
+//!   requires N even and `0 < φ < 1`; a read configuration may have any N.
 //! - Resolution: f64 holds a coordinate `c` to `|c| ε` (`ε` = [`f64::EPSILON`]).
 //!   Construction refuses a position with `|c| ε` above [`RESOLUTION`] of the
 //!   smallest diameter (a coordinate that far outside the box wraps to rounding
@@ -38,6 +39,33 @@ pub const MAX_PARTICLES: usize = u32::MAX as usize;
 /// construction and by [`System::check_affine_strain`], in units of the smallest
 /// diameter (module doc).
 pub const RESOLUTION: f64 = 1e-9;
+
+/// Largest packing fraction `φ = Σπr²/L²` of a system. Above it the disks
+/// overlap their own periodic images many times over (`φ ≥ π r_max²/L²`, so a
+/// disk's diameter is at most `√(4φ/π) ≈ 2.3 L` here), which no study of this
+/// model needs (jamming is at φ ≈ 0.84; the densest test case, a disk touching
+/// its own images, has 1.38), while the all-images pair sums grow as `φ` per pair
+/// (`φ = 6·10¹⁰`, two disks in a box of side 10⁻⁵, would take hours).
+pub const MAX_PACKING_FRACTION: f64 = 4.0;
+
+/// Refuses `φ = Σπr²/L² >` [`MAX_PACKING_FRACTION`] (or not finite); the error
+/// reason states `φ`, `N` and `L`. Shared by [`System::new`] and the data reader.
+pub fn check_packing_fraction(radius: &[f64], side: f64) -> Result<()> {
+    let phi = disk_area(radius) / (side * side);
+    if !(phi <= MAX_PACKING_FRACTION) {
+        return Err(Error::param(
+            "phi",
+            phi,
+            format!(
+                "packing fraction Σπr²/L² of {} disks in a box of side {side:e} exceeds \
+                 {MAX_PACKING_FRACTION}: the disks would overlap their own periodic images \
+                 many times over (jamming is at φ ≈ 0.84)",
+                radius.len()
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// The largest `|c|` that f64 resolves to [`RESOLUTION`] of `diameter`.
 pub(crate) fn resolved_extent(diameter: f64) -> f64 {
@@ -157,6 +185,7 @@ impl System {
                 ));
             }
         }
+        check_packing_fraction(&radius, cell.side())?;
         if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
             let name = ["position x", "position y"][u.axis];
             let reason = format!("of particle id {} {}", u.index + 1, u.reason);
@@ -340,6 +369,33 @@ pub fn side_for_packing_fraction(radius: &[f64], phi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn packing_fractions_beyond_the_bound_are_refused() {
+        let r = vec![0.5, 0.7];
+        let area = disk_area(&r);
+        let side = (area / MAX_PACKING_FRACTION).sqrt();
+        let pos = vec![Vec2::new(0.1, 0.2), Vec2::new(0.3, 0.4)];
+        let build = |side: f64| {
+            System::new(
+                ShearBox::new(side, 0.0).unwrap(),
+                pos.clone(),
+                vec![Vec2::zeros(); 2],
+                r.clone(),
+                vec![1, 2],
+            )
+        };
+        // At the bound (to rounding) accepted, beyond it refused with φ, N, L.
+        assert!(build(side * (1.0 + 1e-12)).is_ok());
+        let e = build(side * 0.999).unwrap_err().to_string();
+        assert!(
+            e.contains("phi") && e.contains("2 disks") && e.contains("exceeds 4"),
+            "{e}"
+        );
+        // A side whose square underflows gives φ = ∞: refused, not NaN.
+        let e = build(1e-200).unwrap_err().to_string();
+        assert!(e.contains("inf") && e.contains("exceeds"), "{e}");
+    }
 
     #[test]
     fn affine_strains_beyond_f64_resolution_are_refused() {

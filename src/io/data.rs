@@ -50,6 +50,8 @@
 //!   cannot wrap it to `RESOLUTION` (1e−9) of the smallest diameter is an error
 //!   at its row ([`crate::system`]'s resolution rule). The `z` coordinate and image
 //!   flags are ignored.
+//! - The packing fraction `Σπr²/L²` is at most
+//!   [`crate::system::MAX_PACKING_FRACTION`] (an error at the `xlo xhi` line).
 //! - Ids must be exactly `1..=N` (any order); particle `i` gets id `i + 1`. Atom
 //!   types must lie in `1..=T`; they are kept as labels (each row's own diameter
 //!   sets its size).
@@ -64,7 +66,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::{fold_strain, ShearBox, Vec2};
 use crate::io::{atomic::write_atomic, exact};
-use crate::system::{unresolved_coordinate, System};
+use crate::system::{check_packing_fraction, unresolved_coordinate, System};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -381,6 +383,10 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             "header has no `T atom types` line",
         )
     })?;
+    let x_line = seen
+        .iter()
+        .find(|(s, _)| *s == "xlo xhi")
+        .map_or(k, |e| e.1);
     let (xlo, xhi) = x.ok_or_else(|| p.err(k, "xlo xhi", "missing box line"))?;
     let (ylo, yhi) = y.ok_or_else(|| p.err(k, "ylo yhi", "missing box line"))?;
     let side = xhi - xlo;
@@ -389,7 +395,7 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             k,
             "xlo xhi / ylo yhi",
             format!(
-                "box must be a square of positive side, got {side} × {}",
+                "box must be a square of positive side, got {side:e} × {:e}",
                 yhi - ylo
             ),
         ));
@@ -597,6 +603,8 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         let reason = format!("{:?} {} (measured from {name}lo)", u.value + lo, u.reason);
         return Err(p.err(atom_line[u.index], name, reason));
     }
+    // The packing-fraction rule of `System::new`, reported at the box line.
+    check_packing_fraction(&radius, side).map_err(|e| p.err(x_line, "xlo xhi", reason_of(e)))?;
     let sys = System::new(cell, pos, vel, radius, kind)?;
     // The resolution rule of affine strains, for the tilt read as the strain
     // `xy/L`: the strain taken when the title has none. The title's accumulated
@@ -724,6 +732,13 @@ mod tests {
         let xl = line_of("xlo xhi");
         let r = parse_edited(|l| set(l, "xlo xhi", "NaN 3.0 xlo xhi"));
         fails_at(r, xl, "xlo", &["NaN", "not finite"]);
+        // A box so small that the disks cover it thousands of times: refused at
+        // the box line by the packing-fraction rule (not hours of image sums).
+        let r = parse_edited(|l| {
+            set(l, "xlo xhi", "0.0 0.001 xlo xhi");
+            set(l, "ylo yhi", "0.0 0.001 ylo yhi");
+        });
+        fails_at(r, xl, "xlo xhi", &["packing fraction", "exceeds 4"]);
         let al = line_of(" atoms");
         let r = parse_edited(|l| set(l, " atoms", "nan atoms"));
         fails_at(r, al, "atoms", &["`nan` is not a valid number"]);
