@@ -1,16 +1,18 @@
 //! `jamflow analyze` against jamflow's own observers on the same frames.
 //!
 //! - MD: an in-process `Md` run (the same code and parameters as `jamflow md`)
-//!   dumped every 10 steps with `write_frame`; analysed, the histogram and the
+//!   dumped every 10 steps with `write_frame` (byte-identical to the binary's own
+//!   `--dump-every 10` trajectory); analysed, the histogram and the
 //!   file `p_delta_y.csv` are byte-identical to the `jamflow md` binary's, and
 //!   `⟨Δ_y²⟩`, `⟨|Δ|^(1+ν)⟩`, `⟨|Δ|²⟩` agree to rounding (the sums run in id order
 //!   instead of the engine's slot order). The elastic stress, energy, Z and kinetic
 //!   terms agree to rounding with the engine's own `Sample` of the dumped steps
 //!   (forces in the box of the previous step). The shear rate is inferred through
 //!   tilt flips.
-//! - QS: `jamflow::qs::step` frames analysed agree with the `QsObserver` of the run
-//!   (Δ through the minimum image: relative 10⁻⁹, from positions rounded once and
-//!   divided by γ0), through a tilt flip.
+//! - QS: `jamflow::qs::step` frames (byte-identical to `jamflow qs --dump-every 1`)
+//!   analysed agree with the `QsObserver` of the run (Δ through the minimum
+//!   image: relative 10⁻⁹, from positions rounded once and divided by γ0),
+//!   through a tilt flip.
 //! - Wrapped, wrapped with image flags and shuffled rows, and unwrapped `xu yu`
 //!   input agree; a trajectory split into two files (the second repeating the
 //!   boundary frame, as a restarted LAMMPS run writes) equals the single file.
@@ -281,10 +283,17 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
         &STRAIN.to_string(),
         "--sample-every",
         &EVERY.to_string(),
+        "--dump-every",
+        &EVERY.to_string(),
         "-o",
         mdout.to_str().unwrap(),
     ]));
     let md_summary = read_json(&mdout.join("summary.json"));
+    // Its own trajectory dump is exactly the frames of the in-process run.
+    assert!(
+        std::fs::read(mdout.join("traj.dump")).unwrap() == std::fs::read(&dump).unwrap(),
+        "jamflow md --dump-every wrote other frames than the run's"
+    );
 
     // analyze through the CLI, the rate inferred from the tilt (dt = 0.05).
     let an = dir.join("an");
@@ -518,6 +527,28 @@ fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
     let want = serde_json::to_value(obs.summary()).unwrap();
     assert!(est(&want, "eta_qs_lf").0 > 0.0 && est(&want, "z").0 > 3.0);
     assert!(est(&want, "delta_y2").0 > 0.1);
+    // `jamflow qs --dump-every 1` writes exactly these frames (timestep = step).
+    let qsout = dir.join("qs");
+    ok(&jamflow(&[
+        "qs",
+        data.to_str().unwrap(),
+        "--steps",
+        &steps.to_string(),
+        "--gamma0",
+        "1e-3",
+        "--zeta",
+        "0.1",
+        "--dump-every",
+        "1",
+        "-o",
+        qsout.to_str().unwrap(),
+    ]));
+    let own = dir.join("own.dump");
+    write_dump(&own, &frames, &(0..=steps).collect::<Vec<_>>());
+    assert!(
+        std::fs::read(qsout.join("traj.dump")).unwrap() == std::fs::read(&own).unwrap(),
+        "jamflow qs --dump-every 1 wrote other frames than the run's"
+    );
     // Timesteps as a LAMMPS minimisation leaves them (non-decreasing).
     let ts: Vec<u64> = (0..=steps).map(|k| 7 * k).collect();
 

@@ -1,7 +1,9 @@
 //! A termination signal (SIGINT here; SIGHUP in its own test, and ignored under
 //! `nohup`) stops `jamflow md`, `qs` and `flowcurve` gracefully: exit status 130, a message naming the step and `--resume`, the checkpoint written
 //! for the step reached and no `summary.json`; `--resume` then ends bit for bit
-//! as the uninterrupted run (checked on every output but the timing).
+//! as the uninterrupted run (checked on every output but the timing). A run
+//! killed outright (SIGKILL) resumes from its last periodic checkpoint, its
+//! trajectory dump cut back to it, and ends byte-identical too.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -135,7 +137,7 @@ const DRAG: [&str; 8] = [
 
 #[test]
 fn an_interrupted_md_run_checkpoints_and_resumes_bit_for_bit() {
-    let args = [&["md", "--rate", "1e-3"][..], &DRAG].concat();
+    let args = [&["md", "--rate", "1e-3", "--dump-every", "5000"][..], &DRAG].concat();
     check(
         &args,
         "checkpoint.bin",
@@ -144,6 +146,7 @@ fn an_interrupted_md_run_checkpoints_and_resumes_bit_for_bit() {
             "p_delta_y.csv",
             "summary.json",
             "final.data",
+            "traj.dump",
         ],
         "INT",
     );
@@ -179,9 +182,23 @@ fn under_nohup_a_hang_up_changes_nothing() {
 #[test]
 fn an_interrupted_qs_run_checkpoints_and_resumes_bit_for_bit() {
     check(
-        &["qs", "--steps", "4000", "--checkpoint-every", "50"],
+        &[
+            "qs",
+            "--steps",
+            "4000",
+            "--checkpoint-every",
+            "50",
+            "--dump-every",
+            "7",
+        ],
         "checkpoint.bin",
-        &["steps.csv", "p_delta_y.csv", "summary.json", "final.data"],
+        &[
+            "steps.csv",
+            "p_delta_y.csv",
+            "summary.json",
+            "final.data",
+            "traj.dump",
+        ],
         "INT",
     );
 }
@@ -201,4 +218,58 @@ fn an_interrupted_flowcurve_checkpoints_every_rate_and_resumes_bit_for_bit() {
         ],
         "INT",
     );
+}
+
+/// Last `step` of a CSV whose rows start with it.
+fn last_csv_step(p: &Path) -> u64 {
+    let text = read(p);
+    let last = text.lines().last().unwrap();
+    last.split(',').next().unwrap().parse().unwrap()
+}
+
+/// Last `ITEM: TIMESTEP` value of a dump.
+fn last_dump_step(p: &Path) -> u64 {
+    let text = read(p);
+    let mut lines = text.lines();
+    let mut last = 0;
+    while let Some(l) = lines.next() {
+        if l == "ITEM: TIMESTEP" {
+            last = lines.next().unwrap().parse().unwrap();
+        }
+    }
+    last
+}
+
+#[test]
+fn a_killed_md_run_resumes_from_its_last_checkpoint_with_the_trajectory_cut_back() {
+    // SIGKILL cannot be caught: the run dies with frames on disk past its last
+    // checkpoint (100 ms ≈ 10⁴ steps after it, dumped every 500 steps); the
+    // resume must cut them and end byte-identical to an uninterrupted run.
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(d.path());
+    let mut args: Vec<&str> = vec!["md", cfg.to_str().unwrap(), "--rate", "1e-3"];
+    args.extend(&DRAG[..6]);
+    args.extend(["--checkpoint-every", "100000", "--dump-every", "500"]);
+    let (full, cut) = (d.path().join("full"), d.path().join("cut"));
+    ok(jamflow().args(&args).arg("-o").arg(&full));
+    let (code, _) = interrupt(jamflow(), &args, &cut, "checkpoint.bin", "KILL");
+    assert_eq!(code, None, "a killed run has no exit status");
+    let (ckpt_step, dumped) = (
+        last_csv_step(&cut.join("timeseries.csv")),
+        last_dump_step(&cut.join("traj.dump")),
+    );
+    assert!(
+        dumped > ckpt_step,
+        "the killed run should have dumped past its checkpoint (step {ckpt_step}), got {dumped}"
+    );
+    let mut resume = args.clone();
+    resume.push("--resume");
+    ok(jamflow().args(&resume).arg("-o").arg(&cut));
+    for f in ["traj.dump", "timeseries.csv", "summary.json", "final.data"] {
+        assert_eq!(
+            read(&cut.join(f)),
+            read(&full.join(f)),
+            "{f}: killed + resumed differs from the uninterrupted run"
+        );
+    }
 }

@@ -249,6 +249,7 @@ mod tests {
                 resume: false,
                 sample_every: 10,
                 skin: 0.3,
+                dump_every: 0,
             },
             threads: Some(threads),
             output: tmp.path().join(out),

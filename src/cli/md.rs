@@ -1,5 +1,6 @@
 //! `jamflow md CONFIG.data --rate R --zeta Z (--nu NU | --lf) [--dt DT] --strain S
-//! [--transient S0] [--checkpoint-every K] [--resume] -o DIR`: one sheared MD run.
+//! [--transient S0] [--checkpoint-every K] [--dump-every K] [--resume] -o DIR`: one
+//! sheared MD run.
 //!
 //! Contract:
 //! - Reads a LAMMPS data file, starts (by default) from the streaming profile
@@ -14,7 +15,10 @@
 //!   `timeseries.csv` (one row every `--sample-every` steps, columns in
 //!   [`TIMESERIES_HEADER`]), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`]: the
 //!   histogram of `Δ_y = c_y/γ̇`, see [`crate::observe`]), `final.data` (the
-//!   last configuration), `checkpoint.bin` every `K` steps and at the end, and
+//!   last configuration), with `--dump-every K` the trajectory `traj.dump`
+//!   ([`crate::io::trajectory`]: LAMMPS text dump frames at step 0 and every `K`
+//!   steps, appended, synced before every checkpoint), `checkpoint.bin` every
+//!   `--checkpoint-every` steps and at the end, and
 //!   last `summary.json` ([`crate::observe::Summary`], the run configuration and
 //!   the run's [`warnings`], e.g. an energy ledger that does not close): its
 //!   presence marks a finished run.
@@ -22,8 +26,9 @@
 //!   holds the run settings and a fingerprint of the configuration file; only
 //!   `--strain` (extending the run, never below the steps done) and
 //!   `--checkpoint-every` may change, and the configuration file must have the
-//!   same content. The time series on disk is cut back to the checkpoint's step
-//!   before appending.
+//!   same content. The time series and the trajectory dump on disk are cut back
+//!   to the checkpoint's step before appending, so they end as an uninterrupted
+//!   run's.
 //! - A termination signal ([`crate::interrupt`]) stops the run before its next
 //!   step: the checkpoint and the time series are written for the step reached,
 //!   `summary.json` is not written, and the error is [`crate::interrupt::Interrupted`].
@@ -34,6 +39,7 @@ use crate::checkpoint::{self, Checkpoint};
 use crate::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data};
+use crate::io::trajectory::Trajectory;
 use crate::observe::{ObserveConfig, Observer, Sample, Summary};
 use anyhow::{bail, Context};
 use indicatif::ProgressBar;
@@ -85,6 +91,10 @@ pub struct RunArgs {
     /// Verlet skin.
     #[arg(long, default_value_t = 0.3)]
     pub skin: f64,
+    /// Append a LAMMPS text dump frame to `traj.dump` at step 0 and every K steps
+    /// (0: no dump).
+    #[arg(long, default_value_t = 0)]
+    pub dump_every: u64,
 }
 
 impl RunArgs {
@@ -113,6 +123,7 @@ impl RunArgs {
             transient: self.transient,
             checkpoint_every: self.checkpoint_every,
             sample_every: self.sample_every,
+            dump_every: self.dump_every,
             init_velocity,
         };
         cfg.validate()?;
@@ -147,6 +158,10 @@ pub struct RunConfig {
     pub transient: f64,
     pub checkpoint_every: u64,
     pub sample_every: u64,
+    /// Trajectory dump interval (0: none). Absent in checkpoints made before it
+    /// existed, which had no dump.
+    #[serde(default)]
+    pub dump_every: u64,
     pub init_velocity: InitVelocity,
 }
 
@@ -369,7 +384,12 @@ fn save_checkpoint(
     md: &Md,
     obs: &Observer,
     series: &str,
+    dump: Option<&mut Trajectory>,
 ) -> anyhow::Result<()> {
+    // Frames first: the checkpoint must not refer to frames that are not on disk.
+    if let Some(t) = dump {
+        t.sync()?;
+    }
     let extra = serde_json::to_string(key)?;
     checkpoint::save(
         &dir.join("checkpoint.bin"),
@@ -394,7 +414,8 @@ pub fn execute(
         config_fnv1a: checkpoint::fnv1a(&bytes),
     };
     let ckpt_path = dir.join("checkpoint.bin");
-    let (mut md, mut obs, mut series) = if resume {
+    let dump_path = dir.join("traj.dump");
+    let (mut md, mut obs, mut series, mut dump) = if resume {
         let ck = checkpoint::load(&ckpt_path)
             .with_context(|| format!("--resume needs {}", ckpt_path.display()))?;
         let saved: ResumeKey = serde_json::from_str(&ck.extra).with_context(|| {
@@ -404,7 +425,16 @@ pub fn execute(
             .with_context(|| format!("cannot resume from {}", ckpt_path.display()))?;
         let (md, obs) = ck.restore()?;
         let series = existing_rows(&dir.join("timeseries.csv"), md.step_count())?;
-        (md, obs, series)
+        let dump = match cfg.dump_every {
+            0 => None,
+            k => Some(Trajectory::resume(
+                &dump_path,
+                k,
+                md.system().len(),
+                md.step_count(),
+            )?),
+        };
+        (md, obs, series, dump)
     } else {
         let (mut sys, _) = read_data(&cfg.config)?;
         if cfg.init_velocity == InitVelocity::Streaming {
@@ -421,9 +451,14 @@ pub fn execute(
         let mut series = String::from(TIMESERIES_HEADER);
         series.push('\n');
         timeseries_row(&mut series, md.sample(), &md);
-        (md, obs, series)
+        (md, obs, series, None)
     };
     checkpoint::prepare_run_dir(dir, resume)?;
+    if !resume && cfg.dump_every > 0 {
+        let mut t = Trajectory::create(&dump_path, cfg.dump_every)?;
+        t.record(&md.system(), md.step_count())?;
+        dump = Some(t);
+    }
     let total = cfg.total_steps();
     if let Some(p) = progress {
         p.set_length(total);
@@ -431,7 +466,7 @@ pub fn execute(
     }
     while md.step_count() < total {
         if crate::interrupt::requested() {
-            save_checkpoint(dir, &key, &md, &obs, &series)?;
+            save_checkpoint(dir, &key, &md, &obs, &series, dump.as_mut())?;
             return Err(crate::interrupt::Interrupted {
                 step: md.step_count(),
                 total,
@@ -456,8 +491,11 @@ pub fn execute(
         if step % cfg.sample_every == 0 {
             timeseries_row(&mut series, md.sample(), &md);
         }
+        if let Some(t) = dump.as_mut().filter(|t| t.due(step)) {
+            t.record(&md.system(), step)?;
+        }
         if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 && step < total {
-            save_checkpoint(dir, &key, &md, &obs, &series)?;
+            save_checkpoint(dir, &key, &md, &obs, &series, dump.as_mut())?;
         }
         if let Some(p) = progress {
             if step % 256 == 0 {
@@ -465,7 +503,7 @@ pub fn execute(
             }
         }
     }
-    save_checkpoint(dir, &key, &md, &obs, &series)?;
+    save_checkpoint(dir, &key, &md, &obs, &series, dump.as_mut())?;
     let summary = write_outputs(dir, cfg, &md, &obs, &series)?;
     if let Some(p) = progress {
         p.set_position(total);
@@ -526,6 +564,7 @@ mod tests {
                 resume: false,
                 sample_every: 10,
                 skin: 0.3,
+                dump_every: 50,
             },
             init_velocity: InitVelocity::Streaming,
             output: dir.to_path_buf(),
@@ -585,11 +624,19 @@ mod tests {
         let mut b = args(&part, &data);
         b.run.resume = true;
         run(&b).unwrap();
+        let dump = std::fs::read_to_string(full.join("traj.dump")).unwrap();
+        assert_eq!(
+            dump.matches("ITEM: TIMESTEP\n").count(),
+            1 + 1200 / 50,
+            "a frame at step 0 and every 50 steps"
+        );
+        assert_eq!(dump.lines().count(), 25 * (9 + 64));
         for f in [
             "summary.json",
             "timeseries.csv",
             "p_delta_y.csv",
             "final.data",
+            "traj.dump",
         ] {
             let (x, y) = (
                 std::fs::read(full.join(f)).unwrap(),

@@ -1,5 +1,5 @@
 //! `jamflow qs CONFIG.data --steps K [--gamma0 G] [--minimizer cg|fire] [--zeta Z]
-//! [--checkpoint-every K] [--resume] -o DIR`: a quasistatic shear run
+//! [--checkpoint-every K] [--dump-every K] [--resume] -o DIR`: a quasistatic shear run
 //! ([`crate::qs`]) with its observables ([`crate::qs::observe`]).
 //!
 //! Outputs in `DIR`, each written atomically ([`write_atomic`]):
@@ -10,7 +10,11 @@
 //!   `eta_qs_lf`, `delta_y_rms`, `unconverged_steps`, `force_evaluations`, …);
 //! - `final.data`: the configuration after the last step;
 //! - `checkpoint.bin`: the complete run state (postcard, magic `JAMFLOWQ`, version);
-//! - `timing.json`: wall-clock seconds (the only output that is not reproducible).
+//! - `timing.json`: wall-clock seconds (the only output that is not reproducible);
+//! - with `--dump-every K`, `traj.dump` ([`crate::io::trajectory`]): the
+//!   configuration at step 0 and after every `K`-th step as LAMMPS text dump
+//!   frames (timestep = QS step), appended, fsynced before every checkpoint and
+//!   cut back to the checkpoint's step on `--resume` (which needs the same `K`).
 //!
 //! `--steps K` is the total number of steps (≥ 1). `--resume` continues the run in `DIR`
 //! from its checkpoint up to `K` steps; it refuses a checkpoint made from another
@@ -27,6 +31,7 @@ use crate::checkpoint;
 use crate::error::Error;
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data_string};
+use crate::io::trajectory::Trajectory;
 use crate::qs::observe::{csv_row, QsObserveConfig, QsObserver, QsSummary, CSV_HEADER};
 use crate::qs::{step, LfPairs, Minimizer, QsParams, StepRecord, DEFAULT_GAMMA0, DEFAULT_MARGIN};
 use crate::system::System;
@@ -67,6 +72,11 @@ pub struct QsArgs {
     /// Continue the run in DIR from its checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Append the configuration to `traj.dump` (LAMMPS text dump) at step 0 and
+    /// every K steps (0: no dump); K = 1 gives the frames `jamflow analyze --mode
+    /// qs` reads as one QS step each.
+    #[arg(long, default_value_t = 0)]
+    pub dump_every: u64,
     /// Force tolerance on the 2-norm of the global force vector.
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
@@ -183,8 +193,12 @@ pub struct SummaryFile<'a> {
 
 /// The state at the current step: `steps.csv`, `p_delta_y.csv`, `final.data` and
 /// `checkpoint.bin` (written at every checkpoint, at an interruption and at the end).
-fn write_state(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
+fn write_state(a: &QsArgs, st: &QsState, dump: Option<&mut Trajectory>) -> anyhow::Result<()> {
     let dir = &a.output;
+    // Frames first: the checkpoint must not refer to frames that are not on disk.
+    if let Some(t) = dump {
+        t.sync()?;
+    }
     let n = st.system.len();
     let mut csv = String::with_capacity(200 * (st.records.len() + 1));
     csv.push_str(CSV_HEADER);
@@ -215,8 +229,8 @@ fn write_state(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
 
 /// The outputs of a finished run: [`write_state`], then `summary.json` last (its
 /// presence marks the run as complete, e.g. for `reproduce`).
-fn write_outputs(a: &QsArgs, st: &QsState) -> anyhow::Result<()> {
-    write_state(a, st)?;
+fn write_outputs(a: &QsArgs, st: &QsState, dump: Option<&mut Trajectory>) -> anyhow::Result<()> {
+    write_state(a, st, dump)?;
     let doc = SummaryFile {
         config: a.config.display().to_string(),
         phi: st.system.packing_fraction(),
@@ -292,11 +306,25 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     st.system
         .check_affine_strain("--gamma0", st.params.gamma0)?;
     checkpoint::prepare_run_dir(&a.output, a.resume)?;
+    let dump_path = a.output.join("traj.dump");
+    let mut dump = match (a.dump_every, a.resume) {
+        (0, true) if dump_path.exists() => anyhow::bail!(
+            "{} exists: resume this run with the --dump-every it was started with",
+            dump_path.display()
+        ),
+        (0, _) => None,
+        (k, true) => Some(Trajectory::resume(&dump_path, k, st.system.len(), st.step)?),
+        (k, false) => {
+            let mut t = Trajectory::create(&dump_path, k)?;
+            t.record(&st.system, 0)?;
+            Some(t)
+        }
+    };
     let start_step = st.step;
     let t0 = Instant::now();
     while st.step < a.steps {
         if crate::interrupt::requested() {
-            write_state(a, &st)?;
+            write_state(a, &st, dump.as_mut())?;
             return Err(crate::interrupt::Interrupted {
                 step: st.step,
                 total: a.steps,
@@ -309,6 +337,9 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
         st.observer.observe(&r);
         st.records.push(r.record);
         st.step = k;
+        if let Some(t) = dump.as_mut() {
+            t.record(&st.system, k)?;
+        }
         if !r.record.stop.converged() {
             eprintln!(
                 "jamflow qs: step {k} did not converge: {} after {} evaluations (E = {:e})",
@@ -316,11 +347,11 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
             );
         }
         if a.checkpoint_every > 0 && k % a.checkpoint_every == 0 && k < a.steps {
-            write_state(a, &st)?;
+            write_state(a, &st, dump.as_mut())?;
         }
     }
     let wall = t0.elapsed().as_secs_f64();
-    write_outputs(a, &st)?;
+    write_outputs(a, &st, dump.as_mut())?;
     let done = st.step - start_step;
     let timing = serde_json::json!({
         "steps_run": done,

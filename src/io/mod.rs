@@ -1,10 +1,13 @@
 //! File formats: LAMMPS data files (`atom_style sphere`), LAMMPS text dumps,
-//! extended XYZ in ASE's dialect, and atomic writes. Readers report errors with
-//! file, line and field; writers never leave a partial file behind.
+//! extended XYZ in ASE's dialect, atomic writes, and a run's appended trajectory
+//! dump. Readers report errors with file, line and field; writers never leave a
+//! partial file behind (the trajectory is synced before each checkpoint and cut
+//! back to it on resume instead).
 
 pub mod atomic;
 pub mod data;
 pub mod dump;
+pub mod trajectory;
 pub mod xyz;
 
 /// Formats a float with the shortest representation that reads back bit for bit

@@ -1,0 +1,223 @@
+//! A run's trajectory as a LAMMPS text dump, appended frame by frame, that a
+//! resumed run continues byte for byte.
+//!
+//! Contract:
+//! - Frames are [`crate::io::dump::write_frame`]'s (`9 + N` lines each: triclinic
+//!   bounding box, `id type x y z vx vy vz radius` in id order, floats in shortest
+//!   round-trip form), at step 0 and every `every` steps ([`Trajectory::record`]
+//!   ignores the other steps; [`Trajectory::due`] tells them apart), so `jamflow analyze` and LAMMPS's `read_dump` read
+//!   them as they read LAMMPS's own dumps.
+//! - The file is appended through a buffer. [`Trajectory::sync`] flushes and
+//!   fsyncs it; a run calls it before writing each checkpoint, so a checkpoint
+//!   never refers to frames that are not on disk.
+//! - [`Trajectory::resume`] reopens the dump of a run resumed at `step`: it keeps
+//!   the frames of steps `0, K, 2K, … ≤ step`, checking that they are exactly
+//!   these, in order, each complete (`9 + N` lines), and cuts everything after
+//!   them (frames the interrupted run wrote after its last checkpoint). A dump
+//!   that is missing, or lacks a kept frame, is an error naming the file and the
+//!   frame: the frames cannot be regenerated. The resumed file is then
+//!   byte-identical to that of an uninterrupted run.
+
+use crate::error::{Error, Result};
+use crate::io::dump::write_frame;
+use crate::system::System;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// An open trajectory dump (module doc).
+pub struct Trajectory {
+    out: BufWriter<File>,
+    path: PathBuf,
+    every: u64,
+    frame: String,
+}
+
+impl Trajectory {
+    /// A new dump at `path` (an existing file is replaced) with a frame every
+    /// `every ≥ 1` steps.
+    pub fn create(path: &Path, every: u64) -> Result<Self> {
+        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        Ok(Self::open(file, path, every))
+    }
+
+    fn open(file: File, path: &Path, every: u64) -> Self {
+        assert!(every > 0, "a trajectory needs a dump interval ≥ 1");
+        Self {
+            out: BufWriter::new(file),
+            path: path.to_path_buf(),
+            every,
+            frame: String::new(),
+        }
+    }
+
+    /// The dump at `path` of a run of `n` particles resumed at `step`, cut back
+    /// to the frames of steps `≤ step` (module doc).
+    pub fn resume(path: &Path, every: u64, n: usize, step: u64) -> Result<Self> {
+        let cut = kept_length(path, every, n, step)?;
+        let mut file = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| Error::io(path, e))?;
+        file.set_len(cut).map_err(|e| Error::io(path, e))?;
+        file.seek(SeekFrom::End(0))
+            .map_err(|e| Error::io(path, e))?;
+        Ok(Self::open(file, path, every))
+    }
+
+    /// Whether `step` gets a frame (a multiple of the interval): callers check it
+    /// before building the frame's [`System`].
+    pub fn due(&self, step: u64) -> bool {
+        step.is_multiple_of(self.every)
+    }
+
+    /// Appends the frame of `sys` when `step` is [`Trajectory::due`].
+    pub fn record(&mut self, sys: &System, step: u64) -> Result<()> {
+        if !self.due(step) {
+            return Ok(());
+        }
+        self.frame.clear();
+        write_frame(&mut self.frame, sys, step);
+        self.out
+            .write_all(self.frame.as_bytes())
+            .map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// Flushes the buffer and fsyncs the file.
+    pub fn sync(&mut self) -> Result<()> {
+        self.out.flush().map_err(|e| Error::io(&self.path, e))?;
+        self.out
+            .get_ref()
+            .sync_data()
+            .map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// Byte length of the frames of steps `0, every, … ≤ step` at the start of the
+/// dump at `path`, checked to be exactly these frames, complete.
+fn kept_length(path: &Path, every: u64, n: usize, step: u64) -> Result<u64> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut input = BufReader::new(file);
+    let want = step / every + 1;
+    let lines_per_frame = 9 + n as u64;
+    let bad = |line: u64, frame: u64, reason: String| Error::Parse {
+        file: path.to_path_buf(),
+        line: line as usize,
+        field: format!("frame {frame}"),
+        reason: format!(
+            "{reason}; cannot resume the trajectory (its frames up to step {step} are needed)"
+        ),
+    };
+    let (mut offset, mut line, mut buf) = (0u64, 0u64, String::new());
+    for k in 0..want {
+        let expected = k * every;
+        for j in 0..lines_per_frame {
+            buf.clear();
+            let len = input.read_line(&mut buf).map_err(|e| Error::io(path, e))?;
+            line += 1;
+            if len == 0 || !buf.ends_with('\n') {
+                return Err(bad(
+                    line,
+                    k + 1,
+                    format!("the dump ends inside or before the frame of step {expected}"),
+                ));
+            }
+            let text = buf.trim_end();
+            let ok = match j {
+                0 => text == "ITEM: TIMESTEP",
+                1 => text.parse::<u64>() == Ok(expected),
+                _ => true,
+            };
+            if !ok {
+                return Err(bad(
+                    line,
+                    k + 1,
+                    format!("expected the frame of step {expected}, found `{text}`"),
+                ));
+            }
+            offset += len as u64;
+        }
+    }
+    Ok(offset)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frames(sys: &System, steps: &[u64]) -> String {
+        let mut s = String::new();
+        for &k in steps {
+            write_frame(&mut s, sys, k);
+        }
+        s
+    }
+
+    #[test]
+    fn resume_cuts_back_to_the_checkpoint_step() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("traj.dump");
+        let sys = System::bidisperse(4, 0.6, 3).unwrap();
+        let mut t = Trajectory::create(&path, 5).unwrap();
+        for step in 0..=17 {
+            t.record(&sys, step).unwrap();
+        }
+        t.sync().unwrap();
+        drop(t);
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            frames(&sys, &[0, 5, 10, 15])
+        );
+        // Resumed at step 12: the frame of 15 goes, 15 and 20 are written again.
+        let mut t = Trajectory::resume(&path, 5, 4, 12).unwrap();
+        for step in 13..=20 {
+            t.record(&sys, step).unwrap();
+        }
+        t.sync().unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            frames(&sys, &[0, 5, 10, 15, 20])
+        );
+    }
+
+    #[test]
+    fn resume_refuses_a_dump_without_the_kept_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("traj.dump");
+        let sys = System::bidisperse(4, 0.6, 3).unwrap();
+        let missing = Trajectory::resume(&path, 5, 4, 12)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(missing.contains("traj.dump"), "{missing}");
+        // A frame short of one line, and a frame of the wrong step.
+        let text = frames(&sys, &[0, 5]);
+        let cut: String = text
+            .lines()
+            .take(9 + 4 + 12)
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(&path, cut).unwrap();
+        let e = Trajectory::resume(&path, 5, 4, 7)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("frame 2") && e.contains("ends inside"), "{e}");
+        std::fs::write(&path, frames(&sys, &[0, 6])).unwrap();
+        let e = Trajectory::resume(&path, 5, 4, 7)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains(":15:") && e.contains("step 5") && e.contains("`6`"),
+            "{e}"
+        );
+        // The wrong number of particles shows as a frame that does not end right.
+        std::fs::write(&path, frames(&sys, &[0, 5])).unwrap();
+        let e = Trajectory::resume(&path, 5, 3, 7)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("frame 2"), "{e}");
+    }
+}
