@@ -382,6 +382,21 @@ impl FrameStream {
         })
     }
 
+    /// The files, for errors about the trajectory as a whole: `a.dump`, or
+    /// `a.dump … c.dump (3 files)`.
+    pub fn describe(&self) -> String {
+        match self.files.as_slice() {
+            [one] => one.display().to_string(),
+            [a, .., b] => format!(
+                "{} … {} ({} files)",
+                a.display(),
+                b.display(),
+                self.files.len()
+            ),
+            [] => String::new(),
+        }
+    }
+
     /// Bytes read so far, over all files.
     pub fn bytes_read(&self) -> u64 {
         self.bytes_done + self.bytes.get()
@@ -731,7 +746,11 @@ fn analyze_md(
     let dt = opts.dt.unwrap_or(DEFAULT_DT);
     // One frame of look-ahead for the rate inference.
     let Some(first) = stream.next_frame()? else {
-        return Err(Error::param("dump files", "empty", "no frame to analyse"));
+        return Err(Error::param(
+            "dump files",
+            stream.describe(),
+            "hold no frame to analyse",
+        ));
     };
     let mut pending = stream.next_frame()?;
     progress(stream.bytes_read());
@@ -753,7 +772,13 @@ fn analyze_md(
         }
     };
     if inferred {
-        crate::observe::viscosity_scale(rate, nu, "inferred from the tilts")?;
+        crate::observe::viscosity_scale(rate, nu, "inferred from the tilts").map_err(|e| {
+            pending
+                .as_ref()
+                .expect("an inferred rate has two frames")
+                .origin
+                .error(e.to_string())
+        })?;
     }
     prov.rate_source = Some(if inferred { "inferred" } else { "--rate" }.into());
     prov.strain_per_step = strain_per_step;
@@ -870,7 +895,11 @@ fn analyze_md(
         return Err(Error::param(
             "transient-frames",
             opts.transient_frames,
-            format!("drops every frame ({} read)", stream.frames),
+            format!(
+                "drops every frame ({} read from {})",
+                stream.frames,
+                stream.describe()
+            ),
         ));
     };
     set_common(&mut prov, stream, &first, last_ts);
@@ -1048,11 +1077,12 @@ fn analyze_qs(
         consts = Some((radius, kind));
         prev = Some(f);
     }
-    let first = first.ok_or_else(|| Error::param("dump files", "empty", "no frame"))?;
+    let first =
+        first.ok_or_else(|| Error::param("dump files", stream.describe(), "hold no frame"))?;
     let Some(obs) = obs else {
         return Err(Error::param(
             "dump files",
-            format!("{} frames", stream.frames),
+            format!("{} ({} frames)", stream.describe(), stream.frames),
             format!(
                 "QS mode needs at least two frames after the {} transient ones",
                 opts.transient_frames

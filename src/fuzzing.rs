@@ -19,13 +19,24 @@
 //!   [`parse_data`]: it must return `Ok` or `Err` and never panic; an `Ok` system
 //!   is finite, wrapped, and round-trips bit for bit through
 //!   [`write_data_string`].
-//! - Both functions panic (`assert!`) exactly when an invariant is broken: a panic
-//!   is a fuzz finding. They never panic on "bad" input, which cannot exist here.
-//!   The `fuzz/` cargo-fuzz project and `tests/fuzz_replay.rs` call them.
+//! - [`check_dump`] feeds the bytes, as a LAMMPS text dump, to
+//!   [`DumpReader`] (every frame it returns has `N` rows with ids exactly
+//!   `1..=N`, finite positions, velocities and radii, a finite positive side) and
+//!   then, written to a temporary file, to the whole [`crate::analyze::analyze`]
+//!   pipeline in MD mode (rate inferred, and given) and in QS mode (radii from
+//!   the dump): each must return `Ok` or
+//!   `Err` and never panic, with an error naming the file, and an `Ok` analysis
+//!   serialises and has a finite histogram (a value that came out NaN becomes
+//!   `null` in the JSON tree, like a value absent by design, and is not caught).
+//! - All three functions panic (`assert!`) exactly when an invariant is broken: a
+//!   panic is a fuzz finding. They never panic on "bad" input, which cannot exist
+//!   here. The `fuzz/` cargo-fuzz project and `tests/fuzz_replay.rs` call them.
 
+use crate::analyze::{analyze, Mode, Options};
 use crate::error::Error;
 use crate::geometry::{ShearBox, Vec2};
 use crate::io::data::{parse_data, write_data_string};
+use crate::io::dump::DumpReader;
 use crate::neighbors::{Method, NeighborList};
 use crate::potential::{brute_pairs, evaluate, Evaluation, Harmonic, Pairs};
 use crate::system::System;
@@ -392,6 +403,68 @@ pub fn check_data_reader(data: &[u8]) {
                 "the written title carries the strain"
             );
             assert_eq!(back, sys, "data file round trip changed the system");
+        }
+    }
+}
+
+/// Frames the reader check reads at most (a fuzz input is small; this bounds the
+/// work on an input of many tiny frames).
+const MAX_DUMP_FRAMES: usize = 64;
+
+/// Reads `data` as a LAMMPS text dump frame by frame, then runs the analysis of
+/// both modes on it (module doc).
+pub fn check_dump(data: &[u8]) {
+    let mut reader = DumpReader::new(data, "fuzz-input.dump");
+    for _ in 0..MAX_DUMP_FRAMES {
+        match reader.next_frame() {
+            Ok(None) => break,
+            Err(e) => {
+                assert!(e.to_string().contains("fuzz-input.dump"), "{e}");
+                break;
+            }
+            Ok(Some(f)) => {
+                let n = f.id.len();
+                assert!(f.side.is_finite() && f.side > 0.0, "side {}", f.side);
+                assert!(f.tilt.is_finite() && f.origin.iter().all(|c| c.is_finite()));
+                assert_eq!((f.kind.len(), f.pos.len()), (n, n));
+                let mut ids = f.id.clone();
+                ids.sort_unstable();
+                assert!(ids.iter().enumerate().all(|(k, &id)| id == k as u64 + 1));
+                assert!(f.pos.iter().all(|p| p.x.is_finite() && p.y.is_finite()));
+                if let Some(v) = &f.vel {
+                    assert_eq!(v.len(), n);
+                    assert!(v.iter().all(|v| v.x.is_finite() && v.y.is_finite()));
+                }
+                if let Some(r) = &f.radius {
+                    assert_eq!(r.len(), n);
+                    assert!(r.iter().all(|r| r.is_finite()));
+                }
+            }
+        }
+    }
+    let mut file = tempfile::Builder::new()
+        .prefix("jamflow-fuzz-")
+        .suffix(".dump")
+        .tempfile()
+        .expect("a temporary file for the dump");
+    std::io::Write::write_all(&mut file, data).expect("write the temporary dump");
+    let path = file.path().to_path_buf();
+    let mut given_rate = Options::new(Mode::Md);
+    given_rate.rate = Some(1e-3);
+    for opts in [Options::new(Mode::Md), given_rate, Options::new(Mode::Qs)] {
+        match analyze(std::slice::from_ref(&path), &opts, None, &mut |_| {}) {
+            Err(e) => {
+                // The options are valid: every refusal is about the input, so
+                // it names the file (and, from the reader, line and frame).
+                let msg = e.to_string();
+                assert!(msg.contains(&*path.to_string_lossy()), "{msg}");
+            }
+            Ok(a) => {
+                serde_json::to_string(&a.summary).expect("the summary serialises");
+                for (x, _, density) in a.histogram.rows() {
+                    assert!(x.is_finite() && density.is_finite() && density >= 0.0);
+                }
+            }
         }
     }
 }

@@ -14,7 +14,8 @@
 //! an error naming the frame (1-based), line and field. Rules checked per frame:
 //! - boundary flags `BX = BY = pp` (jamflow's box is periodic in x and y; `BZ` is
 //!   not checked: a 2D LAMMPS run is periodic in z anyway);
-//! - a square box (`xhi − xlo = yhi − ylo` to 10⁻⁹ relative), named on the y line;
+//! - a square box of finite positive side (`xhi − xlo = yhi − ylo` to 10⁻⁹
+//!   relative) and a finite strain `xy/L`, named on the y line;
 //! - atom ids exactly `1..=N` (`N` = `NUMBER OF ATOMS`), each once, in any row
 //!   order: an id outside is named on its row, a repeated id on its second row.
 
@@ -210,11 +211,19 @@ impl<R: BufRead> DumpReader<R> {
                 format!("tilt xz = {} must be 0 (a 2D box)", by[2]),
             ));
         }
-        if !(side > 0.0) || ((by[1] - by[0]) - side).abs() > 1e-9 * side {
+        if !(side.is_finite() && side > 0.0) || ((by[1] - by[0]) - side).abs() > 1e-9 * side {
             return Err(self.err(
                 "box bounds",
-                format!("box must be square, got {side} × {}", by[1] - by[0]),
+                format!(
+                    "box must be a square of finite positive side, got {side:e} × {:e}",
+                    by[1] - by[0]
+                ),
             ));
+        }
+        // The box the frame stands for (finite strain xy/L), refused here with
+        // the frame and line rather than later without them.
+        if let Err(e) = ShearBox::new(side, tilt / side) {
+            return Err(self.err("box bounds", e.to_string()));
         }
         let lz = self.expect_line("z bounds")?;
         let bz = self.numbers(&lz, "z bounds", want)?;
@@ -468,6 +477,25 @@ mod tests {
     fn set_id(lines: &mut [String], k: usize, id: &str) {
         let rest = lines[k].split_once(' ').unwrap().1.to_string();
         lines[k] = format!("{id} {rest}");
+    }
+
+    #[test]
+    fn a_box_of_infinite_side_or_strain_is_named_on_its_y_line() {
+        // Lines 6–7 are the x and y bounds of frame 1.
+        let e = read_error(|l| {
+            l[5] = "-1e308 1e308 0.0".into();
+            l[6] = "-1e308 1e308 0.0".into();
+        });
+        assert!(
+            e.contains("e.dump:7:") && e.contains("finite positive side"),
+            "{e}"
+        );
+        // A finite side so small that the strain xy/L overflows.
+        let e = read_error(|l| {
+            l[5] = "-1e-3 1e-320 -1e-3".into();
+            l[6] = "0.0 1e-320 0.0".into();
+        });
+        assert!(e.contains("e.dump:7:") && e.contains("strain"), "{e}");
     }
 
     #[test]
