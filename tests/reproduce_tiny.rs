@@ -7,9 +7,11 @@
 //! error bar) stop the report with the file named, never a panic or a hang;
 //! a failing job stops the study with its name and leaves finished jobs intact;
 //! an unfinished job (checkpoint, no `summary.json`: what an interrupted run
-//! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one.
+//! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one;
+//! `--report-only` reports a complete study exactly as the study did, and an
+//! incomplete one from its finished jobs, listing the others.
 
-use jamflow::reproduce::{run_study, Kind, Plan, Preset};
+use jamflow::reproduce::{report_only, run_study, Kind, Plan, Preset};
 use std::path::Path;
 
 fn read(p: &Path) -> String {
@@ -291,4 +293,46 @@ fn damaged_job_outputs_stop_the_report_with_the_file_named() {
             assert!(e.contains(n), "{what}: the error lacks `{n}`: {e}");
         }
     }
+}
+
+#[test]
+fn report_only_reports_the_finished_jobs_and_lists_the_others() {
+    let d = tempfile::tempdir().unwrap();
+    let full = run_study(Preset::Tiny, d.path(), 2, 1).unwrap();
+    let table = read(&d.path().join("table.md"));
+    // A complete study: the same table as the study's own report.
+    let again = report_only(Preset::Tiny, d.path(), 1).unwrap();
+    assert!(again.unfinished.is_empty());
+    assert_eq!(read(&d.path().join("table.md")), table);
+    // One job unfinished (its summary.json gone): left out and listed.
+    let job = "md_nu1_phi0.8200_zeta0.1_rate1e-2";
+    std::fs::remove_file(d.path().join("jobs").join(job).join("summary.json")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(["reproduce", "--preset", "tiny", "--report-only", "-o"])
+        .arg(d.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("partial: 1 unfinished"), "{err}");
+    let report = read(&d.path().join("report.md"));
+    assert!(
+        report.contains("Partial report: 1 of") && report.contains(&format!("`{job}`")),
+        "{report}"
+    );
+    let partial = report_only(Preset::Tiny, d.path(), 1).unwrap();
+    assert_eq!(partial.unfinished, vec![job.to_string()]);
+    assert_eq!(
+        partial.rows.len(),
+        full.rows.len(),
+        "every row stays, some with —"
+    );
+    assert_eq!(partial.figures, full.figures);
+    assert_ne!(read(&d.path().join("table.md")), table);
+    // Not a study, or a study of another seed: refused.
+    let empty = tempfile::tempdir().unwrap();
+    let e = report_only(Preset::Tiny, empty.path(), 1).unwrap_err();
+    assert!(format!("{e:#}").contains("no study"), "{e:#}");
+    let e = report_only(Preset::Tiny, d.path(), 2).unwrap_err();
+    assert!(format!("{e:#}").contains("--seed 1"), "{e:#}");
 }

@@ -1,5 +1,6 @@
-//! `jamflow reproduce [--preset tiny|quick|full] [-o DIR] [--jobs J] [--seed S]`:
-//! the paper's figures and table ([`crate::reproduce`]). Reruns skip finished jobs.
+//! `jamflow reproduce [--preset tiny|quick|full] [-o DIR] [--jobs J] [--seed S]
+//! [--report-only]`: the paper's figures and table ([`crate::reproduce`]). Reruns
+//! skip finished jobs; `--report-only` runs none and reports the finished ones.
 
 use crate::reproduce::{run_study, Plan, Preset};
 use std::path::PathBuf;
@@ -20,6 +21,10 @@ pub struct ReproduceArgs {
     /// Seed of the starting configurations.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Run no job: write the figures, table and report.md from the jobs of the
+    /// study in -o that have finished so far (the others are left out and listed).
+    #[arg(long)]
+    pub report_only: bool,
 }
 
 /// `h` hours as "≈ 1.2 h", "≈ 34 min" or "< 1 min".
@@ -36,6 +41,22 @@ fn cpu_time(h: f64) -> String {
 /// Runs `jamflow reproduce`.
 pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
     let plan = Plan::new(a.preset);
+    if a.report_only {
+        let rep = crate::reproduce::report_only(a.preset, &a.output, a.seed)?;
+        println!("{}", crate::reproduce::report::table_markdown(&rep));
+        eprintln!(
+            "jamflow reproduce: report of {} finished job(s) of {} in {}{}",
+            plan.jobs().len() - rep.unfinished.len(),
+            plan.jobs().len(),
+            a.output.join("report.md").display(),
+            if rep.unfinished.is_empty() {
+                String::new()
+            } else {
+                format!(" (partial: {} unfinished)", rep.unfinished.len())
+            }
+        );
+        return Ok(());
+    }
     eprintln!(
         "jamflow reproduce: preset {:?}, {} jobs, N = {}, {} of CPU estimated on one \
          2.6 GHz core, into {} with {} worker(s) (finished jobs are skipped, \

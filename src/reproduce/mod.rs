@@ -17,6 +17,9 @@
 //!   the study (no new jobs start) with an error naming it. A termination signal
 //!   ([`crate::interrupt`]) stops every running job at its next step with a
 //!   checkpoint; rerunning the same command continues the study.
+//! - [`report_only`] (`--report-only`) runs no job and reports the finished ones:
+//!   a complete study's report exactly as the study wrote it, an incomplete one
+//!   with the unfinished jobs left out and listed ([`report::Report::unfinished`]).
 //! - Nothing is tuned to the paper: the same analysis runs on whatever the jobs
 //!   produce, and the report prints the paper's numbers beside jamflow's.
 
@@ -52,7 +55,8 @@ pub enum Preset {
     /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 14 CPU-hours
     /// (≈ 7–8 h with 2 workers; the longest job, the MD ν = 1 plateau check at
     /// γ̇ = 3·10⁻⁷, ≈ 1.2 h), estimated from costs measured on a 2.6 GHz core
-    /// ([`Job::cost`]). Checkpointed: a rerun continues.
+    /// and printed when the study starts. Checkpointed: a rerun continues.
+    //  (The estimate is `Job::cost`; this text is also `--help`, so no link.)
     Full,
 }
 
@@ -570,6 +574,24 @@ fn claim_study_dir(dir: &Path, preset: Preset, seed: u64) -> anyhow::Result<()> 
     }
 }
 
+/// Writes the report of the study in `dir` from the jobs finished so far,
+/// running none (`reproduce --report-only`): the figures and fits leave the
+/// unfinished jobs out, their rows show "—", and `report.md` lists them. The
+/// directory must hold a study of this preset and seed (`study.json`).
+pub fn report_only(preset: Preset, dir: &Path, seed: u64) -> anyhow::Result<report::Report> {
+    if !dir.join("study.json").exists() {
+        bail!(
+            "{} holds no study (no study.json): run `jamflow reproduce` into it first",
+            dir.display()
+        );
+    }
+    claim_study_dir(dir, preset, seed)?;
+    let plan = Plan::new(preset);
+    let rep = report::build(&plan, dir)?;
+    report::write(&rep, &plan, dir, 0.0)?;
+    Ok(rep)
+}
+
 /// Runs the whole study into `dir` with `jobs` worker threads, then the report.
 pub fn run_study(
     preset: Preset,
@@ -637,7 +659,8 @@ pub fn run_study(
             crate::interrupt::with_hint(
                 e,
                 "rerun the same reproduce command to continue: finished jobs are \
-                 skipped, interrupted ones resume from their checkpoints",
+                 skipped, interrupted ones resume from their checkpoints; add \
+                 --report-only to see the figures of the finished jobs now",
             )
         })?;
     study.finish_and_clear();

@@ -1,6 +1,11 @@
 //! The study's report: figures (PNG, SVG, CSV), the comparison table (markdown
 //! and CSV) and `report.md`, computed only from the jobs' outputs.
 //!
+//! Only finished jobs (with a `summary.json`, checked against the job) enter it:
+//! an unfinished one's points are left out of the figures and fits, rows that
+//! need it show "—", and `report.md` lists it ([`Report::unfinished`]). A damaged
+//! output of a finished job is an error naming the file.
+//!
 //! Definitions used (stated again in `report.md`):
 //! - η/ζ per model: MD `eta/ζ`; QS `eta_qs["1"]/ζ` and `eta_qs_lf/ζ` (the QS jobs
 //!   run with the same ζ).
@@ -45,6 +50,10 @@ pub struct Row {
 pub struct Report {
     pub rows: Vec<Row>,
     pub figures: Vec<String>,
+    /// Jobs without a `summary.json` (not finished): their points are left
+    /// out of the figures and fits, their rows show "—". Empty after a
+    /// complete study.
+    pub unfinished: Vec<String>,
 }
 
 fn read_json(path: &Path) -> anyhow::Result<Value> {
@@ -69,13 +78,22 @@ fn est(v: &Value, key: &str) -> Option<Est> {
 }
 
 /// A job's summary, checked to be the summary of that job ([`check_summary`]).
-fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Value> {
-    let job = plan
-        .jobs()
+/// The job of `kind` in `plan`.
+fn job_of(plan: &Plan, kind: &Kind) -> anyhow::Result<super::Job> {
+    plan.jobs()
         .into_iter()
         .find(|j| &j.kind == kind)
-        .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))?;
+        .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))
+}
+
+/// The checked `summary.json` of a job, `None` when the job has not finished
+/// (no summary yet).
+fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Value>> {
+    let job = job_of(plan, kind)?;
     let path = job_dir(dir, &job).join("summary.json");
+    if !path.exists() {
+        return Ok(None);
+    }
     let v = read_json(&path)?;
     check_summary(&v, kind).with_context(|| {
         format!(
@@ -84,7 +102,7 @@ fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Value> {
             job.name
         )
     })?;
-    Ok(v)
+    Ok(Some(v))
 }
 
 /// A summary must carry its job's settings (MD: model, ν, ζ, γ̇ to 1e−12) and a
@@ -126,14 +144,14 @@ fn check_summary(v: &Value, kind: &Kind) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// P(Δ_y) of a job as `(Δ_y centre, density, count)`.
-fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f64, f64)>> {
-    let job = plan
-        .jobs()
-        .into_iter()
-        .find(|j| &j.kind == kind)
-        .ok_or_else(|| anyhow!("no job {kind:?}"))?;
+/// P(Δ_y) of a finished job as `(Δ_y centre, density, count)`; `None` when the
+/// job has not finished (an interrupted job's histogram is partial).
+fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
+    let job = job_of(plan, kind)?;
     let jd = job_dir(dir, &job);
+    if !jd.join("summary.json").exists() {
+        return Ok(None);
+    }
     let path = jd.join("p_delta_y.csv");
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
@@ -171,7 +189,7 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Vec<(f64, f
             get(c_count, "count")?,
         ));
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 fn ratio(a: Est, b: Est) -> Est {
@@ -272,8 +290,34 @@ fn fit_row(
     fixed.ok()
 }
 
-/// Builds the figures' data, fits and the table.
+/// `f` of a finished job's summary (an error when the summary lacks it), `None`
+/// for an unfinished job.
+fn of(
+    s: Option<&Value>,
+    what: &str,
+    f: impl Fn(&Value) -> Option<Est>,
+) -> anyhow::Result<Option<Est>> {
+    s.map(|v| f(v).ok_or_else(|| anyhow!("no {what}")))
+        .transpose()
+}
+
+/// The `(φ, value)` pairs of the finished jobs.
+fn available(phis: &[f64], ys: &[Option<Est>]) -> (Vec<f64>, Vec<Est>) {
+    phis.iter()
+        .zip(ys)
+        .filter_map(|(&p, e)| e.map(|e| (p, e)))
+        .unzip()
+}
+
+/// Builds the figures' data, fits and the table from the finished jobs (a job
+/// without `summary.json` is left out and listed in [`Report::unfinished`]).
 pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
+    let unfinished: Vec<String> = plan
+        .jobs()
+        .into_iter()
+        .filter(|j| !job_dir(dir, j).join("summary.json").exists())
+        .map(|j| j.name)
+        .collect();
     let zeta = plan.zeta;
     let md = |phi: f64, model: Model, z: f64, rate: f64| {
         summary(
@@ -296,20 +340,19 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         value: e.value / zeta,
         err: e.err / zeta,
     };
-    let mut curves: Vec<(String, Vec<Est>)> = Vec::new();
+    let mut curves: Vec<(String, Vec<Option<Est>>)> = Vec::new();
     for model in [Model::Drag(1.0), Model::Lf] {
-        let v: anyhow::Result<Vec<Est>> = plan
+        let v = plan
             .phis
             .iter()
             .map(|&p| {
-                est(&md(p, model, zeta, plan.rate(model))?, "eta")
-                    .map(scale)
-                    .ok_or_else(|| anyhow!("no eta"))
+                let s = md(p, model, zeta, plan.rate(model))?;
+                of(s.as_ref(), "eta", |v| est(v, "eta").map(scale))
             })
-            .collect();
-        curves.push((format!("MD {}", model.label()), v?));
+            .collect::<anyhow::Result<_>>()?;
+        curves.push((format!("MD {}", model.label()), v));
     }
-    let qs_sums: Vec<Value> = plan
+    let qs_sums: Vec<Option<Value>> = plan
         .phis
         .iter()
         .map(|&p| qs(p))
@@ -319,18 +362,14 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         "QS ν = 1".into(),
         qs_sums
             .iter()
-            .map(|s| qs_eta(s).ok_or_else(|| anyhow!("no eta_qs[1]")))
+            .map(|s| of(s.as_ref(), "eta_qs[1]", qs_eta))
             .collect::<anyhow::Result<_>>()?,
     ));
     curves.push((
         "QS LF".into(),
         qs_sums
             .iter()
-            .map(|s| {
-                est(s, "eta_qs_lf")
-                    .map(scale)
-                    .ok_or_else(|| anyhow!("no eta_qs_lf"))
-            })
+            .map(|s| of(s.as_ref(), "eta_qs_lf", |v| est(v, "eta_qs_lf").map(scale)))
             .collect::<anyhow::Result<_>>()?,
     ));
     let mut fig1 = Figure {
@@ -359,13 +398,9 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         ("QS ν = 1", Some(2.2)),
         ("QS LF", None),
     ];
-    for (ci, ((label, ys), (_, pv))) in curves.iter().zip(paper_alpha).enumerate() {
-        let pts: Vec<(f64, f64)> = plan
-            .phis
-            .iter()
-            .zip(ys)
-            .map(|(&p, e)| (p, e.value))
-            .collect();
+    for (ci, ((label, all_ys), (_, pv))) in curves.iter().zip(paper_alpha).enumerate() {
+        let (phis, ys) = available(&plan.phis, all_ys);
+        let pts: Vec<(f64, f64)> = phis.iter().zip(&ys).map(|(&p, e)| (p, e.value)).collect();
         let errs: Vec<f64> = ys.iter().map(|e| e.err).collect();
         fig1.series
             .push(Series::points(label.clone(), pts.clone(), Some(errs.clone())).colored(ci));
@@ -382,8 +417,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         } else {
             "— (not quoted)"
         };
-        if let Some(fixed) = fit_row(&mut rows, &format!("α, {label}"), &plan.phis, ys, paper, pv)
-        {
+        if let Some(fixed) = fit_row(&mut rows, &format!("α, {label}"), &phis, &ys, paper, pv) {
             let grid: Vec<f64> = (0..50)
                 .map(|k| {
                     plan.phis[0] + (plan.phis[plan.phis.len() - 1] - plan.phis[0]) * k as f64 / 49.0
@@ -411,53 +445,55 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     let top = *plan.phis.last().expect("phis");
     for model in [Model::Drag(1.0), Model::Lf] {
         let reg = plan.regime(model);
-        let a = est(&md(top, model, zeta, reg.rate)?, "eta");
-        let b = est(&md(top, model, zeta, reg.plateau_rate)?, "eta");
-        if let (Some(a), Some(b)) = (a, b) {
-            rows.push(row(
-                &format!(
-                    "plateau check, MD {}: η(γ̇ = {:e}) / η(γ̇ = {:e}) at φ = {top}",
-                    model.label(),
-                    reg.rate,
-                    reg.plateau_rate
-                ),
-                Some(ratio(a, b)),
-                "1 on the plateau",
-                Some(1.0),
-            ));
-        }
+        let a = md(top, model, zeta, reg.rate)?.and_then(|s| est(&s, "eta"));
+        let b = md(top, model, zeta, reg.plateau_rate)?.and_then(|s| est(&s, "eta"));
+        rows.push(row(
+            &format!(
+                "plateau check, MD {}: η(γ̇ = {:e}) / η(γ̇ = {:e}) at φ = {top}",
+                model.label(),
+                reg.rate,
+                reg.plateau_rate
+            ),
+            a.zip(b).map(|(a, b)| ratio(a, b)),
+            "1 on the plateau",
+            Some(1.0),
+        ));
     }
 
     // β from √⟨Δ_y²⟩ (QS and MD ν = 1) and the relation α = β(1+ν).
-    let qs_rms: Vec<Est> = qs_sums
+    let qs_rms: Vec<Option<Est>> = qs_sums
         .iter()
-        .map(|s| est(s, "delta_y_rms").ok_or_else(|| anyhow!("no delta_y_rms")))
+        .map(|s| of(s.as_ref(), "delta_y_rms", |v| est(v, "delta_y_rms")))
         .collect::<anyhow::Result<_>>()?;
+    let (phis, qs_rms) = available(&plan.phis, &qs_rms);
     let beta_qs = fit_row(
         &mut rows,
         "β, QS √⟨Δ_y²⟩",
-        &plan.phis,
+        &phis,
         &qs_rms,
         "≈ 1.1",
         Some(1.1),
     );
-    let md_rms: Vec<Est> = plan
+    let md_rms: Vec<Option<Est>> = plan
         .phis
         .iter()
         .map(|&p| {
             let s = md(p, Model::Drag(1.0), zeta, plan.drag.rate)?;
-            let e = est(&s, "delta_y2").ok_or_else(|| anyhow!("no delta_y2"))?;
-            let r = e.value.sqrt();
-            Ok(Est {
-                value: r,
-                err: 0.5 * e.err / r,
+            of(s.as_ref(), "delta_y2", |v| {
+                let e = est(v, "delta_y2")?;
+                let r = e.value.sqrt();
+                Some(Est {
+                    value: r,
+                    err: 0.5 * e.err / r,
+                })
             })
         })
         .collect::<anyhow::Result<_>>()?;
+    let (phis, md_rms) = available(&plan.phis, &md_rms);
     let beta_md = fit_row(
         &mut rows,
         "β, MD ν = 1 √⟨Δ_y²⟩",
-        &plan.phis,
+        &phis,
         &md_rms,
         "≈ 1.1",
         Some(1.1),
@@ -485,19 +521,18 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     }
 
     // QS-LF over MD-LF.
-    let lf_ratios: Vec<Est> = plan
-        .phis
+    let lf_ratios: Vec<Est> = curves[3]
+        .1
         .iter()
-        .zip(&curves[3].1)
         .zip(&curves[1].1)
-        .map(|((_, q), m)| ratio(*q, *m))
+        .filter_map(|(q, m)| Some(ratio((*q)?, (*m)?)))
         .collect();
-    let mean = lf_ratios.iter().map(|e| e.value).sum::<f64>() / lf_ratios.len() as f64;
-    let err =
-        (lf_ratios.iter().map(|e| e.err * e.err).sum::<f64>()).sqrt() / lf_ratios.len() as f64;
+    let k = lf_ratios.len() as f64;
+    let mean = lf_ratios.iter().map(|e| e.value).sum::<f64>() / k;
+    let err = (lf_ratios.iter().map(|e| e.err * e.err).sum::<f64>()).sqrt() / k;
     rows.push(row(
         "η_QS,LF / η_MD,LF (mean over φ of Fig. 1)",
-        Some(Est { value: mean, err }),
+        (!lf_ratios.is_empty()).then_some(Est { value: mean, err }),
         "≈ 1.5",
         Some(1.5),
     ));
@@ -528,9 +563,10 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         let mut errs = Vec::new();
         for &r in &plan.flow_rates {
             let s = md(fphi, model, z, r)?;
-            let e = est(&s, "shear_stress").ok_or_else(|| anyhow!("no shear_stress"))?;
-            pts.push((r, e.value));
-            errs.push(e.err);
+            if let Some(e) = of(s.as_ref(), "shear_stress", |v| est(v, "shear_stress"))? {
+                pts.push((r, e.value));
+                errs.push(e.err);
+            }
         }
         let label = format!("MD {}, ζ = {z}", model.label());
         fig2a
@@ -541,7 +577,8 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             Model::Drag(nu) => format!("{nu:.4}"),
             Model::Lf => "1".into(),
         };
-        if let Some(eq) = qs_flow.get("eta_qs").and_then(|m| est(m, &key)) {
+        let eta_qs = qs_flow.as_ref().and_then(|v| v.get("eta_qs"));
+        if let Some(eq) = eta_qs.and_then(|m| est(m, &key)) {
             let nu = model.nu();
             let eta = eq.value * z / zeta;
             let grid: Vec<(f64, f64)> = (0..30)
@@ -571,25 +608,24 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             series: Vec::new(),
         };
         for &r in &plan.flow_rates {
-            let h = histogram(
-                dir,
-                plan,
-                &Kind::Md {
-                    phi: fphi,
-                    model: Model::Drag(1.0),
-                    zeta: z,
-                    rate: r,
-                },
-            )?;
-            f.series.push(Series::line(
-                format!("γ̇ = {r:e}"),
-                positive(&h),
-                Style::Line,
-            ));
+            let kind = Kind::Md {
+                phi: fphi,
+                model: Model::Drag(1.0),
+                zeta: z,
+                rate: r,
+            };
+            if let Some(h) = histogram(dir, plan, &kind)? {
+                f.series.push(Series::line(
+                    format!("γ̇ = {r:e}"),
+                    positive(&h),
+                    Style::Line,
+                ));
+            }
         }
-        let h = histogram(dir, plan, &Kind::Qs { phi: fphi })?;
-        f.series
-            .push(Series::line("QS", positive(&h), Style::Dashed));
+        if let Some(h) = histogram(dir, plan, &Kind::Qs { phi: fphi })? {
+            f.series
+                .push(Series::line("QS", positive(&h), Style::Dashed));
+        }
         fig2.push(f);
     }
 
@@ -613,25 +649,24 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             Model::Drag(4.0 / 3.0),
             Model::Lf,
         ] {
-            let h = histogram(
-                dir,
-                plan,
-                &Kind::Md {
-                    phi,
-                    model,
-                    zeta,
-                    rate: plan.rate(model),
-                },
-            )?;
-            f.series.push(Series::line(
-                format!("MD {}", model.label()),
-                positive(&h),
-                Style::Line,
-            ));
+            let kind = Kind::Md {
+                phi,
+                model,
+                zeta,
+                rate: plan.rate(model),
+            };
+            if let Some(h) = histogram(dir, plan, &kind)? {
+                f.series.push(Series::line(
+                    format!("MD {}", model.label()),
+                    positive(&h),
+                    Style::Line,
+                ));
+            }
         }
-        let h = histogram(dir, plan, &Kind::Qs { phi })?;
-        f.series
-            .push(Series::line("QS", positive(&h), Style::Dashed));
+        if let Some(h) = histogram(dir, plan, &Kind::Qs { phi })? {
+            f.series
+                .push(Series::line("QS", positive(&h), Style::Dashed));
+        }
         fig3.push((phi, f));
     }
 
@@ -639,7 +674,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     let qs_h = histogram(dir, plan, &Kind::Qs { phi: fphi })?;
     rows.push(row(
         &format!("shoulder of P(Δ_y), QS, φ = {fphi}"),
-        shoulder(&qs_h),
+        qs_h.as_ref().and_then(|h| shoulder(h)),
         "≈ 4",
         Some(4.0),
     ));
@@ -658,7 +693,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
             "shoulder of P(Δ_y), MD ν = 1, γ̇ = {:e}, φ = {fphi}",
             plan.flow_rates[0]
         ),
-        shoulder(&md_h),
+        md_h.as_ref().and_then(|h| shoulder(h)),
         "≈ 4",
         Some(4.0),
     ));
@@ -672,14 +707,14 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         let s = md(fphi, model, zeta, rate)?;
         rows.push(row(
             &format!("Z, MD {}, φ = {fphi}, γ̇ = {rate:e}", model.label()),
-            est(&s, "z"),
+            s.and_then(|s| est(&s, "z")),
             "≲ 4 … < 1 (model-dependent)",
             None,
         ));
     }
     rows.push(row(
         &format!("Z, QS (after minimisation), φ = {fphi}"),
-        est(&qs_flow, "z"),
+        qs_flow.as_ref().and_then(|v| est(v, "z")),
         "differs from MD",
         None,
     ));
@@ -704,7 +739,11 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
         f.save(&dir.join(stem))?;
         figures.push(stem.clone());
     }
-    Ok(Report { rows, figures })
+    Ok(Report {
+        rows,
+        figures,
+        unfinished,
+    })
 }
 
 /// Histogram points with positive density (for a log axis).
@@ -773,6 +812,22 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
         plan.qs_gamma0,
         seconds
     );
+    if !rep.unfinished.is_empty() {
+        let _ = writeln!(
+            md,
+            "**Partial report: {} of {} jobs have not finished** (`--report-only`); their \
+             points are left out of the figures and fits, and table rows that need them \
+             show \"—\". Rerun the same `jamflow reproduce` command to continue the study. \
+             Unfinished: {}.\n",
+            rep.unfinished.len(),
+            plan.jobs().len(),
+            rep.unfinished
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let _ = writeln!(md, "## Table\n\n{table}");
     let _ = writeln!(
         md,
