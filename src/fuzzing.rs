@@ -16,9 +16,9 @@
 //!   pair list, a few sheared MD steps with decoded velocities, rate and model
 //!   give the brute-force contacts and energy at every step.
 //! - [`check_data_reader`] feeds the bytes, as UTF-8-lossy text, to
-//!   [`parse_data`]: it must return `Ok` or `Err` and never panic; an `Ok` system
-//!   is finite, wrapped, and round-trips bit for bit through
-//!   [`write_data_string`].
+//!   [`parse_data`]: it must return `Ok` or `Err` naming the file, and never
+//!   panic; an `Ok` system is finite, wrapped, and round-trips bit for bit
+//!   through [`write_data_string`].
 //! - [`check_dump`] feeds the bytes, as a LAMMPS text dump, to
 //!   [`DumpReader`] (every frame it returns has `N` rows with ids exactly
 //!   `1..=N`, finite positions, velocities and radii, a finite positive side) and
@@ -366,8 +366,9 @@ pub fn check_data_reader(data: &[u8]) {
     let origin = std::path::Path::new("fuzz-input.data");
     match parse_data(&text, origin) {
         Err(e) => {
-            // The message must be printable.
-            let _ = e.to_string();
+            // Every refusal names the file (and, where it has one, the line).
+            let msg = e.to_string();
+            assert!(msg.contains("fuzz-input.data"), "{msg}");
         }
         Ok((sys, _extras)) => {
             let l = sys.cell.side();

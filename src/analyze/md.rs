@@ -1,0 +1,233 @@
+//! MD mode of [`super::analyze`] (the "MD mode" rules of [`super`]): frames of
+//! a sheared trajectory through [`crate::observe::Observer::observe_state`].
+
+use super::{
+    analysis, json_err, pair_sum, radii_label, radii_of, set_common, system_at, Analysis,
+    FrameStream, Options, Particles, Provenance, DEFAULT_DT, RATE_TOLERANCE,
+};
+use crate::dynamics::Dissipation;
+use crate::error::{Error, Result};
+use crate::geometry::ShearBox;
+use crate::observe::{LedgerSummary, ObserveConfig, Observer, RunFacts, Sample};
+
+/// Keys of the MD summary that need radii (elastic stress, energy, Z).
+const MD_RADIUS_KEYS: [&str; 14] = [
+    "phi",
+    "eta",
+    "eta_err",
+    "shear_stress",
+    "shear_stress_err",
+    "shear_stress_blocking",
+    "shear_stress_el",
+    "stress_power",
+    "stress_power_err",
+    "z",
+    "z_err",
+    "e_pot",
+    "p_xx",
+    "p_yy",
+];
+
+pub(super) fn analyze_md(
+    stream: &mut FrameStream,
+    opts: &Options,
+    particles: Option<&Particles>,
+    progress: &mut dyn FnMut(u64),
+    mut prov: Provenance,
+) -> Result<Analysis> {
+    let nu = opts.nus[0];
+    let zeta = opts.zeta;
+    let dt = opts.dt.unwrap_or(DEFAULT_DT);
+    // One frame of look-ahead for the rate inference.
+    let Some(first) = stream.next_frame()? else {
+        return Err(Error::param(
+            "dump files",
+            stream.describe(),
+            "hold no frame to analyse",
+        ));
+    };
+    let mut pending = stream.next_frame()?;
+    progress(stream.bytes_read());
+    let strain_per_step = pending
+        .as_ref()
+        .map(|b| (b.strain - first.strain) / (b.timestep - first.timestep) as f64);
+    let (rate, inferred) = match (opts.rate, strain_per_step) {
+        (Some(r), _) => (r, false),
+        (None, Some(s)) if s != 0.0 && s.is_finite() => (s / dt, true),
+        (None, Some(_)) => {
+            return Err(pending.as_ref().expect("two frames").origin.error(
+                "no strain between the first two frames: the shear rate cannot be inferred; give --rate",
+            ))
+        }
+        (None, None) => {
+            return Err(first.origin.error(
+                "a single frame: the shear rate cannot be inferred from the tilt; give --rate",
+            ))
+        }
+    };
+    if inferred {
+        crate::observe::viscosity_scale(rate, nu, "inferred from the tilts").map_err(|e| {
+            pending
+                .as_ref()
+                .expect("an inferred rate has two frames")
+                .origin
+                .error(e.to_string())
+        })?;
+    }
+    prov.rate_source = Some(if inferred { "inferred" } else { "--rate" }.into());
+    prov.strain_per_step = strain_per_step;
+    prov.dt = (inferred || opts.dt.is_some()).then_some(dt);
+    prov.radii = radii_label(&first, particles);
+    let ocfg = ObserveConfig {
+        transient_strain: 0.0,
+        every: 1,
+        histogram: opts.histogram,
+    };
+    let mut obs: Option<Observer> = None;
+    let mut index = 0usize;
+    let (mut last_ts, mut last_strain, mut last_check) = (first.timestep, first.strain, None);
+    let mut phi = f64::NAN;
+    let mut have_radii = false;
+    let mut frame = Some(first.clone());
+    let mut c = Vec::new();
+    while let Some(f) = frame.take() {
+        index += 1;
+        // Strain per timestep of the interval ending here (the first frame: that
+        // of the first interval; a single frame: γ̇ dt).
+        let mut step_strain = strain_per_step.unwrap_or(rate * dt);
+        if let (Some(s0), Some((ts, g))) = (strain_per_step, last_check) {
+            let s: f64 = (f.strain - g) / (f.timestep - ts) as f64;
+            if inferred && (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
+                return Err(f.origin.error(format!(
+                    "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames): the shear rate cannot be inferred; give --rate"
+                )));
+            }
+            step_strain = s;
+        }
+        last_check = Some((f.timestep, f.strain));
+        last_ts = f.timestep;
+        last_strain = f.strain;
+        if index > opts.transient_frames {
+            let vel = f
+                .vel
+                .as_ref()
+                .ok_or_else(|| f.origin.error("MD mode needs the velocity columns `vx vy`"))?;
+            let n = f.pos.len();
+            // Unwrapped input: wrapped into the dumped box (whose tilt the
+            // unwrapped coordinates carry), the analyze module doc.
+            let mut pos = f.pos.clone();
+            if f.unwrapped {
+                let dumped = f.cell()?;
+                for r in &mut pos {
+                    dumped.wrap_position(r);
+                }
+            }
+            // The box the dumped step's forces were evaluated in (the analyze module doc).
+            let force_strain = f.strain - step_strain;
+            let cell = ShearBox::new(f.side, force_strain)?;
+            let area = cell.area();
+            c.clear();
+            let (mut kxx, mut kxy, mut kyy, mut pow) = (0.0, 0.0, 0.0, 0.0);
+            for (r, v) in pos.iter().zip(vel) {
+                let ci = v - ShearBox::streaming(rate, r.y);
+                kxx += ci.x * ci.x;
+                kxy += ci.x * ci.y;
+                kyy += ci.y * ci.y;
+                let c2 = ci.norm_squared();
+                pow += if nu == 1.0 {
+                    c2
+                } else {
+                    c2.powf(0.5 * (1.0 + nu))
+                };
+                c.push(ci);
+            }
+            let gamma = zeta * pow / area;
+            let mut sample = Sample {
+                step: f.timestep,
+                time: f.timestep as f64 * dt,
+                strain: f.strain,
+                force_strain,
+                n,
+                area,
+                rate,
+                energy: 0.0,
+                kinetic: 0.5 * (kxx + kyy),
+                virial: [0.0; 3],
+                virial_diss_xy: 0.0,
+                kinetic_tensor: [kxx, kxy, kyy],
+                dissipation: gamma,
+                dissipation_formula: gamma,
+                contacts: 0,
+                max_overlap: 0.0,
+            };
+            if let Some((radius, kind)) = radii_of(&f, particles)? {
+                have_radii = true;
+                let sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
+                phi = sys.packing_fraction();
+                let ev = pair_sum(&sys, 0.0)?;
+                sample.energy = ev.energy;
+                sample.virial = [ev.virial[(0, 0)], ev.virial[(0, 1)], ev.virial[(1, 1)]];
+                sample.contacts = ev.contacts as u64;
+                sample.max_overlap = ev.max_overlap;
+            }
+            let o = match obs.as_mut() {
+                Some(o) => o,
+                None => obs.insert(Observer::new(ocfg, f.strain)?),
+            };
+            o.observe_state(&sample, nu, c.iter().copied());
+        }
+        frame = match pending.take() {
+            Some(p) => {
+                pending = stream.next_frame()?;
+                Some(p)
+            }
+            None => None,
+        };
+        progress(stream.bytes_read());
+    }
+    let Some(obs) = obs else {
+        return Err(Error::param(
+            "transient-frames",
+            opts.transient_frames,
+            format!(
+                "drops every frame ({} read from {})",
+                stream.frames,
+                stream.describe()
+            ),
+        ));
+    };
+    set_common(&mut prov, stream, &first, last_ts);
+    let summary = obs.summary_of(&RunFacts {
+        n: first.id.len(),
+        phi,
+        rate,
+        dt: prov.dt.unwrap_or(f64::NAN),
+        dissipation: Dissipation::Drag { zeta, nu },
+        steps: last_ts,
+        strain: last_strain,
+        list_builds: 0,
+        ledger: LedgerSummary {
+            from_step: None,
+            work: f64::NAN,
+            dissipated: f64::NAN,
+            delta_energy: f64::NAN,
+            residual: f64::NAN,
+            relative_residual: f64::NAN,
+            dissipated_formula: f64::NAN,
+            residual_formula: f64::NAN,
+        },
+    });
+    prov.samples = summary.steady_samples;
+    let mut doc = serde_json::to_value(&summary).map_err(json_err)?;
+    let map = doc
+        .as_object_mut()
+        .expect("a struct serialises to an object");
+    map.remove("ledger");
+    map.remove("list_builds");
+    if !have_radii {
+        for k in MD_RADIUS_KEYS {
+            map.remove(k);
+        }
+    }
+    analysis(doc, obs.histogram().clone(), prov)
+}

@@ -1,0 +1,571 @@
+//! Observables of LAMMPS text dumps, computed by the same observer code as
+//! jamflow's own runs (`jamflow analyze`): MD frames go through
+//! [`crate::observe::Observer::observe_state`], QS steps through
+//! [`crate::qs::observe::QsObserver::observe`].
+//!
+//! # Input
+//! - One or more text dumps ([`crate::io::dump::DumpReader`]), read frame by frame:
+//!   several files are consecutive parts of one trajectory. A fixed number of
+//!   frames is held at a time (the first, the current one and one of look-ahead),
+//!   so memory does not depend on the number of frames.
+//! - Orthogonal or triclinic boxes (bounding-box convention undone by the
+//!   reader), periodic in x and y (`pp`), square, of fixed side; columns in any
+//!   order; rows in any order (they are sorted by id); atom ids exactly `1..=N`,
+//!   each once, with the same `N` in every frame (the reader names the row of an
+//!   id outside `1..=N` or repeated).
+//! - Coordinates `x y` (wrapped, as LAMMPS leaves them: an atom may sit slightly
+//!   outside the box between neighbour rebuilds) or unwrapped `xu yu`. Image flags
+//!   (`ix iy`) are accepted and not needed: everything that compares positions goes
+//!   through the minimum image. Positions are taken relative to `(xlo, ylo)`, so
+//!   `y − y_lo` is the height in the streaming profile.
+//! - Radii: a `radius` column, else a data file (`--data`, matched by atom id;
+//!   types are checked against it when the dump has a `type` column).
+//! - Timesteps must increase from frame to frame (MD; a frame that repeats the
+//!   previous timestep at the start of a new file, as a restarted LAMMPS run
+//!   writes, is skipped) or not decrease (QS: a minimisation may take no
+//!   iteration). Out-of-order files are an error (use `ls -v` for numbered files).
+//! - Every input error names the file, the line and the frame; nothing is written
+//!   unless the whole input was read.
+//!
+//! # Strain
+//! The tilt of consecutive frames is unfolded: with `δ = (xy_k − xy_{k−1})/L`, the
+//! strain increment is `δ − round(δ)` (a LAMMPS flip changes `xy` by `±L`). This is
+//! exact as long as the strain between two frames is below ½ in magnitude (MD:
+//! `|γ̇| dt K < ½` for a dump every `K` steps; QS: `|γ0| < ½`). The accumulated
+//! strain starts at `xy_1/L`.
+//!
+//! # MD mode (`Mode::Md`, drag model `F = −ζ c|c|^(ν−1)`)
+//! - Rate `γ̇`: given, or inferred as `(strain per timestep)/dt` from the first two
+//!   frames (`dt` given, default 0.05 as in `jamflow md` and `export-lammps`); the
+//!   inference is checked on every later pair of frames (relative 10⁻⁶) and fails
+//!   with an error naming the frame when the strain per step changes (then give
+//!   the rate).
+//! - Per frame: `c_i = v_i − γ̇ (y_i − y_lo) x̂` with the dumped `y` (wrapped input:
+//!   the `y` that matches LAMMPS's `remap v` velocity, and the position LAMMPS's
+//!   forces saw). Unwrapped input is first wrapped into the dumped box; that is
+//!   exact for atoms inside the box, while an atom that LAMMPS had not yet
+//!   re-wrapped (between rebuilds, within one skin of `y_lo`/`y_hi`) gets `c_x` off
+//!   by `∓γ̇L` and its position off by `γ̇L dt` in the force box below; `c_y`,
+//!   hence `P(Δ_y)` and `⟨Δ_y²⟩`, never depends on positions. Prefer `x y` for MD.
+//! - `Δ = c/γ̇`: `P(Δ_y)`, `⟨Δ_y²⟩`, `⟨|Δ|^(1+ν)⟩`, `⟨|Δ|²⟩` over every analysed frame;
+//!   kinetic stress `−(1/A)Σ c_x c_y`, `K_pec`, drag power
+//!   `Γ = (ζ/A) Σ|c_i|^(1+ν)` at the dumped (full-step) velocities (jamflow's own
+//!   `dissipation` is the applied power at half-step velocities: equal in the mean
+//!   up to `O(dt)`).
+//! - With radii: the exact harmonic energy, the elastic virial `W_ab = Σ r_ij,a
+//!   f_ij,b` ([`crate::potential::evaluate`], exact for this model: no forces need
+//!   to be dumped), `Z`, the largest overlap. They are evaluated in the box the
+//!   dumped step's forces saw, strain `γ − δγ` with `δγ` the strain per timestep
+//!   of the interval ending at the frame (from the tilts; `γ̇ dt` for a single
+//!   frame): LAMMPS and jamflow compute the forces of a step before `fix deform`
+//!   advances the tilt, and dump after it ([`crate::observe::Sample::force_strain`]).
+//!   This reproduces LAMMPS's `compute pressure NULL virial` and jamflow's `Sample`
+//!   at the dumped steps to rounding; in the dumped box instead, pairs across
+//!   `y = L` would be displaced by `γ̇L dt`, comparable to the overlaps at small
+//!   rates (a 10 % bias of `σ_el` at φ = 0.80, γ̇ = 10⁻³, dt = 0.05). Hence
+//!   `σ = σ_el + σ_kin` and `η = ⟨σ⟩/γ̇^ν`, sampled at the dumped frames.
+//!   Without radii these keys are left out of the summary.
+//! - Not available from dumps, left out: the energy ledger, list builds.
+//!
+//! # QS mode (`Mode::Qs`)
+//! Consecutive frames `b`, `a` are the states before and after one QS step (e.g.
+//! the `post` dumps of `export-lammps … qs`, or `jamflow qs` configurations):
+//! - `γ0` = the unfolded strain increment between them (must be non-zero);
+//! - affine move `r_i' = r_i,b + γ0 (y_i,b − y_lo) x̂` in the box of `a`;
+//! - `Δ_i = mic_a(r_i,a − r_i')/γ0`, `mic_a` the minimum image in the box of `a`.
+//!   Exact when the true non-affine displacement `γ0|Δ_i|` of the step is below
+//!   `L/2` (the minimum image is exact for separations below `L/2`,
+//!   [`crate::geometry`]), i.e. `|Δ_i| < L/(2|γ0|)`; independent of wrapping, image
+//!   flags and flips (a re-imaged atom moves by a lattice vector);
+//! - `η_QS(ν)`, `η_QS,LF` with the pair set of [`crate::qs::lf_pair_set`] on the
+//!   affine configuration `r'` (`--lf-gap`), `⟨Δ_y²⟩`, `Z` after the affine move and
+//!   after the step, the exact harmonic energies; the minimiser's bookkeeping
+//!   (stop reasons, evaluations) is not in a dump and is left out.
+//!
+//! # Layout
+//! This file: the options, the entry point [`analyze`] and what both modes
+//! share; `stream.rs`: the frames of several files as one trajectory
+//! ([`FrameStream`], [`unfold`]); `md.rs` and `qs.rs`: the two modes.
+
+mod md;
+mod qs;
+mod stream;
+
+use md::analyze_md;
+use qs::analyze_qs;
+pub use qs::qs_step;
+pub use stream::{unfold, FrameOrigin, FrameStream, Loaded};
+
+use crate::error::{Error, Result};
+use crate::geometry::{ShearBox, Vec2};
+use crate::neighbors::{Method, NeighborList};
+use crate::observe::{Histogram, HistogramSpec};
+use crate::potential::{evaluate, Evaluation, Harmonic};
+use crate::qs::observe::QsObserveConfig;
+use crate::qs::LfPairs;
+use crate::system::System;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Default time step for the rate inference (that of `jamflow md`).
+pub const DEFAULT_DT: f64 = 0.05;
+
+/// Relative tolerance of the strain-per-step consistency check.
+pub const RATE_TOLERANCE: f64 = 1e-6;
+
+/// What the frames are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// MD trajectory (positions and lab-frame velocities).
+    Md,
+    /// One frame per QS step.
+    Qs,
+}
+
+/// Options of an analysis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    pub mode: Mode,
+    /// Shear rate (MD); `None`: inferred from the tilt.
+    pub rate: Option<f64>,
+    /// Time step for the rate inference (`None`: [`DEFAULT_DT`]).
+    pub dt: Option<f64>,
+    /// Friction coefficient ζ (MD: Γ; QS: η_QS).
+    pub zeta: f64,
+    /// MD: the drag exponent (one value); QS: the exponents of `η_QS(ν)`.
+    pub nus: Vec<f64>,
+    /// Frames dropped at the start (MD: not averaged; QS: the first step used
+    /// is between frames `K+1` and `K+2`).
+    pub transient_frames: usize,
+    /// LF pair set (QS).
+    pub lf_pairs: LfPairs,
+    /// Binning of `P(Δ_y)`.
+    pub histogram: HistogramSpec,
+}
+
+impl Options {
+    /// Defaults for `mode` (ν = 1 for MD, 2/3, 1, 4/3 for QS, ζ = 1).
+    pub fn new(mode: Mode) -> Self {
+        Self {
+            mode,
+            rate: None,
+            dt: None,
+            zeta: 1.0,
+            nus: match mode {
+                Mode::Md => vec![1.0],
+                Mode::Qs => QsObserveConfig::default().nus,
+            },
+            transient_frames: 0,
+            lf_pairs: LfPairs::Overlap,
+            histogram: HistogramSpec::default(),
+        }
+    }
+
+    /// Checks the options on their own (before any file is read): finite values,
+    /// one ν in MD, and no option the mode would ignore (`lf_pairs` other than
+    /// [`LfPairs::Overlap`] in MD; `rate`, `dt` in QS).
+    pub fn validate(&self) -> Result<()> {
+        if let Some(r) = self.rate {
+            if !(r.is_finite() && r != 0.0) {
+                return Err(Error::param("rate", r, "must be finite and non-zero"));
+            }
+        }
+        if let Some(dt) = self.dt {
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(Error::param("dt", dt, "must be finite and positive"));
+            }
+        }
+        if !(self.zeta.is_finite() && self.zeta >= 0.0) {
+            return Err(Error::param("zeta", self.zeta, "must be finite and ≥ 0"));
+        }
+        for &nu in &self.nus {
+            crate::dynamics::check_nu(nu)?;
+        }
+        if self.mode == Mode::Md && self.nus.len() != 1 {
+            return Err(Error::param(
+                "nu",
+                format!("{:?}", self.nus),
+                "MD mode takes exactly one drag exponent",
+            ));
+        }
+        if self.mode == Mode::Qs && self.nus.is_empty() {
+            return Err(Error::param("nu", "[]", "QS mode needs at least one ν"));
+        }
+        let h = self.lf_pairs.gap();
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(Error::param("lf gap", h, "must be finite and ≥ 0"));
+        }
+        match self.mode {
+            Mode::Md => {
+                if let LfPairs::Gap(h) = self.lf_pairs {
+                    return Err(Error::param(
+                        "lf gap",
+                        h,
+                        "--lf-gap is only for QS mode (the pair set of η_QS,LF); MD mode has no LF pair set",
+                    ));
+                }
+                if let Some(r) = self.rate {
+                    crate::observe::viscosity_scale(r, self.nus[0], "--rate")?;
+                }
+            }
+            Mode::Qs => {
+                if let Some(r) = self.rate {
+                    return Err(Error::param(
+                        "rate",
+                        r,
+                        "--rate is only for MD mode; QS mode takes its strain steps from the tilts",
+                    ));
+                }
+                if let Some(dt) = self.dt {
+                    return Err(Error::param(
+                        "dt",
+                        dt,
+                        "--dt is only for MD mode (time and rate inference); QS steps have no time step",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Per-particle constants from a data file, indexed by `id − 1`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Particles {
+    /// Where they came from (named in errors and the summary).
+    pub source: PathBuf,
+    pub radius: Vec<f64>,
+    pub kind: Vec<u32>,
+}
+
+impl Particles {
+    /// The radii and types of a data file's system (particle `i` has id `i + 1`).
+    pub fn from_system(sys: &System, source: impl Into<PathBuf>) -> Self {
+        Self {
+            source: source.into(),
+            radius: sys.radius.clone(),
+            kind: sys.kind.clone(),
+        }
+    }
+}
+
+/// Radii and types of a frame: from its `radius` column, else from `particles`.
+fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64>, Vec<u32>)>> {
+    if let Some(r) = &f.radius {
+        if let Some(k) = r.iter().position(|&x| x.is_nan() || x <= 0.0) {
+            return Err(f
+                .origin
+                .error(format!("atom id {} has radius {}", f.id[k], r[k])));
+        }
+        let kind = f.kind.iter().map(|&k| k.max(1)).collect();
+        return Ok(Some((r.clone(), kind)));
+    }
+    let Some(p) = particles else { return Ok(None) };
+    if p.radius.len() != f.id.len() {
+        return Err(f.origin.error(format!(
+            "{} atoms, the data file {} has {}",
+            f.id.len(),
+            p.source.display(),
+            p.radius.len()
+        )));
+    }
+    let mut radius = Vec::with_capacity(f.id.len());
+    let mut kind = Vec::with_capacity(f.id.len());
+    for (k, &id) in f.id.iter().enumerate() {
+        let i = (id as usize).wrapping_sub(1);
+        if id == 0 || i >= p.radius.len() {
+            return Err(f.origin.error(format!(
+                "atom id {id} is not in the data file {} (ids 1..={})",
+                p.source.display(),
+                p.radius.len()
+            )));
+        }
+        if f.kind[k] != 0 && f.kind[k] != p.kind[i] {
+            return Err(f.origin.error(format!(
+                "atom id {id} has type {} in the dump but {} in the data file {}",
+                f.kind[k],
+                p.kind[i],
+                p.source.display()
+            )));
+        }
+        radius.push(p.radius[i]);
+        kind.push(p.kind[i]);
+    }
+    Ok(Some((radius, kind)))
+}
+
+/// A system of the frame's positions (wrapped by [`System::new`]) in `cell`; a
+/// refusal (e.g. a coordinate f64 cannot wrap) names the frame.
+fn system_at(
+    origin: &FrameOrigin,
+    cell: ShearBox,
+    pos: Vec<Vec2>,
+    radius: &[f64],
+    kind: &[u32],
+) -> Result<System> {
+    let n = pos.len();
+    System::new(
+        cell,
+        pos,
+        vec![Vec2::zeros(); n],
+        radius.to_vec(),
+        kind.to_vec(),
+    )
+    .map_err(|e| origin.error(e.to_string()))
+}
+
+/// Energy, forces, virial, contacts of `sys` (exact harmonic pair sum).
+fn pair_sum(sys: &System, skin: f64) -> Result<Evaluation> {
+    let list = NeighborList::new(sys, Method::Auto { skin })?;
+    Ok(evaluate(sys, list.pairs(), Harmonic::default(), false))
+}
+
+/// Where the analysis came from (the `analyze` object of `summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Provenance {
+    pub mode: Mode,
+    pub files: Vec<String>,
+    /// Frames read (after skipping repeated ones).
+    pub frames: u64,
+    /// Frames skipped because they repeated the previous timestep at a file start.
+    pub repeated_frames_skipped: u64,
+    pub transient_frames: usize,
+    /// Frames (MD) or steps (QS) averaged.
+    pub samples: u64,
+    pub first_timestep: Option<u64>,
+    pub last_timestep: Option<u64>,
+    /// `x y` or `xu yu`.
+    pub coordinates: String,
+    /// Where the radii came from.
+    pub radii: String,
+    /// `--rate` or `inferred`.
+    pub rate_source: Option<String>,
+    /// Strain per timestep of the first two frames (MD).
+    pub strain_per_step: Option<f64>,
+    /// Time step used for the inference (MD).
+    pub dt: Option<f64>,
+    /// Smallest and largest QS strain step.
+    pub gamma0_min: Option<f64>,
+    pub gamma0_max: Option<f64>,
+    /// The validity bound of the QS displacements, `L/(2|γ0|)` (largest `|Δ|`
+    /// that the minimum image recovers).
+    pub delta_bound: Option<f64>,
+    /// Largest `|Δ_i|` seen (QS).
+    pub delta_max: Option<f64>,
+}
+
+/// The result of an analysis: `summary.json` and the histogram.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    /// The summary document (keys of `jamflow md`/`jamflow qs` where they coincide,
+    /// plus `analyze`: the [`Provenance`]).
+    pub summary: serde_json::Value,
+    /// `P(Δ_y)`.
+    pub histogram: Histogram,
+    pub provenance: Provenance,
+}
+
+/// The result: `doc` (a summary object) with the provenance added under `analyze`.
+fn analysis(
+    mut doc: serde_json::Value,
+    histogram: Histogram,
+    prov: Provenance,
+) -> Result<Analysis> {
+    let prov_doc = serde_json::to_value(&prov).map_err(json_err)?;
+    doc.as_object_mut()
+        .expect("a struct serialises to an object")
+        .insert("analyze".into(), prov_doc);
+    Ok(Analysis {
+        summary: doc,
+        histogram,
+        provenance: prov,
+    })
+}
+
+/// Analyses `files` (module doc). `progress` is called with the bytes read so
+/// far after every frame.
+pub fn analyze(
+    files: &[PathBuf],
+    opts: &Options,
+    particles: Option<&Particles>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Analysis> {
+    opts.validate()?;
+    let mut stream = FrameStream::new(files, opts.mode == Mode::Md)?;
+    let prov = Provenance {
+        mode: opts.mode,
+        files: files.iter().map(|f| f.display().to_string()).collect(),
+        frames: 0,
+        repeated_frames_skipped: 0,
+        transient_frames: opts.transient_frames,
+        samples: 0,
+        first_timestep: None,
+        last_timestep: None,
+        coordinates: String::new(),
+        radii: "none".into(),
+        rate_source: None,
+        strain_per_step: None,
+        dt: None,
+        gamma0_min: None,
+        gamma0_max: None,
+        delta_bound: None,
+        delta_max: None,
+    };
+    match opts.mode {
+        Mode::Md => analyze_md(&mut stream, opts, particles, progress, prov),
+        Mode::Qs => analyze_qs(&mut stream, opts, particles, progress, prov),
+    }
+}
+
+fn set_common(prov: &mut Provenance, stream: &FrameStream, first: &Loaded, last_ts: u64) {
+    prov.frames = stream.frames;
+    prov.repeated_frames_skipped = stream.skipped;
+    prov.first_timestep = Some(first.timestep);
+    prov.last_timestep = Some(last_ts);
+    prov.coordinates = if first.unwrapped { "xu yu" } else { "x y" }.into();
+}
+
+fn radii_label(first: &Loaded, particles: Option<&Particles>) -> String {
+    if first.radius.is_some() {
+        "dump column radius".into()
+    } else if let Some(p) = particles {
+        format!("data file {}", p.source.display())
+    } else {
+        "none".into()
+    }
+}
+
+fn json_err(e: serde_json::Error) -> Error {
+    Error::Blowup(format!("summary serialisation failed: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Writes two MD frames of 4 atoms (rows on lines 10..=13 and 23..=26) with
+    /// `edit` applied to the text, and analyses them with `opts`.
+    fn analyze_text(
+        edit: impl FnOnce(String) -> String,
+        opts: &Options,
+    ) -> (tempfile::TempDir, PathBuf, Result<Analysis>) {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = System::bidisperse(4, 0.5, 1).unwrap();
+        let mut text = String::new();
+        crate::io::dump::write_frame(&mut text, &s, 0);
+        s.shear_affinely(1e-3);
+        crate::io::dump::write_frame(&mut text, &s, 10);
+        let p = dir.path().join("t.dump");
+        std::fs::write(&p, edit(text)).unwrap();
+        let r = analyze(std::slice::from_ref(&p), opts, None, &mut |_| {});
+        (dir, p, r)
+    }
+
+    #[test]
+    fn bad_ids_are_named_on_their_row_and_frame() {
+        let md = Options::new(Mode::Md);
+        // The row of id 2 (line 11) says 1.
+        let (_d, p, r) = analyze_text(|t| t.replacen("\n2 ", "\n1 ", 1), &md);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("{}:11:", p.display())) && e.contains("frame 1"),
+            "{e}"
+        );
+        assert!(
+            e.contains("atom id 1 appears twice (first on line 10)"),
+            "{e}"
+        );
+        // An id outside 1..=N in frame 1 (line 12), not a mismatch in frame 2.
+        let (_d, p, r) = analyze_text(|t| t.replacen("\n3 ", "\n999 ", 1), &md);
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("{}:12:", p.display())) && e.contains("frame 1"),
+            "{e}"
+        );
+        assert!(e.contains("atom id 999 is outside 1..=4"), "{e}");
+        let (_d, _p, r) = analyze_text(|t| t, &md);
+        r.unwrap();
+    }
+
+    #[test]
+    fn a_drag_exponent_outside_the_domain_is_refused() {
+        let mut o = Options::new(Mode::Md);
+        o.nus = vec![1e300];
+        let (_d, _p, r) = analyze_text(|t| t, &o);
+        let e = r.unwrap_err().to_string();
+        assert!(e.contains("`nu` = 1e300") && e.contains("(0, 10]"), "{e}");
+    }
+
+    #[test]
+    fn viscosity_scale_must_be_a_normal_float() {
+        assert_eq!(
+            crate::observe::viscosity_scale(-1e-3, 1.0, "--rate").unwrap(),
+            1e-3
+        );
+        assert!(
+            (crate::observe::viscosity_scale(1e-3, 2.0, "--rate").unwrap() - 1e-6).abs() < 1e-20
+        );
+        for (rate, nu) in [
+            (1e-3, 1e300),
+            (1e-3, 103.0),
+            (1e3, 400.0),
+            (0.5, 1050.0),
+            (0.5, 1075.0),
+        ] {
+            let e = crate::observe::viscosity_scale(rate, nu, "--rate")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("`nu`") && e.contains("--rate") && e.contains("normal"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn options_are_validated() {
+        let mut o = Options::new(Mode::Md);
+        o.nus = vec![1.0, 2.0];
+        assert!(o.validate().is_err());
+        let mut o = Options::new(Mode::Md);
+        o.rate = Some(0.0);
+        assert!(o.validate().is_err());
+        let mut o = Options::new(Mode::Qs);
+        o.lf_pairs = LfPairs::Gap(-1.0);
+        assert!(o.validate().is_err());
+        assert!(Options::new(Mode::Qs).validate().is_ok());
+        // Options the mode would ignore are refused.
+        let mut o = Options::new(Mode::Md);
+        o.lf_pairs = LfPairs::Gap(0.1);
+        let e = o.validate().unwrap_err().to_string();
+        assert!(e.contains("--lf-gap is only for QS mode"), "{e}");
+        let mut o = Options::new(Mode::Qs);
+        o.lf_pairs = LfPairs::Gap(0.1);
+        o.validate().unwrap();
+        o.rate = Some(1e-3);
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--rate is only for MD"));
+        let mut o = Options::new(Mode::Qs);
+        o.dt = Some(0.05);
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--dt is only for MD"));
+        // A given rate whose |γ̇|^ν underflows.
+        let mut o = Options::new(Mode::Md);
+        o.rate = Some(1e-40);
+        o.nus = vec![10.0];
+        let e = o.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`nu` = 10") && e.contains("1e-40 (--rate)"),
+            "{e}"
+        );
+        o.nus = vec![2.0];
+        o.validate().unwrap();
+    }
+}
