@@ -350,3 +350,22 @@ fn strains_and_run_lengths_beyond_f64_are_refused_before_writing() {
     let o = jamflow(&["forces", g, "--json", "--strain", "12.7"]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn a_box_far_smaller_than_its_disks_is_refused_not_summed_for_hours() {
+    // 16 disks in a box of side 10⁻⁵ (Σπr²/L² ≈ 10¹¹): the all-images pair sum
+    // would run for hours; the reader refuses it at the box line instead.
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let text = std::fs::read_to_string(&good).unwrap();
+    let line_of = |kw: &str| text.lines().position(|l| l.ends_with(kw)).unwrap() + 1;
+    let (xl, yl) = (line_of("xlo xhi"), line_of("ylo yhi"));
+    let p = with_line(dir.path(), &good, "tmp.data", xl, "0.0 1e-5 xlo xhi");
+    let p = with_line(dir.path(), &p, "tiny.data", yl, "0.0 1e-5 ylo yhi");
+    let o = jamflow(&["forces", p.to_str().unwrap(), "--json"]);
+    fails_with(
+        &o,
+        &[&format!("tiny.data:{xl}"), "packing fraction", "exceeds 4"],
+    );
+    assert!(o.stdout.is_empty(), "no partial output");
+}
