@@ -9,7 +9,8 @@
 //! an unfinished job (checkpoint, no `summary.json`: what an interrupted run
 //! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one;
 //! `--report-only` reports a complete study exactly as the study did, and an
-//! incomplete one from its finished jobs, listing the others.
+//! incomplete one from its finished jobs, listing the others; QS jobs with
+//! unconverged steps are listed in `report.md` with their stop reasons.
 
 use jamflow::reproduce::{report_only, run_study, Kind, Plan, Preset};
 use std::path::Path;
@@ -329,6 +330,27 @@ fn report_only_reports_the_finished_jobs_and_lists_the_others() {
     );
     assert_eq!(partial.figures, full.figures);
     assert_ne!(read(&d.path().join("table.md")), table);
+    // A QS job whose summary reports unconverged steps is listed with its
+    // stop reasons.
+    let qs = Plan::new(Preset::Tiny)
+        .jobs()
+        .into_iter()
+        .find(|j| matches!(j.kind, Kind::Qs { .. }))
+        .unwrap();
+    let p = d.path().join("jobs").join(&qs.name).join("summary.json");
+    let mut v: serde_json::Value = serde_json::from_str(&read(&p)).unwrap();
+    v["unconverged_steps"] = 2.into();
+    v["stop_reasons"]["line_search_failed"] = 2.into();
+    std::fs::write(&p, v.to_string()).unwrap();
+    report_only(Preset::Tiny, d.path(), 1).unwrap();
+    let report = read(&d.path().join("report.md"));
+    assert!(
+        report.contains("## Unconverged QS steps")
+            && report.contains(&format!("`{}`: 2 of", qs.name))
+            && report.contains("line_search_failed 2")
+            && !report.contains("zero_energy"),
+        "{report}"
+    );
     // Not a study, or a study of another seed: refused.
     let empty = tempfile::tempdir().unwrap();
     let e = report_only(Preset::Tiny, empty.path(), 1).unwrap_err();

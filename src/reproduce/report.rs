@@ -746,6 +746,41 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     })
 }
 
+/// One line per finished QS job with unconverged steps: how many, and the
+/// count of each stop reason other than a converged one.
+fn unconverged_qs_steps(plan: &Plan, dir: &Path) -> Vec<String> {
+    plan.jobs()
+        .iter()
+        .filter(|j| matches!(j.kind, Kind::Qs { .. }))
+        .filter_map(|j| {
+            let v = read_json(&job_dir(dir, j).join("summary.json")).ok()?;
+            let n = v.get("unconverged_steps")?.as_u64()?;
+            let steps = v.get("steps").and_then(Value::as_u64).unwrap_or(0);
+            let reasons: Vec<String> = v
+                .get("stop_reasons")
+                .and_then(Value::as_object)
+                .map(|m| {
+                    m.iter()
+                        .filter(|(k, _)| {
+                            !crate::minimize::Stop::ALL
+                                .iter()
+                                .any(|s| s.converged() && s.as_str() == k.as_str())
+                        })
+                        .map(|(k, c)| format!("{k} {c}"))
+                        .collect()
+                })
+                .unwrap_or_default();
+            (n > 0).then(|| {
+                format!(
+                    "- `{}`: {n} of {steps} steps ({})",
+                    j.name,
+                    reasons.join(", ")
+                )
+            })
+        })
+        .collect()
+}
+
 /// Histogram points with positive density (for a log axis).
 /// The MD rates of Fig. 1 and Fig. 3: one value, or the drag and LF ones.
 fn rates_label(plan: &Plan) -> String {
@@ -855,6 +890,16 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
             md,
             "## Warnings\n\nJobs whose summaries flag their own numbers as suspect:\n\n{}\n",
             warned.join("\n")
+        );
+    }
+    let unconverged = unconverged_qs_steps(plan, dir);
+    if !unconverged.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Unconverged QS steps\n\nQS jobs with steps whose minimisation reached neither \
+             E = 0 nor the force tolerance (each such step is in the job's `steps.csv` with its \
+             stop reason; its observables are kept):\n\n{}\n",
+            unconverged.join("\n")
         );
     }
     let _ = writeln!(md, "## Figures\n");
