@@ -108,7 +108,11 @@ fn md_resume_refuses_other_settings_and_another_configuration() {
         ),
         (
             md(&cfg, &out, &["--resume", "--sample-every", "7"]),
-            "run settings differ",
+            "sample_every: checkpoint 10, command line 7",
+        ),
+        (
+            md(&cfg, &out, &["--resume", "--dump-every", "5"]),
+            "dump_every: checkpoint 0, command line 5",
         ),
         (
             with_strain(md(&cfg, &out, &["--resume"]), "0.02"),

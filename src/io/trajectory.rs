@@ -96,7 +96,18 @@ impl Trajectory {
 /// Byte length of the frames of steps `0, every, … ≤ step` at the start of the
 /// dump at `path`, checked to be exactly these frames, complete.
 fn kept_length(path: &Path, every: u64, n: usize, step: u64) -> Result<u64> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let file = File::open(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => Error::param(
+            "trajectory",
+            path.display(),
+            format!(
+                "is missing: the run was started with a dump every {every} steps, and its \
+                 frames up to step {step} cannot be regenerated (resume elsewhere from a copy \
+                 that has it, or start a new run)"
+            ),
+        ),
+        _ => Error::io(path, e),
+    })?;
     let mut input = BufReader::new(file);
     let want = step / every + 1;
     let lines_per_frame = 9 + n as u64;
