@@ -120,7 +120,12 @@ fn resume_refuses_other_parameters_or_configuration() {
     assert!(qs(&[cfg, "--steps", "3", "-o", d]).status.success());
     let o = qs(&[cfg, "--steps", "6", "--resume", "--gamma0", "1e-4", "-o", d]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("other parameters"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("other parameters")
+            && e.contains("params.gamma0: checkpoint 0.00005, command line 0.0001"),
+        "{e}"
+    );
     let o = qs(&[other, "--steps", "6", "--resume", "-o", d]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("another configuration"));

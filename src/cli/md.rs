@@ -363,7 +363,7 @@ fn check_resume(saved: &ResumeKey, now: &RunConfig, fnv: u64, done: u64) -> anyh
         bail!(
             "the checkpoint's run settings differ from the command line's (only --strain, \
              --checkpoint-every and the path of the same configuration may change): {}",
-            differences(&norm(&saved.run), &norm(now))
+            super::differences(&norm(&saved.run), &norm(now))
         );
     }
     if now.total_steps() < done {
@@ -374,38 +374,6 @@ fn check_resume(saved: &ResumeKey, now: &RunConfig, fnv: u64, done: u64) -> anyh
         );
     }
     Ok(())
-}
-
-/// The settings in which `saved` and `now` differ, as `key: checkpoint A,
-/// command line B` (nested keys joined by dots).
-fn differences(saved: &RunConfig, now: &RunConfig) -> String {
-    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
-        match (a, b) {
-            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
-                for (k, va) in x {
-                    let vb = y.get(k).unwrap_or(&serde_json::Value::Null);
-                    let p = if path.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{path}.{k}")
-                    };
-                    walk(&p, va, vb, out);
-                }
-            }
-            _ if a != b => out.push(format!("{path}: checkpoint {a}, command line {b}")),
-            _ => {}
-        }
-    }
-    let (a, b) = (serde_json::to_value(saved), serde_json::to_value(now));
-    let mut out = Vec::new();
-    if let (Ok(a), Ok(b)) = (a, b) {
-        walk("", &a, &b, &mut out);
-    }
-    if out.is_empty() {
-        format!("checkpoint {saved:?}, command line {now:?}")
-    } else {
-        out.join("; ")
-    }
 }
 
 fn save_checkpoint(

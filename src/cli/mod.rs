@@ -70,6 +70,44 @@ pub enum Command {
     Reproduce(reproduce::ReproduceArgs),
 }
 
+/// The settings in which a checkpoint's `saved` and the command line's `now`
+/// differ, as `key: checkpoint A, command line B` (nested keys joined by dots;
+/// both as JSON): the reason of a refused `--resume` (`md`, `qs`).
+pub fn differences<T: serde::Serialize + std::fmt::Debug>(saved: &T, now: &T) -> String {
+    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                for (k, va) in x {
+                    let vb = y.get(k).unwrap_or(&serde_json::Value::Null);
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    walk(&p, va, vb, out);
+                }
+            }
+            (serde_json::Value::Array(x), serde_json::Value::Array(y)) if x.len() == y.len() => {
+                for (k, (va, vb)) in x.iter().zip(y).enumerate() {
+                    walk(&format!("{path}[{k}]"), va, vb, out);
+                }
+            }
+            _ if a != b => out.push(format!("{path}: checkpoint {a}, command line {b}")),
+            _ => {}
+        }
+    }
+    let (a, b) = (serde_json::to_value(saved), serde_json::to_value(now));
+    let mut out = Vec::new();
+    if let (Ok(a), Ok(b)) = (a, b) {
+        walk("", &a, &b, &mut out);
+    }
+    if out.is_empty() {
+        format!("checkpoint {saved:?}, command line {now:?}")
+    } else {
+        out.join("; ")
+    }
+}
+
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();

@@ -251,6 +251,13 @@ fn write_outputs(a: &QsArgs, st: &QsState, dump: Option<&mut Trajectory>) -> any
     Ok(())
 }
 
+/// What a resumed run must share with its checkpoint (named in the refusal).
+#[derive(Debug, Serialize)]
+struct Settings<'a> {
+    params: &'a QsParams,
+    observe: &'a QsObserveConfig,
+}
+
 /// Runs `jamflow qs`.
 pub fn run(a: &QsArgs) -> anyhow::Result<()> {
     if a.steps == 0 {
@@ -272,12 +279,18 @@ pub fn run(a: &QsArgs) -> anyhow::Result<()> {
         }
         if st.params != params || st.observe != observe {
             anyhow::bail!(
-                "{}: the checkpoint has other parameters ({:?}, {:?}) than the command line ({:?}, {:?})",
+                "{}: the checkpoint has other parameters than the command line: {}",
                 ckpt.display(),
-                st.params,
-                st.observe,
-                params,
-                observe
+                super::differences(
+                    &Settings {
+                        params: &st.params,
+                        observe: &st.observe
+                    },
+                    &Settings {
+                        params: &params,
+                        observe: &observe
+                    }
+                )
             );
         }
         if st.step > a.steps {
