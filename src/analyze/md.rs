@@ -28,6 +28,7 @@ const MD_RADIUS_KEYS: [&str; 14] = [
     "p_yy",
 ];
 
+/// The MD analysis of `stream` (module doc of [`super`], "MD mode").
 pub(super) fn analyze_md(
     stream: &mut FrameStream,
     opts: &Options,

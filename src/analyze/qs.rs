@@ -82,6 +82,8 @@ pub fn qs_step(
     Ok(StepResult { record, delta, lf })
 }
 
+/// The QS analysis of `stream`: one step per pair of consecutive frames
+/// (module doc of [`super`], "QS mode").
 pub(super) fn analyze_qs(
     stream: &mut FrameStream,
     opts: &Options,
