@@ -51,7 +51,7 @@ pub(super) fn analyze_md(
     progress(stream.bytes_read());
     let strain_per_step = pending
         .as_ref()
-        .map(|b| (b.strain - first.strain) / (b.timestep - first.timestep) as f64);
+        .map(|b| (b.strain - first.strain) / (b.frame.timestep - first.frame.timestep) as f64);
     let (rate, inferred) = match (opts.rate, strain_per_step) {
         (Some(r), _) => (r, false),
         (None, Some(s)) if s != 0.0 && s.is_finite() => (s / dt, true),
@@ -86,7 +86,7 @@ pub(super) fn analyze_md(
     };
     let mut obs: Option<Observer> = None;
     let mut index = 0usize;
-    let (mut last_ts, mut last_strain, mut last_check) = (first.timestep, first.strain, None);
+    let (mut last_ts, mut last_strain, mut last_check) = (first.frame.timestep, first.strain, None);
     let mut phi = f64::NAN;
     let mut have_radii = false;
     let mut frame = Some(first.clone());
@@ -97,7 +97,7 @@ pub(super) fn analyze_md(
         // of the first interval; a single frame: γ̇ dt).
         let mut step_strain = strain_per_step.unwrap_or(rate * dt);
         if let (Some(s0), Some((ts, g))) = (strain_per_step, last_check) {
-            let s: f64 = (f.strain - g) / (f.timestep - ts) as f64;
+            let s: f64 = (f.strain - g) / (f.frame.timestep - ts) as f64;
             if inferred && (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
                 return Err(f.origin.error(format!(
                     "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames): the shear rate cannot be inferred; give --rate"
@@ -105,19 +105,20 @@ pub(super) fn analyze_md(
             }
             step_strain = s;
         }
-        last_check = Some((f.timestep, f.strain));
-        last_ts = f.timestep;
+        last_check = Some((f.frame.timestep, f.strain));
+        last_ts = f.frame.timestep;
         last_strain = f.strain;
         if index > opts.transient_frames {
             let vel = f
+                .frame
                 .vel
                 .as_ref()
                 .ok_or_else(|| f.origin.error("MD mode needs the velocity columns `vx vy`"))?;
-            let n = f.pos.len();
+            let n = f.frame.pos.len();
             // Unwrapped input: wrapped into the dumped box (whose tilt the
             // unwrapped coordinates carry), the analyze module doc.
-            let mut pos = f.pos.clone();
-            if f.unwrapped {
+            let mut pos = f.frame.pos.clone();
+            if f.frame.unwrapped {
                 let dumped = f.cell()?;
                 for r in &mut pos {
                     dumped.wrap_position(r);
@@ -125,7 +126,7 @@ pub(super) fn analyze_md(
             }
             // The box the dumped step's forces were evaluated in (the analyze module doc).
             let force_strain = f.strain - step_strain;
-            let cell = ShearBox::new(f.side, force_strain)?;
+            let cell = ShearBox::new(f.frame.side, force_strain)?;
             let area = cell.area();
             c.clear();
             let (mut kxx, mut kxy, mut kyy, mut pow) = (0.0, 0.0, 0.0, 0.0);
@@ -144,8 +145,8 @@ pub(super) fn analyze_md(
             }
             let gamma = zeta * pow / area;
             let mut sample = Sample {
-                step: f.timestep,
-                time: f.timestep as f64 * dt,
+                step: f.frame.timestep,
+                time: f.frame.timestep as f64 * dt,
                 strain: f.strain,
                 force_strain,
                 n,
@@ -199,7 +200,7 @@ pub(super) fn analyze_md(
     };
     set_common(&mut prov, stream, &first, last_ts);
     let summary = obs.summary_of(&RunFacts {
-        n: first.id.len(),
+        n: first.frame.id.len(),
         phi,
         rate,
         dt: prov.dt.unwrap_or(f64::NAN),

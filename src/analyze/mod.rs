@@ -252,27 +252,27 @@ impl Particles {
 
 /// Radii and types of a frame: from its `radius` column, else from `particles`.
 fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64>, Vec<u32>)>> {
-    if let Some(r) = &f.radius {
+    if let Some(r) = &f.frame.radius {
         if let Some(k) = r.iter().position(|&x| x.is_nan() || x <= 0.0) {
             return Err(f
                 .origin
-                .error(format!("atom id {} has radius {}", f.id[k], r[k])));
+                .error(format!("atom id {} has radius {}", f.frame.id[k], r[k])));
         }
-        let kind = f.kind.iter().map(|&k| k.max(1)).collect();
+        let kind = f.frame.kind.iter().map(|&k| k.max(1)).collect();
         return Ok(Some((r.clone(), kind)));
     }
     let Some(p) = particles else { return Ok(None) };
-    if p.radius.len() != f.id.len() {
+    if p.radius.len() != f.frame.id.len() {
         return Err(f.origin.error(format!(
             "{} atoms, the data file {} has {}",
-            f.id.len(),
+            f.frame.id.len(),
             p.source.display(),
             p.radius.len()
         )));
     }
-    let mut radius = Vec::with_capacity(f.id.len());
-    let mut kind = Vec::with_capacity(f.id.len());
-    for (k, &id) in f.id.iter().enumerate() {
+    let mut radius = Vec::with_capacity(f.frame.id.len());
+    let mut kind = Vec::with_capacity(f.frame.id.len());
+    for (k, &id) in f.frame.id.iter().enumerate() {
         let i = (id as usize).wrapping_sub(1);
         if id == 0 || i >= p.radius.len() {
             return Err(f.origin.error(format!(
@@ -281,10 +281,10 @@ fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64
                 p.radius.len()
             )));
         }
-        if f.kind[k] != 0 && f.kind[k] != p.kind[i] {
+        if f.frame.kind[k] != 0 && f.frame.kind[k] != p.kind[i] {
             return Err(f.origin.error(format!(
                 "atom id {id} has type {} in the dump but {} in the data file {}",
-                f.kind[k],
+                f.frame.kind[k],
                 p.kind[i],
                 p.source.display()
             )));
@@ -421,13 +421,18 @@ pub fn analyze(
 fn set_common(prov: &mut Provenance, stream: &FrameStream, first: &Loaded, last_ts: u64) {
     prov.frames = stream.frames;
     prov.repeated_frames_skipped = stream.skipped;
-    prov.first_timestep = Some(first.timestep);
+    prov.first_timestep = Some(first.frame.timestep);
     prov.last_timestep = Some(last_ts);
-    prov.coordinates = if first.unwrapped { "xu yu" } else { "x y" }.into();
+    prov.coordinates = if first.frame.unwrapped {
+        "xu yu"
+    } else {
+        "x y"
+    }
+    .into();
 }
 
 fn radii_label(first: &Loaded, particles: Option<&Particles>) -> String {
-    if first.radius.is_some() {
+    if first.frame.radius.is_some() {
         "dump column radius".into()
     } else if let Some(p) = particles {
         format!("data file {}", p.source.display())

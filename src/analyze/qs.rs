@@ -41,12 +41,14 @@ pub fn qs_step(
     }
     let cell = a.cell()?;
     let affine: Vec<Vec2> = b
+        .frame
         .pos
         .iter()
         .map(|r| Vec2::new(r.x + ShearBox::affine_shift(gamma0, r.y), r.y))
         .collect();
     let inv = 1.0 / gamma0;
     let delta: Vec<Vec2> = a
+        .frame
         .pos
         .iter()
         .zip(&affine)
@@ -57,7 +59,7 @@ pub fn qs_step(
     let (energy_affine, contacts_affine, max_overlap_affine) =
         (ev.energy, ev.contacts as u64, ev.max_overlap);
     let lf = lf_pair_set(&sys_affine, lf_pairs)?;
-    let sys_after = system_at(&a.origin, cell, a.pos.clone(), radius, kind)?;
+    let sys_after = system_at(&a.origin, cell, a.frame.pos.clone(), radius, kind)?;
     let ev = pair_sum(&sys_after, QS_SKIN)?;
     // A dump holds no minimiser bookkeeping: zero counts, and the stop keys are
     // left out of the summary.
@@ -103,7 +105,7 @@ pub(super) fn analyze_qs(
     while let Some(f) = stream.next_frame()? {
         progress(stream.bytes_read());
         index += 1;
-        last_ts = f.timestep;
+        last_ts = f.frame.timestep;
         last_strain = f.strain;
         if first.is_none() {
             prov.radii = radii_label(&f, particles);
@@ -124,7 +126,7 @@ pub(super) fn analyze_qs(
             if let Some(k) = (0..r0.len()).find(|&k| r0[k] != radius[k]) {
                 return Err(f.origin.error(format!(
                     "atom id {} changed its radius from {} to {}",
-                    f.id[k], r0[k], radius[k]
+                    f.frame.id[k], r0[k], radius[k]
                 )));
             }
         }
@@ -144,7 +146,7 @@ pub(super) fn analyze_qs(
                         nus: opts.nus.clone(),
                         histogram: opts.histogram,
                     };
-                    obs.insert(QsObserver::new(cfg, f.id.len(), f.cell()?.area())?)
+                    obs.insert(QsObserver::new(cfg, f.frame.id.len(), f.cell()?.area())?)
                 }
             };
             o.observe(&r);
@@ -168,10 +170,10 @@ pub(super) fn analyze_qs(
     prov.samples = steps;
     prov.gamma0_min = Some(g_min);
     prov.gamma0_max = Some(g_max);
-    prov.delta_bound = Some(first.side / (2.0 * g_max));
+    prov.delta_bound = Some(first.frame.side / (2.0 * g_max));
     prov.delta_max = Some(d_max);
     let (radius, _) = consts.expect("radii of the frames");
-    let area = first.side * first.side;
+    let area = first.frame.side * first.frame.side;
     let phi = crate::system::disk_area(&radius) / area;
     let summary = obs.summary();
     let mut doc = serde_json::to_value(&summary).map_err(json_err)?;
@@ -182,7 +184,7 @@ pub(super) fn analyze_qs(
         map.remove(k);
     }
     map.insert("phi".into(), phi.into());
-    map.insert("side".into(), first.side.into());
+    map.insert("side".into(), first.frame.side.into());
     map.insert("gamma0".into(), (g_sum / steps as f64).into());
     map.insert("strain".into(), last_strain.into());
     map.insert(

@@ -32,27 +32,24 @@ impl FrameOrigin {
     }
 }
 
-/// A frame ready for analysis: rows sorted by id, positions relative to
-/// `(xlo, ylo)` (not wrapped), the accumulated strain.
+/// A frame ready for analysis: the frame as read with its rows sorted by id
+/// (ids `1..=n`) and its positions relative to `(xlo, ylo)` (`frame.origin` is
+/// then zero; positions are not wrapped), where it came from, and the
+/// accumulated strain.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Loaded {
+    /// File, frame and line of the frame (for errors).
     pub origin: FrameOrigin,
-    pub timestep: u64,
-    pub side: f64,
-    /// Accumulated (unfolded) strain.
+    /// Accumulated (unfolded) strain; `frame.tilt` is the tilt as written.
     pub strain: f64,
-    pub id: Vec<u64>,
-    pub kind: Vec<u32>,
-    pub pos: Vec<Vec2>,
-    pub unwrapped: bool,
-    pub vel: Option<Vec<Vec2>>,
-    pub radius: Option<Vec<f64>>,
+    /// The frame, sorted and shifted.
+    pub frame: Frame,
 }
 
 impl Loaded {
     /// The box of the frame.
     pub fn cell(&self) -> Result<ShearBox> {
-        ShearBox::new(self.side, self.strain)
+        ShearBox::new(self.frame.side, self.strain)
     }
 }
 
@@ -271,11 +268,11 @@ impl FrameStream {
         self.frames += 1;
         let o = f.origin;
         let pick = |v: &[Vec2]| -> Vec<Vec2> { order.iter().map(|&k| v[k]).collect() };
-        Ok(Loaded {
-            origin,
+        let frame = Frame {
             timestep: f.timestep,
             side,
-            strain,
+            tilt: f.tilt,
+            origin: Vec2::zeros(),
             kind: order.iter().map(|&k| f.kind[k]).collect(),
             pos: order.iter().map(|&k| f.pos[k] - o).collect(),
             unwrapped: f.unwrapped,
@@ -285,6 +282,11 @@ impl FrameStream {
                 .as_ref()
                 .map(|r| order.iter().map(|&k| r[k]).collect()),
             id,
+        };
+        Ok(Loaded {
+            origin,
+            strain,
+            frame,
         })
     }
 }
