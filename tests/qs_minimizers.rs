@@ -12,6 +12,10 @@
 //!   `|x − x*| < 10⁻¹¹`) with the Newton step (the objective supplies `hᵀAh`), and
 //!   in ≤ 2n to `‖F‖₂ < 10⁻⁹` with the pure secant search (no curvature,
 //!   `grad_tol = 10⁻⁶`; its slopes carry the rounding of `E(x)` near the minimum).
+//! - A transiently jammed QS step at N = 1024 (tests/data/qs_transient_jam.data),
+//!   whose energy decreases fall below the rounding of `E`, reaches the force
+//!   tolerance (it ended on `line_search_failed` before the line search's
+//!   rounding-aware slack).
 
 use jamflow::minimize::{
     Cg, Criteria, DiskObjective, Fire, ForceNorm, LineSearch, Objective, Stop,
@@ -303,4 +307,34 @@ fn energy_tolerance_follows_lammps_rule() {
     let out = c.minimize_objective(&mut quartic, &mut x).unwrap();
     assert_eq!(out.stop, Stop::EnergyTolerance, "{out:?}");
     assert!(out.stop.converged());
+}
+
+/// A transiently jammed packing from the full preset's QS run at φ = 0.835
+/// (N = 1024; `tests/data/qs_transient_jam.data`, made by `jamflow qs` from the
+/// state at strain 3.74765 of that run, see tests/data/README.md). Its next QS
+/// step relaxes to a jammed state with `E ≈ 1.4·10⁻⁶` and `|F| → 0` along very
+/// soft modes: there the exact energy decrease of a line search (≈ ½|F|²/κ,
+/// ≈ 10⁻¹⁹ at |F| ≈ 10⁻⁹) is far below the rounding of `E` (≈ 10⁻¹⁷), and a
+/// strict no-rise test made CG end on `line_search_failed` at |F| ≈ 2·10⁻⁹.
+/// With the rounding-aware slack ([`Objective::energy_resolution`]) it reaches
+/// the force tolerance.
+#[test]
+fn cg_converges_at_a_transiently_jammed_qs_step() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/qs_transient_jam.data");
+    let (mut sys, _) = jamflow::io::data::read_data(&path).unwrap();
+    let params = jamflow::qs::QsParams::default();
+    let r = jamflow::qs::step(&mut sys, &params, 1).unwrap();
+    let rec = &r.record;
+    assert_eq!(rec.stop, Stop::ForceTolerance, "{rec:?}");
+    assert!(rec.force_norm < 1e-12, "{rec:?}");
+    assert!(
+        rec.energy > 1e-6 && rec.energy < rec.energy_affine,
+        "{rec:?}"
+    );
+    // The oracle agrees to its own rounding (forces of 10⁻⁵ per contact, summed
+    // with other rounding: a floor near 10⁻¹² in the 2-norm at N = 1024).
+    let (e, f) = oracle(&sys);
+    assert!((e - rec.energy).abs() < 1e-12 * e, "{e} vs {}", rec.energy);
+    assert!(f < 1e-11, "oracle |F| {f}");
 }

@@ -18,7 +18,8 @@
 //!   [`Stop::LineSearchFailed`] (or [`Stop::MaxEvaluations`] when the budget ran
 //!   out) at the last accepted point.
 //! - Defaults: `ftol = 10⁻¹²` on [`ForceNorm::Two`] (LAMMPS's norm), `etol = 0`,
-//!   `E = 0` on, limits 10⁵ iterations and 10⁶ evaluations.
+//!   `E = 0` on, limits 10⁶ iterations and 10⁶ evaluations (a transiently jammed
+//!   QS step at N = 1024 near φ_J has needed 2.5·10⁵ iterations to reach E = 0).
 
 use super::linesearch::{Buffers, Counts, End, Memory};
 use super::{
@@ -48,7 +49,7 @@ impl Default for Cg {
                 ftol: 1e-12,
                 force_norm: ForceNorm::Two,
                 etol: 0.0,
-                max_iterations: 100_000,
+                max_iterations: 1_000_000,
                 max_evaluations: 1_000_000,
             },
             line: LineSearch::default(),

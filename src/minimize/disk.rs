@@ -57,6 +57,9 @@ struct Frozen {
     true_energy: f64,
     /// Positions at the last freeze.
     x_ref: Vec<f64>,
+    /// `max_k |x_ref,k| + skin/2`: bounds every coordinate until the next freeze
+    /// ([`Objective::energy_resolution`]).
+    x_max: f64,
     /// The pairs in (surrogate) contact at the last evaluation, with
     /// `(a, b, r̂_x, r̂_y)` ([`Objective::curvature`]).
     contacts: Vec<Contact>,
@@ -221,6 +224,7 @@ impl<'a> DiskObjective<'a> {
         }
         fr.x_ref.clear();
         fr.x_ref.extend_from_slice(x);
+        fr.x_max = super::max_abs(x) + 0.5 * fr.skin;
         Ok(())
     }
 
@@ -362,6 +366,24 @@ impl Objective for DiskObjective<'_> {
         self.ev.energy
     }
 
+    /// [`super::pair_energy_resolution`] over the contacts of the last evaluation;
+    /// coordinates are bounded by the freeze's `x_max` on the fast path and by
+    /// `max |r| + 2L` (positions and the minimum-image shift) on the reference path.
+    fn energy_resolution(&self, energy: f64) -> f64 {
+        let sigma_min = 2.0 * self.sys.min_radius();
+        let (n_c, x_max) = match &self.fast {
+            Some(fr) => (fr.contacts.len(), fr.x_max),
+            None => {
+                let r = self.sys.pos.iter().map(|p| p.x.abs().max(p.y.abs()));
+                (
+                    self.ev.contacts,
+                    r.fold(0.0, f64::max) + 2.0 * self.sys.cell.side(),
+                )
+            }
+        };
+        super::pair_energy_resolution(energy, self.pot.epsilon, n_c, x_max, sigma_min)
+    }
+
     fn curvature(&mut self, h: &[f64]) -> Option<f64> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
@@ -454,5 +476,36 @@ mod tests {
         };
         let fd = (slope(step) - slope(-step)) / (2.0 * step);
         assert!((fd - k).abs() < 1e-4 * k.abs().max(1.0), "fd {fd} vs {k}");
+    }
+
+    /// A rigid translation leaves `E` unchanged in exact arithmetic; the evaluated
+    /// energies of translated copies must stay within twice the rounding bound of
+    /// [`Objective::energy_resolution`] on both paths, and the bound must not be
+    /// vacuous (it is compared with the observed spread).
+    #[test]
+    fn energy_resolution_bounds_the_rounding_of_translated_copies() {
+        let sys0 = sample();
+        let x0 = DiskObjective::flatten(&sys0);
+        let n = x0.len();
+        let (mut s1, mut s2) = (sys0.clone(), sys0.clone());
+        let mut l2 = NeighborList::new(&s2, Method::Verlet { skin: 0.3 }).unwrap();
+        let mut fast = DiskObjective::new(&mut s1, Harmonic::default(), 0.3).unwrap();
+        let mut refr = DiskObjective::reference(&mut s2, &mut l2, Harmonic::default());
+        let mut f = vec![0.0; n];
+        for obj in [&mut fast as &mut dyn Objective, &mut refr] {
+            let e0 = obj.evaluate(&x0, &mut f);
+            let bound = obj.energy_resolution(e0);
+            assert!(bound > 0.0 && bound < 1e-12 * e0, "{bound} vs E = {e0}");
+            let mut spread = 0.0f64;
+            for k in 1..200 {
+                let c = (k as f64 * 0.618_033_988_749_895).fract() * 0.1;
+                let x: Vec<f64> = x0.iter().map(|v| v + c).collect();
+                let e = obj.evaluate(&x, &mut f);
+                spread = spread.max((e - e0).abs());
+            }
+            assert!(spread <= 2.0 * bound, "spread {spread} > 2 × {bound}");
+            assert!(spread > 0.0, "the translations changed no rounding");
+            println!("E = {e0:e}: spread {spread:e}, bound {bound:e}");
+        }
     }
 }

@@ -15,11 +15,17 @@
 //!   (Nocedal–Wright eq. 3.60), and on the very first search
 //!   `α₁ = min(0.1 |E₀|/|g₀|, ½ α_max)` (LAMMPS `forcezero`'s guess). Always
 //!   `α₁ ≤ α_max`.
+//! - No rise: `E(α) ≤ E₀ + s` with the slack `s = max(10⁻¹⁴|E₀|, 2δE₀)`, `δE₀` the
+//!   objective's rounding bound at `x` ([`Objective::energy_resolution`]). Near a
+//!   jammed minimum the exact decrease along a search, `≈ ½|F|²/κ`, falls below
+//!   the rounding of `E` (for N = 1024 disks at `|F| ≈ 10⁻⁹`: `10⁻¹⁹` against
+//!   `10⁻¹⁷`), and a strict test would then reject good steps at random; within the
+//!   slack the search steers by `g` alone, as LAMMPS's `forcezero` does.
 //! - Acceptance of a trial `α`: target energy exactly 0 (when the zero-energy
-//!   criterion is on), or `E(α) ≤ E₀ + 10⁻¹⁴|E₀|` together with `|g(α)| ≤ grad_tol·|g₀|`
+//!   criterion is on), or no rise together with `|g(α)| ≤ grad_tol·|g₀|`
 //!   (default `grad_tol = 0.1`, LAMMPS's `GRAD_TOL`), or `α = α_max` with
-//!   `g(α) < 0` and `E(α) ≤ E₀` (the allowed step is used up, as in LAMMPS).
-//! - Bracketing: a trial with `g > 0` or a higher energy becomes the upper end
+//!   `g(α) < 0` and no rise (the allowed step is used up, as in LAMMPS).
+//! - Bracketing: a trial with `g > 0` or a rise becomes the upper end
 //!   `α_hi`, one with `g < 0` and no increase the lower end `α_lo`. With a sign change
 //!   the next trial is the secant root `α_lo + (α_hi − α_lo)(−g_lo)/(g_hi − g_lo)`,
 //!   kept 1 % of the bracket away from its ends; after an energy increase without a
@@ -28,10 +34,13 @@
 //!   points, limited to `[1.5 α, 4 α]` (LAMMPS's `LIMIT_BOOST = 4`) and `α_max`.
 //! - Failure: after [`LineSearch::max_trials`] trials or when the bracket is
 //!   narrower than `10⁻¹⁴·max(1, max|x|)` in coordinates, the search settles on
-//!   `α_lo` if it lowered the energy (re-evaluating there, one more evaluation) and
-//!   fails otherwise, restoring `x`.
+//!   `α_lo` if it found one (`α_lo > 0`: no rise and `g < 0` there; re-evaluating
+//!   there, one more evaluation) and fails otherwise, restoring `x`.
 
 use super::{dot4, max_abs, Objective};
+
+/// Relative energy slack of the no-rise test.
+const RELATIVE_SLACK: f64 = 1e-14;
 
 /// Line-search parameters (module doc).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -148,7 +157,7 @@ impl LineSearch {
             return End::Failed;
         }
         let alpha_max = self.dmax / hmax;
-        let slack = 1e-14 * e0.abs();
+        let slack = (RELATIVE_SLACK * e0.abs()).max(2.0 * obj.energy_resolution(e0));
         let mut alpha = f64::NAN;
         if self.newton {
             if let Some(k) = obj.curvature(h) {
@@ -170,7 +179,6 @@ impl LineSearch {
         alpha = alpha.min(alpha_max);
 
         let (mut lo_a, mut lo_g) = (0.0, g0);
-        let mut lo_e = e0;
         let mut hi: Option<(f64, f64)> = None; // (α, g); g NaN after a non-finite trial
         let mut used = 0u64;
         let mut trials = 0u32;
@@ -189,7 +197,7 @@ impl LineSearch {
             let accept = finite
                 && ((zero_energy && obj.target_energy(et) == 0.0)
                     || (no_rise && gt.abs() <= self.grad_tol * -g0)
-                    || (alpha >= alpha_max && gt < 0.0 && et <= e0));
+                    || (alpha >= alpha_max && gt < 0.0 && no_rise));
             if accept {
                 std::mem::swap(x, &mut buf.xt);
                 std::mem::swap(f, &mut buf.ft);
@@ -201,7 +209,6 @@ impl LineSearch {
             if no_rise && gt < 0.0 {
                 lo_a = alpha;
                 lo_g = gt;
-                lo_e = et;
                 buf.xb.copy_from_slice(&buf.xt);
             } else {
                 hi = Some((alpha, gt));
@@ -233,7 +240,7 @@ impl LineSearch {
                 None => false,
             };
             if narrow || trials >= self.max_trials || used >= budget || !(alpha > lo_a) {
-                if lo_a > 0.0 && lo_e < e0 {
+                if lo_a > 0.0 {
                     // Settle on the best lower point; re-evaluate there so that the
                     // objective's state (contacts, curvature) matches the point.
                     std::mem::swap(x, &mut buf.xb);

@@ -226,6 +226,40 @@ pub trait Objective {
     fn drop_surrogate(&mut self) -> bool {
         false
     }
+
+    /// A bound on the rounding error of the value [`Objective::evaluate`] returned
+    /// at the last evaluated point (`energy`): two points whose exact energies are
+    /// equal may evaluate up to twice this apart. The CG line search tolerates an
+    /// energy rise of that size ([`linesearch`]), so that it steers by the slope
+    /// once the true energy differences along a search are below rounding.
+    /// Default: `0` (the search's relative slack `10⁻¹⁴|E|` alone).
+    fn energy_resolution(&self, _energy: f64) -> f64 {
+        0.0
+    }
+}
+
+/// The rounding bound of [`Objective::energy_resolution`] for a pair energy
+/// `E = Σ_c ε t_c²`, `t_c = 1 − r_c/σ_c`, over `n_c` contacts, with coordinates
+/// (and image shifts) of magnitude at most `x_max` and `σ_c ≥ σ_min`:
+///
+/// each separation `d = x_i − x_j − s` is rounded by at most `u(2x_max + σ)`
+/// (`u = 2⁻⁵³`), so `t` by at most `u(2x_max/σ_min + 4)` with the square root
+/// and the division, and `ε t²` by `2εt` times that plus `2uεt²`; summing the
+/// contacts one by one adds at most `n_c u E`. With `Σ_c t_c ≤ √(n_c E/ε)`
+/// (Cauchy–Schwarz):
+///
+/// `δE ≤ u [2(2x_max/σ_min + 4)√(ε n_c E) + (n_c + 2) E]`.
+pub fn pair_energy_resolution(
+    energy: f64,
+    eps: f64,
+    n_c: usize,
+    x_max: f64,
+    sigma_min: f64,
+) -> f64 {
+    let u = f64::EPSILON / 2.0;
+    let n = n_c as f64;
+    let e = energy.abs();
+    u * (2.0 * (2.0 * x_max / sigma_min + 4.0) * (eps * n * e).sqrt() + (n + 2.0) * e)
 }
 
 impl<F: FnMut(&[f64], &mut [f64]) -> f64> Objective for F {
