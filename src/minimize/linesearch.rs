@@ -20,7 +20,9 @@
 //!   jammed minimum the exact decrease along a search, `≈ ½|F|²/κ`, falls below
 //!   the rounding of `E` (for N = 1024 disks at `|F| ≈ 10⁻⁹`: `10⁻¹⁹` against
 //!   `10⁻¹⁷`), and a strict test would then reject good steps at random; within the
-//!   slack the search steers by `g` alone, as LAMMPS's `forcezero` does.
+//!   slack the search steers by `g` alone. (LAMMPS's `forcezero` allows a fixed
+//!   rise of `ZERO_ENERGY = 10⁻¹²` between successive trials, per atom under
+//!   `thermo_modify norm yes`: far looser at these energies.)
 //! - Acceptance of a trial `α`: target energy exactly 0 (when the zero-energy
 //!   criterion is on), or no rise together with `|g(α)| ≤ grad_tol·|g₀|`
 //!   (default `grad_tol = 0.1`, LAMMPS's `GRAD_TOL`), or `α = α_max` with
