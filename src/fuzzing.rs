@@ -28,7 +28,10 @@
 //!   `Err` and never panic, with an error naming the file, and an `Ok` analysis
 //!   serialises and has a finite histogram (a value that came out NaN becomes
 //!   `null` in the JSON tree, like a value absent by design, and is not caught).
-//! - All three functions panic (`assert!`) exactly when an invariant is broken: a
+//! - [`check_minimize`] decodes the same system plus minimiser settings and
+//!   checks CG and FIRE on the QS objective against the all-images oracle (its
+//!   doc lists the assertions).
+//! - All four functions panic (`assert!`) exactly when an invariant is broken: a
 //!   panic is a fuzz finding. They never panic on "bad" input, which cannot exist
 //!   here. The `fuzz/` cargo-fuzz project and `tests/fuzz_replay.rs` call them.
 
@@ -163,13 +166,12 @@ fn assert_same_as_brute(sys: &System, want: &Evaluation, list: &NeighborList, la
     }
 }
 
-/// Decodes `data` into a system and asserts the geometric invariants (see the
-/// module contract). Panics only on a broken invariant.
-pub fn check_geometry(data: &[u8]) {
-    let mut b = Bytes { data, at: 0 };
+/// Decodes a system (the leading bytes of every `geometry` and `minimize`
+/// input; module contract) and a skin in `{0} ∪ [0, 1]`.
+fn decode_system(b: &mut Bytes) -> (System, f64) {
     let n = 1 + (b.u8() % 64) as usize;
     let phi = 0.02 + 0.93 * b.unit();
-    let strain = decode_strain(&mut b);
+    let strain = decode_strain(b);
     let skin_byte = b.u8();
     let skin = if skin_byte < 64 {
         0.0
@@ -195,8 +197,18 @@ pub fn check_geometry(data: &[u8]) {
             decode_coordinate(cy, l, prev.y),
         ));
     }
-    let mut sys = System::new(cell, pos, vec![Vec2::zeros(); n], radius, vec![1; n])
+    let sys = System::new(cell, pos, vec![Vec2::zeros(); n], radius, vec![1; n])
         .expect("decoded system is valid");
+    (sys, skin)
+}
+
+/// Decodes `data` into a system and asserts the geometric invariants (see the
+/// module contract). Panics only on a broken invariant.
+pub fn check_geometry(data: &[u8]) {
+    let mut b = Bytes { data, at: 0 };
+    let (mut sys, skin) = decode_system(&mut b);
+    let l = sys.cell.side();
+    let n = sys.len();
 
     // Wrapped positions.
     for r in &sys.pos {
@@ -355,6 +367,93 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
             s.energy,
             ev.energy
         );
+    }
+}
+
+/// Decodes a system (as [`check_geometry`] does) and minimiser settings, runs
+/// CG or FIRE 2.0 on the QS objective ([`DiskObjective::new`], fast path or, in
+/// boxes too small for a cell list, the all-images reference path; with or
+/// without the surrogate margin) within 2000 evaluations, and asserts: the run
+/// returns a stop reason, never [`Stop::Diverged`] (every input is finite);
+/// finite coordinates and energy; for CG an energy that did not rise (beyond
+/// `10⁻⁹` relative and `10⁻¹²` absolute: the line search's rounding slack is far
+/// smaller); and that the claimed stop holds by the all-images oracle at the
+/// final, wrapped positions: `E = 0` within rounding (`≤ N·10⁻²⁴`) for
+/// [`Stop::ZeroEnergy`], `‖F‖₂ ≤ ftol + 10⁻¹¹` for [`Stop::ForceTolerance`].
+pub fn check_minimize(data: &[u8]) {
+    use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Stop};
+    let mut b = Bytes { data, at: 0 };
+    let (mut sys, _) = decode_system(&mut b);
+    let n = sys.len();
+    let skin = 0.05 + 0.3 * b.unit();
+    let margin = [0.0, 1e-9, 1e-6][(b.u8() % 3) as usize];
+    let ftol = [1e-12, 1e-8, 0.0][(b.u8() % 3) as usize];
+    let use_cg = b.u8().is_multiple_of(2);
+    let budget = 2000;
+    let mut x = DiskObjective::flatten(&sys);
+    let (out, e_start) = {
+        let obj = DiskObjective::new(&mut sys, Harmonic::default(), skin)
+            .expect("a positive finite skin is accepted");
+        let mut obj = obj.with_margin(margin).expect("margin in range");
+        let mut f = vec![0.0; x.len()];
+        let e_start = obj.evaluate(&x, &mut f);
+        let out = if use_cg {
+            let mut cg = Cg::default();
+            cg.criteria.ftol = ftol;
+            cg.criteria.max_evaluations = budget;
+            cg.criteria.max_iterations = budget;
+            cg.minimize_objective(&mut obj, &mut x)
+        } else {
+            let fire = Fire {
+                ftol,
+                force_norm: ForceNorm::Two,
+                max_evaluations: budget,
+                max_iterations: budget,
+                ..Fire::default()
+            };
+            fire.minimize_objective(&mut obj, &mut x)
+        }
+        .expect("valid minimiser settings");
+        obj.finish()
+            .expect("the neighbour list cannot fail in a fixed box");
+        (out, e_start)
+    };
+    assert!(
+        e_start.is_finite() && e_start >= 0.0,
+        "start energy {e_start}"
+    );
+    assert_ne!(out.stop, Stop::Diverged, "finite input diverged: {out:?}");
+    assert!(
+        x.iter().all(|v| v.is_finite()),
+        "non-finite coordinate: {out:?}"
+    );
+    assert!(out.energy.is_finite() && out.energy >= 0.0, "{out:?}");
+    if use_cg {
+        assert!(
+            out.energy <= e_start * (1.0 + 1e-9) + 1e-12,
+            "CG raised the energy from {e_start:e}: {out:?}"
+        );
+    }
+    DiskObjective::unflatten(&x, &mut sys);
+    sys.wrap_all(0.0);
+    let ev = brute(&sys);
+    assert_finite(&ev);
+    match out.stop {
+        Stop::ZeroEnergy => assert!(
+            ev.energy <= n as f64 * 1e-24,
+            "stopped on E = 0 but the oracle has E = {:e} ({} contacts)",
+            ev.energy,
+            ev.contacts
+        ),
+        Stop::ForceTolerance => {
+            let f2: f64 = ev.forces.iter().map(|f| f.norm_squared()).sum();
+            assert!(
+                f2.sqrt() <= ftol + 1e-11,
+                "stopped on ‖F‖ < {ftol:e} but the oracle has ‖F‖₂ = {:e}: {out:?}",
+                f2.sqrt()
+            );
+        }
+        _ => {}
     }
 }
 

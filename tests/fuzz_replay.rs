@@ -1,5 +1,5 @@
 //! Replays the fuzz corpora (`fuzz/corpus/geometry/`, `fuzz/corpus/data_reader/`,
-//! `fuzz/corpus/dump/`)
+//! `fuzz/corpus/dump/`, `fuzz/corpus/minimize/`)
 //! and any saved findings (`fuzz/artifacts/<target>/`) through the same checks
 //! the cargo-fuzz targets run ([`jamflow::fuzzing`]), on the stable toolchain, so
 //! every input the fuzzers ever kept stays a regression test; and, opt-in
@@ -65,6 +65,11 @@ fn replay_dump_corpus() {
     replay("dump", jamflow::fuzzing::check_dump);
 }
 
+#[test]
+fn replay_minimize_corpus() {
+    replay("minimize", jamflow::fuzzing::check_minimize);
+}
+
 /// A mutation fuzzer for the stable toolchain (no coverage feedback): for
 /// `JAMFLOW_FUZZ_SECONDS` seconds per target, corpus inputs (and, one time in
 /// five, random bytes) get 1–7 random byte edits and go through the same checks;
@@ -84,10 +89,11 @@ fn mutate_corpora() {
     let seed: u64 = std::env::var("JAMFLOW_FUZZ_SEED")
         .map(|s| s.parse().expect("JAMFLOW_FUZZ_SEED is an integer"))
         .unwrap_or(1);
-    let targets: [(&str, Check); 3] = [
+    let targets: [(&str, Check); 4] = [
         ("geometry", jamflow::fuzzing::check_geometry),
         ("data_reader", jamflow::fuzzing::check_data_reader),
         ("dump", jamflow::fuzzing::check_dump),
+        ("minimize", jamflow::fuzzing::check_minimize),
     ];
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
     let mut failures = Vec::new();
