@@ -40,6 +40,7 @@ use crate::error::Error;
 use crate::geometry::{ShearBox, Vec2};
 use crate::io::data::{parse_data, write_data_string};
 use crate::io::dump::DumpReader;
+use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Stop};
 use crate::neighbors::{Method, NeighborList};
 use crate::potential::{brute_pairs, evaluate, Evaluation, Harmonic, Pairs};
 use crate::system::System;
@@ -381,7 +382,6 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
 /// final, wrapped positions: `E = 0` within rounding (`≤ N·10⁻²⁴`) for
 /// [`Stop::ZeroEnergy`], `‖F‖₂ ≤ ftol + 10⁻¹¹` for [`Stop::ForceTolerance`].
 pub fn check_minimize(data: &[u8]) {
-    use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Stop};
     let mut b = Bytes { data, at: 0 };
     let (mut sys, _) = decode_system(&mut b);
     let n = sys.len();
