@@ -17,6 +17,17 @@
 //!   `h = F` (LAMMPS gives up at once); if that fails too the run ends on
 //!   [`Stop::LineSearchFailed`] (or [`Stop::MaxEvaluations`] when the budget ran
 //!   out) at the last accepted point.
+//! - Known limit: `ftol` below the rounding floor of `‖F‖` cannot be reached. The
+//!   floor grows with N and the box (≈ 2·10⁻¹² at N = 16384, φ = 0.86, above the
+//!   default 10⁻¹²); since the line search tolerates energy rises within the
+//!   rounding of `E`, such a run keeps moving at the floor until its evaluation
+//!   limit (a quench from random positions there: 10⁶ evaluations, 445 s, ending
+//!   at ‖F‖ = 2.2·10⁻¹²; before the rounding slack it ended on
+//!   [`Stop::LineSearchFailed`] at ‖F‖ = 6.6·10⁻⁸ after 9 s). Choose `ftol` above
+//!   the floor for such systems (`jamflow qs --ftol`). A stall rule on `‖F‖` (no
+//!   new minimum in `max(1000, n)` iterations) was tried and dropped: it also
+//!   ends productive ill-conditioned QS steps (one at N = 1024 stopped at
+//!   ‖F‖ = 7·10⁻⁷ instead of reaching E = 0).
 //! - Defaults: `ftol = 10⁻¹²` on [`ForceNorm::Two`] (LAMMPS's norm), `etol = 0`,
 //!   `E = 0` on, limits 10⁶ iterations and 10⁶ evaluations (a transiently jammed
 //!   QS step at N = 1024 near φ_J has needed 2.5·10⁵ iterations to reach E = 0).
