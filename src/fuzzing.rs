@@ -380,7 +380,8 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
 /// `10⁻⁹` relative and `10⁻¹²` absolute: the line search's rounding slack is far
 /// smaller); and that the claimed stop holds by the all-images oracle at the
 /// final, wrapped positions: `E = 0` within rounding (`≤ N·10⁻²⁴`) for
-/// [`Stop::ZeroEnergy`], `‖F‖₂ ≤ ftol + 10⁻¹¹` for [`Stop::ForceTolerance`].
+/// [`Stop::ZeroEnergy`], `‖F‖₂ ≤ ftol + 10⁻¹¹` for [`Stop::ForceTolerance`],
+/// `‖F‖₂ ≤ 2‖F‖₂(reported) + 10⁻¹¹` for [`Stop::RoundingFloor`].
 pub fn check_minimize(data: &[u8]) {
     let mut b = Bytes { data, at: 0 };
     let (mut sys, _) = decode_system(&mut b);
@@ -450,6 +451,14 @@ pub fn check_minimize(data: &[u8]) {
             assert!(
                 f2.sqrt() <= ftol + 1e-11,
                 "stopped on ‖F‖ < {ftol:e} but the oracle has ‖F‖₂ = {:e}: {out:?}",
+                f2.sqrt()
+            );
+        }
+        Stop::RoundingFloor => {
+            let f2: f64 = ev.forces.iter().map(|f| f.norm_squared()).sum();
+            assert!(
+                f2.sqrt() <= 2.0 * out.force_norm + 1e-11,
+                "stopped on the rounding floor but the oracle has ‖F‖₂ = {:e}: {out:?}",
                 f2.sqrt()
             );
         }

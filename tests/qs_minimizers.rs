@@ -338,3 +338,63 @@ fn cg_converges_at_a_transiently_jammed_qs_step() {
     assert!((e - rec.energy).abs() < 1e-12 * e, "{e} vs {}", rec.energy);
     assert!(f < 1e-11, "oracle |F| {f}");
 }
+
+/// The rounding floor ([`Stop::RoundingFloor`]): above jamming with the force
+/// tolerance switched off (`ftol = 0`), nothing but the floor rule or a limit can
+/// stop CG or FIRE (E > 0). Both must stop on the rounding floor, far below their
+/// limits, at a force no larger than `3‖δF‖` for an independently measured
+/// rounding sample `δF = F(x + t) − F(x)` (a uniform translation, an exact
+/// symmetry), at a force-balanced state by the all-images oracle.
+#[test]
+fn cg_and_fire_stop_at_the_rounding_floor() {
+    for (name, n, phi, seed) in [("CG", 1024usize, 0.86, 31u64), ("FIRE", 256, 0.86, 32)] {
+        let mut s = System::bidisperse(n, phi, seed).unwrap();
+        let mut x = DiskObjective::flatten(&s);
+        let limit = 2_000_000;
+        let (out, noise) = {
+            let mut obj = DiskObjective::new(&mut s, Harmonic::default(), 0.3).unwrap();
+            let out = match name {
+                "CG" => {
+                    let mut c = cg(0.0);
+                    c.criteria.max_evaluations = limit;
+                    c.criteria.max_iterations = limit;
+                    c.minimize_objective(&mut obj, &mut x)
+                }
+                _ => Fire {
+                    max_evaluations: limit,
+                    max_iterations: limit,
+                    ..fire(0.0)
+                }
+                .minimize_objective(&mut obj, &mut x),
+            }
+            .unwrap();
+            // An independent noise sample at the final point: translate by t.
+            let mut f0 = vec![0.0; x.len()];
+            let mut f1 = vec![0.0; x.len()];
+            obj.evaluate(&x, &mut f0);
+            let xt: Vec<f64> = x
+                .iter()
+                .enumerate()
+                .map(|(k, v)| v + [0.0123, -0.0071][k % 2])
+                .collect();
+            obj.evaluate(&xt, &mut f1);
+            let d2: f64 = f0.iter().zip(&f1).map(|(a, b)| (a - b) * (a - b)).sum();
+            (out, d2.sqrt())
+        };
+        eprintln!("{name} N = {n}: {out:?}, noise sample ‖δF‖₂ = {noise:e}");
+        assert_eq!(out.stop, Stop::RoundingFloor, "{name}: {out:?}");
+        assert!(out.stop.converged());
+        assert!(out.evaluations < limit / 4, "{name}: {out:?}");
+        assert!(out.energy > 1e-3, "{name}: jammed, {out:?}");
+        assert!(
+            out.force_norm > 0.0 && out.force_norm <= 3.0 * noise,
+            "{name}: ‖F‖₂ = {:e} against noise {noise:e}",
+            out.force_norm
+        );
+        DiskObjective::unflatten(&x, &mut s);
+        s.wrap_all(0.0);
+        let (e, f) = oracle(&s);
+        assert!((e - out.energy).abs() < 1e-12 * e, "{name}: {e} vs {out:?}");
+        assert!(f < 1e-11, "{name}: oracle ‖F‖₂ = {f:e}");
+    }
+}

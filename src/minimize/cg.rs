@@ -17,25 +17,23 @@
 //!   `h = F` (LAMMPS gives up at once); if that fails too the run ends on
 //!   [`Stop::LineSearchFailed`] (or [`Stop::MaxEvaluations`] when the budget ran
 //!   out) at the last accepted point.
-//! - Known limit: `ftol` below the rounding floor of `‖F‖` cannot be reached. The
-//!   floor grows with N and the box (≈ 2·10⁻¹² at N = 16384, φ = 0.86, above the
-//!   default 10⁻¹²); since the line search tolerates energy rises within the
-//!   rounding of `E`, such a run keeps moving at the floor until its evaluation
-//!   limit (a quench from random positions there: 10⁶ evaluations, 445 s, ending
-//!   at ‖F‖ = 2.2·10⁻¹²; before the rounding slack it ended on
-//!   [`Stop::LineSearchFailed`] at ‖F‖ = 6.6·10⁻⁸ after 9 s). Choose `ftol` above
-//!   the floor for such systems (`jamflow qs --ftol`). A stall rule on `‖F‖` (no
-//!   new minimum in `max(1000, n)` iterations) was tried and dropped: it also
-//!   ends productive ill-conditioned QS steps (one at N = 1024 stopped at
-//!   ‖F‖ = 7·10⁻⁷ instead of reaching E = 0).
+//! - `ftol` below the rounding floor of `‖F‖` (which grows with N and the box:
+//!   ≈ 2·10⁻¹² at N = 16384, φ = 0.86, above the default 10⁻¹²) cannot be met;
+//!   such a run ends on [`Stop::RoundingFloor`] at its best point once it stalls
+//!   within 10× the measured rounding noise ([`crate::minimize`], the rounding
+//!   floor). Without that rule it kept moving at the floor until its evaluation
+//!   limit, where `‖F‖` could have drifted far above its best (the line search
+//!   tolerates energy rises within the rounding of `E`); a stall rule without
+//!   the noise test ended productive ill-conditioned QS steps too (one at
+//!   N = 1024 stopped at ‖F‖ = 7·10⁻⁷ instead of reaching E = 0).
 //! - Defaults: `ftol = 10⁻¹²` on [`ForceNorm::Two`] (LAMMPS's norm), `etol = 0`,
 //!   `E = 0` on, limits 10⁶ iterations and 10⁶ evaluations (a transiently jammed
 //!   QS step at N = 1024 near φ_J has needed 2.5·10⁵ iterations to reach E = 0).
 
 use super::linesearch::{Buffers, Counts, End, Memory};
 use super::{
-    dot2, dot4, max_abs, max_pair_norm, new_direction, Criteria, DiskObjective, ForceNorm,
-    LineSearch,
+    dot2, dot4, max_abs, max_pair_norm, new_direction, Criteria, DiskObjective, FloorWatch,
+    ForceNorm, LineSearch,
 };
 use super::{Objective, Outcome, Stop};
 use crate::error::Result;
@@ -181,6 +179,8 @@ impl Cg {
         let mut g = f.clone();
         let mut gg = ff;
         let (mut g0, mut hmax) = (-ff, max_abs(&h));
+        let mut watch = FloorWatch::new();
+        watch.stalled(crit.norm_with(&f, ff), x);
         loop {
             if iterations >= crit.max_iterations {
                 return outcome(
@@ -243,6 +243,8 @@ impl Cg {
                     Stop::MaxEvaluations
                 } else if let Some(s) = converged(obj, e, &f, ff) {
                     s
+                } else if watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations) {
+                    Stop::RoundingFloor
                 } else {
                     Stop::LineSearchFailed
                 };
@@ -250,6 +252,17 @@ impl Cg {
             }
             if let Some(stop) = converged(obj, e, &f, ff) {
                 return outcome(stop, obj.target_energy(e), &f, iterations, &counts);
+            }
+            if watch.stalled(crit.norm_with(&f, ff), x)
+                && watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations)
+            {
+                return outcome(
+                    Stop::RoundingFloor,
+                    obj.target_energy(e),
+                    &f,
+                    iterations,
+                    &counts,
+                );
             }
             if crit.etol > 0.0
                 && (e - e_prev).abs() < crit.etol * 0.5 * (e.abs() + e_prev.abs() + EPS_ENERGY)

@@ -384,6 +384,43 @@ impl Objective for DiskObjective<'_> {
         super::pair_energy_resolution(energy, self.pot.epsilon, n_c, x_max, sigma_min)
     }
 
+    /// The disk energy is invariant under a uniform translation, so the copy is
+    /// `x′ = x + t` for every particle, `t = (0.006, 0.008)·σ_max`: the low bits of
+    /// every coordinate change and with them the rounding of every separation.
+    /// One pair sum at `x′` over the *current* pairs (frozen, or the neighbour
+    /// list's: a translation moves no particle relative to another, so they stay
+    /// exact) into scratch storage: nothing of the objective's state changes, so
+    /// a run that samples goes on bit for bit as one that does not.
+    fn force_noise(&mut self, x: &[f64], force: &[f64], delta: &mut [f64]) -> Option<u64> {
+        let s = 2.0 * self.sys.max_radius();
+        let t = [0.006 * s, 0.008 * s];
+        let shifted: Vec<f64> = x.iter().enumerate().map(|(k, v)| v + t[k % 2]).collect();
+        if let Some(fr) = &self.fast {
+            let frame = Frame {
+                ij: &fr.ij,
+                geo: &fr.geo,
+                x: &shifted,
+                eps: self.pot.epsilon,
+                surrogate: fr.margin > 0.0,
+            };
+            pair_loop(&frame, delta, &mut Vec::new());
+        } else {
+            let list = self.list.get()?;
+            Self::unflatten(&shifted, self.sys);
+            let mut ev = Evaluation::default();
+            evaluate_into(self.sys, list.pairs(), self.pot, false, &mut ev);
+            Self::unflatten(x, self.sys);
+            for (c, f) in delta.chunks_exact_mut(2).zip(&ev.forces) {
+                c[0] = f.x;
+                c[1] = f.y;
+            }
+        }
+        for (d, f) in delta.iter_mut().zip(force) {
+            *d -= f;
+        }
+        Some(super::FLOOR_SAMPLE_EVALUATIONS)
+    }
+
     fn curvature(&mut self, h: &[f64]) -> Option<f64> {
         let eps = self.pot.epsilon;
         let mut k = 0.0;
@@ -506,6 +543,66 @@ mod tests {
             assert!(spread <= 2.0 * bound, "spread {spread} > 2 × {bound}");
             assert!(spread > 0.0, "the translations changed no rounding");
             println!("E = {e0:e}: spread {spread:e}, bound {bound:e}");
+        }
+    }
+
+    /// [`Objective::force_noise`] on both paths, with and without the surrogate:
+    /// the sample is rounding-sized and not zero (a jammed, sheared packing), and
+    /// it leaves the objective untouched: the next evaluation, the curvature and
+    /// the target energy are bit for bit those of an objective that never sampled.
+    #[test]
+    fn force_noise_is_rounding_sized_and_changes_nothing() {
+        let sys0 = sample();
+        let x0 = DiskObjective::flatten(&sys0);
+        let n = x0.len();
+        // A later point near the freeze/rebuild threshold (moves up to ≈ 0.14).
+        let y: Vec<f64> = x0
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 0.28 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
+            .collect();
+        let h: Vec<f64> = (0..n).map(|k| ((k * 31) % 7) as f64 - 3.0).collect();
+        for (fast, margin) in [(true, 0.0), (true, 1e-9), (false, 0.0), (false, 1e-9)] {
+            let run = |sample: bool| {
+                let mut s = sys0.clone();
+                let mut l = NeighborList::new(&s, Method::Verlet { skin: 0.3 }).unwrap();
+                let obj = if fast {
+                    DiskObjective::new(&mut s, Harmonic::default(), 0.3).unwrap()
+                } else {
+                    DiskObjective::reference(&mut s, &mut l, Harmonic::default())
+                };
+                let mut obj = obj.with_margin(margin).unwrap();
+                assert_eq!(obj.is_fast(), fast);
+                let mut f = vec![0.0; n];
+                obj.evaluate(&x0, &mut f);
+                let mut noise = f64::NAN;
+                if sample {
+                    let mut d = vec![0.0; n];
+                    assert_eq!(obj.force_noise(&x0, &f, &mut d), Some(1));
+                    noise = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                }
+                let k0 = obj.curvature(&h).unwrap();
+                let mut g = vec![0.0; n];
+                let e = obj.evaluate(&y, &mut g);
+                let out = (
+                    e.to_bits(),
+                    obj.target_energy(e).to_bits(),
+                    g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    k0.to_bits(),
+                    obj.curvature(&h).unwrap().to_bits(),
+                    obj.rebuilds(),
+                );
+                (out, noise)
+            };
+            let ((with, noise), (without, _)) = (run(true), run(false));
+            assert!(
+                with == without,
+                "fast {fast}, margin {margin}: state changed"
+            );
+            assert!(
+                noise > 0.0 && noise < 1e-12,
+                "fast {fast}, margin {margin}: ‖δF‖ = {noise:e}"
+            );
         }
     }
 }

@@ -12,15 +12,18 @@
 //!   positions move back by `Δt v/2` and `v ← 0`. Then `v ← v + Δt F`,
 //!   `v ← (1−α) v + α |v| F/|F|`, `x ← x + Δt v`.
 //! - Stop criteria (see [`crate::minimize`]): `E = 0` exactly, `‖F‖ < ftol` in
-//!   [`Fire::force_norm`] (default [`ForceNorm::Max`], `ftol = 10⁻¹²`), evaluation and
-//!   iteration limits. FIRE has no energy tolerance. One evaluation per iteration.
+//!   [`Fire::force_norm`] (default [`ForceNorm::Max`], `ftol = 10⁻¹²`), the rounding
+//!   floor ([`Stop::RoundingFloor`]), evaluation and iteration limits. FIRE has no
+//!   energy tolerance. One evaluation per iteration (and the floor rule's samples).
 //! - [`Fire::minimize`] works on a [`System`] and wraps the positions into the box
 //!   after every move (bit-identical to jamflow's original particle-wise FIRE);
 //!   [`Fire::minimize_objective`] works on any [`Objective`] and never touches `x`
 //!   except through the FIRE moves (the QS protocol uses it on unwrapped
 //!   coordinates to read off displacements).
 
-use super::{all_finite, dot2, max_pair_norm, Criteria, DiskObjective, ForceNorm, Objective};
+use super::{
+    all_finite, dot2, max_pair_norm, Criteria, DiskObjective, FloorWatch, ForceNorm, Objective,
+};
 use super::{Outcome, Stop};
 use crate::error::{Error, Result};
 use crate::neighbors::NeighborList;
@@ -139,6 +142,7 @@ impl Fire {
         let mut n_pos = 0u64;
         let mut evaluations = 0u64;
         let mut iteration = 0u64;
+        let mut watch = FloorWatch::new();
         loop {
             let value = obj.evaluate(x, &mut f);
             let energy = obj.target_energy(value);
@@ -159,7 +163,8 @@ impl Fire {
             if crit.zero_energy && energy == 0.0 {
                 return outcome(Stop::ZeroEnergy);
             }
-            if crit.norm(&f) < crit.ftol {
+            let norm = crit.norm(&f);
+            if norm < crit.ftol {
                 return outcome(Stop::ForceTolerance);
             }
             if evaluations >= crit.max_evaluations {
@@ -167,6 +172,21 @@ impl Fire {
             }
             if iteration >= crit.max_iterations {
                 return outcome(Stop::MaxIterations);
+            }
+            if watch.stalled(norm, x) {
+                let (mut spent, mut e) = (evaluations, value);
+                if watch.settle(obj, &crit, x, &mut f, &mut e, &mut spent) {
+                    return Outcome {
+                        stop: Stop::RoundingFloor,
+                        iterations: iteration,
+                        evaluations: spent,
+                        energy: obj.target_energy(e),
+                        max_force: max_pair_norm(&f),
+                        force_norm: dot2(&f, &f).sqrt(),
+                        curvatures: 0,
+                    };
+                }
+                evaluations = spent;
             }
             iteration += 1;
             let power = dot2(&f, &v);

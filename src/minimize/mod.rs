@@ -32,8 +32,29 @@
 //!   CG can additionally end on [`Stop::LineSearchFailed`] (no decrease along the
 //!   steepest-descent direction either). The reason is returned in [`Outcome`] and
 //!   never swallowed: callers record it or reject the result.
-//! - Converged means [`Stop::ZeroEnergy`], [`Stop::ForceTolerance`] or
-//!   [`Stop::EnergyTolerance`] (see [`Stop::converged`]).
+//! - The rounding floor, [`Stop::RoundingFloor`]: an `ftol` below the rounding
+//!   noise of the force itself cannot be met (the noise grows with N and the
+//!   coordinates' magnitude). The noise is *measured*, not modelled: for an
+//!   objective with an exact symmetry ([`Objective::force_noise`]; the disk
+//!   energy is invariant under a uniform translation) `δF = F(x′) − F(x)` at
+//!   the symmetric copy `x′` of `x` is pure rounding. It is sampled only when a
+//!   run stalls: when a CG line search fails, and when `‖F‖` (criterion 3's
+//!   norm) has set no new minimum for 1000 iterations (CG: line searches, FIRE:
+//!   steps). If then the smallest `‖F‖` of the run
+//!   is `≤ 10‖δF‖`, the run returns to that point and stops on
+//!   [`Stop::RoundingFloor`]: the force is zero to within its own rounding, the
+//!   point is a minimum to the precision the arithmetic allows. (At the floor
+//!   the search steers by noise, and within the energy slack of the line search
+//!   `‖F‖` can drift far above its best: N = 1024 at `ftol = 10⁻¹³` went from
+//!   `1.4·10⁻¹³` to `4·10⁻⁸` in 2·10⁵ evaluations before this rule.) Otherwise
+//!   it goes on (a failed line search then ends on [`Stop::LineSearchFailed`]).
+//!   A stall far above the noise — a slow, ill-conditioned but productive
+//!   minimisation — is never cut short. A sample and the return cost at most
+//!   [`FLOOR_SAMPLE_EVALUATIONS`] + 1 evaluations (counted; none is taken when
+//!   the budget has fewer left).
+//! - Converged means [`Stop::ZeroEnergy`], [`Stop::ForceTolerance`],
+//!   [`Stop::EnergyTolerance`] or [`Stop::RoundingFloor`] (see
+//!   [`Stop::converged`]).
 //!
 //! Differences from LAMMPS (read, not copied: `min_cg.cpp`, `min_linesearch.cpp`):
 //! LAMMPS normalises the energy per atom under `thermo_modify norm yes` (the `lj`
@@ -69,6 +90,8 @@ pub enum Stop {
     MaxIterations,
     /// The CG line search found no lower energy, even along steepest descent.
     LineSearchFailed,
+    /// The run stalled with `‖F‖` within its measured rounding noise (module doc).
+    RoundingFloor,
     /// A non-finite energy or force appeared.
     Diverged,
 }
@@ -78,7 +101,7 @@ impl Stop {
     pub fn converged(self) -> bool {
         matches!(
             self,
-            Stop::ZeroEnergy | Stop::ForceTolerance | Stop::EnergyTolerance
+            Stop::ZeroEnergy | Stop::ForceTolerance | Stop::EnergyTolerance | Stop::RoundingFloor
         )
     }
 
@@ -91,18 +114,20 @@ impl Stop {
             Stop::MaxEvaluations => "max_evaluations",
             Stop::MaxIterations => "max_iterations",
             Stop::LineSearchFailed => "line_search_failed",
+            Stop::RoundingFloor => "rounding_floor",
             Stop::Diverged => "diverged",
         }
     }
 
     /// Every variant, in declaration order.
-    pub const ALL: [Stop; 7] = [
+    pub const ALL: [Stop; 8] = [
         Stop::ZeroEnergy,
         Stop::ForceTolerance,
         Stop::EnergyTolerance,
         Stop::MaxEvaluations,
         Stop::MaxIterations,
         Stop::LineSearchFailed,
+        Stop::RoundingFloor,
         Stop::Diverged,
     ];
 }
@@ -235,6 +260,104 @@ pub trait Objective {
     /// Default: `0` (the search's relative slack `10⁻¹⁴|E|` alone).
     fn energy_resolution(&self, _energy: f64) -> f64 {
         0.0
+    }
+
+    /// A measured sample of the force's rounding noise at `x`, the point of the
+    /// last [`Objective::evaluate`] call, whose force was `force`: writes
+    /// `F(x′) − F(x)` into `delta` for a point `x′` where the *exact* force equals
+    /// the one at `x` (a symmetric copy), and returns the evaluations it spent (at
+    /// most [`FLOOR_SAMPLE_EVALUATIONS`]). It must leave the objective exactly as
+    /// `x`'s evaluation left it (what follows is then bit for bit the same as
+    /// without the sample). `None` (the default): no such symmetry, the
+    /// rounding-floor rule is off (module doc).
+    fn force_noise(&mut self, _x: &[f64], _force: &[f64], _delta: &mut [f64]) -> Option<u64> {
+        None
+    }
+}
+
+/// The most evaluations one rounding-noise sample ([`Objective::force_noise`])
+/// may spend (the disk energy: one pair sum at the copy).
+pub const FLOOR_SAMPLE_EVALUATIONS: u64 = 1;
+
+/// `‖F‖ ≤ FLOOR_FACTOR · ‖δF‖` is the rounding floor (module doc). `δF` is the
+/// difference of two independent roundings, `√2` times one of them. Where the
+/// minimisers stall, measured (2026-12-17, φ = 0.86): `‖F‖/‖δF‖` = 1.4–1.7
+/// (CG, N = 1024), 1.4 (FIRE, N = 256), 4.5 (CG, N = 16384, where noisy
+/// directions cannot resolve the softest modes); 10 leaves room above that.
+const FLOOR_FACTOR: f64 = 10.0;
+
+/// The stall detector of the rounding-floor rule (module doc), keeping the
+/// point of the smallest `‖F‖` seen.
+#[derive(Clone, Debug)]
+pub(crate) struct FloorWatch {
+    best: f64,
+    x_best: Vec<f64>,
+    since: u64,
+}
+
+/// Iterations without a new minimum of `‖F‖` that make a stall (module doc).
+const PATIENCE: u64 = 1000;
+
+impl FloorWatch {
+    pub(crate) fn new() -> Self {
+        Self {
+            best: f64::INFINITY,
+            x_best: Vec::new(),
+            since: 0,
+        }
+    }
+
+    /// Records `‖F‖` at the point `x` an iteration reached; true when no new
+    /// minimum was set for [`PATIENCE`] iterations (the count then starts again).
+    pub(crate) fn stalled(&mut self, norm: f64, x: &[f64]) -> bool {
+        if norm < self.best {
+            self.best = norm;
+            self.x_best.clear();
+            self.x_best.extend_from_slice(x);
+            self.since = 0;
+            return false;
+        }
+        self.since += 1;
+        if self.since >= PATIENCE {
+            self.since = 0;
+            return true;
+        }
+        false
+    }
+
+    /// At a stall at `x` (the last evaluated point, force `f`, objective value
+    /// `e`): samples the rounding noise `δF` there ([`Objective::force_noise`])
+    /// and, when the smallest recorded norm is within `FLOOR_FACTOR ‖δF‖`, moves
+    /// `x`, `f`, `e` to that point (re-evaluated: the objective's state is then
+    /// that point's) and returns true. Without a sample (no symmetry, or at most
+    /// [`FLOOR_SAMPLE_EVALUATIONS`] evaluations left below `crit.max_evaluations`)
+    /// nothing changes. Evaluations spent are added to `evaluations`.
+    pub(crate) fn settle<O: Objective>(
+        &self,
+        obj: &mut O,
+        crit: &Criteria,
+        x: &mut [f64],
+        f: &mut [f64],
+        e: &mut f64,
+        evaluations: &mut u64,
+    ) -> bool {
+        if crit.max_evaluations.saturating_sub(*evaluations) <= FLOOR_SAMPLE_EVALUATIONS {
+            return false;
+        }
+        let mut delta = vec![0.0; x.len()];
+        let Some(spent) = obj.force_noise(x, f, &mut delta) else {
+            return false;
+        };
+        *evaluations += spent;
+        if !(self.best <= FLOOR_FACTOR * crit.norm(&delta)) {
+            return false;
+        }
+        if self.x_best.len() == x.len() && self.x_best != x {
+            x.copy_from_slice(&self.x_best);
+            *e = obj.evaluate(x, f);
+            *evaluations += 1;
+        }
+        true
     }
 }
 
@@ -465,6 +588,113 @@ mod tests {
                 assert!(max_pair_distance(&g, &h0).is_nan(), "n {n}");
             }
         }
+    }
+
+    /// `E = ½|x|²` with a deterministic rounding-like noise of size `1e-10` on
+    /// every force component (a hash of the bits of `x` and a salt); the
+    /// "symmetric copy" of [`Objective::force_noise`] is `x` itself with another
+    /// salt. With `symmetric = false` it has no symmetry (the default `None`).
+    struct Noisy {
+        salt: u64,
+        symmetric: bool,
+    }
+
+    impl Noisy {
+        fn force(&self, x: &[f64], f: &mut [f64], salt: u64) -> f64 {
+            let mut h = salt.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            for v in x {
+                h = (h ^ v.to_bits()).wrapping_mul(0x1000_0000_01b3);
+            }
+            let mut e = 0.0;
+            for (k, (xk, fk)) in x.iter().zip(f.iter_mut()).enumerate() {
+                let r = h.wrapping_add(k as u64).wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+                let noise = (r as f64 / (1u64 << 53) as f64 - 0.5) * 2e-10;
+                *fk = -xk + noise;
+                e += 0.5 * xk * xk;
+            }
+            e
+        }
+    }
+
+    impl Objective for Noisy {
+        fn evaluate(&mut self, x: &[f64], f: &mut [f64]) -> f64 {
+            self.force(x, f, self.salt)
+        }
+        fn force_noise(&mut self, x: &[f64], f: &[f64], delta: &mut [f64]) -> Option<u64> {
+            if !self.symmetric {
+                return None;
+            }
+            self.force(x, delta, self.salt + 1);
+            for (d, fk) in delta.iter_mut().zip(f) {
+                *d -= fk;
+            }
+            Some(1)
+        }
+    }
+
+    #[test]
+    fn the_rounding_floor_stops_a_stalled_run_only_with_a_noise_sample() {
+        let n = 64;
+        let x0: Vec<f64> = (0..n).map(|k| ((k * 7 % 13) as f64 - 6.0) * 0.1).collect();
+        let floor = 1e-10 * (n as f64 / 3.0).sqrt(); // ‖noise‖₂ of one evaluation
+        let budget = 20_000;
+        for symmetric in [true, false] {
+            let mut cg = Cg::default();
+            cg.criteria.ftol = 0.0;
+            cg.criteria.max_evaluations = budget;
+            cg.criteria.max_iterations = budget;
+            let fire = Fire {
+                ftol: 0.0,
+                force_norm: ForceNorm::Two,
+                max_evaluations: budget,
+                max_iterations: budget,
+                ..Fire::default()
+            };
+            for which in ["CG", "FIRE"] {
+                let mut obj = Noisy { salt: 1, symmetric };
+                let mut x = x0.clone();
+                let out = match which {
+                    "CG" => cg.minimize_objective(&mut obj, &mut x),
+                    _ => fire.minimize_objective(&mut obj, &mut x),
+                }
+                .unwrap();
+                eprintln!("{which}, symmetric {symmetric}: {out:?}");
+                if symmetric {
+                    assert_eq!(out.stop, Stop::RoundingFloor, "{which}: {out:?}");
+                    assert!(out.evaluations < budget / 2, "{which}: {out:?}");
+                    // It returned to its best point: within the rule's factor of
+                    // the noise, and x agrees with the force it reports.
+                    assert!(out.force_norm <= FLOOR_FACTOR * 2f64.sqrt() * floor);
+                    let mut f = vec![0.0; n];
+                    obj.evaluate(&x, &mut f);
+                    assert_eq!(dot2(&f, &f).sqrt(), out.force_norm, "{which}");
+                } else {
+                    assert!(
+                        matches!(
+                            out.stop,
+                            Stop::MaxEvaluations | Stop::MaxIterations | Stop::LineSearchFailed
+                        ),
+                        "{which}: {out:?}"
+                    );
+                }
+            }
+        }
+        // A stall far above the noise is not cut short: the watch reports the
+        // stall, the sample refuses it.
+        let mut w = FloorWatch::new();
+        let x = vec![1.0; 4];
+        assert!(!w.stalled(1.0, &x));
+        assert!((0..999).all(|_| !w.stalled(2.0, &x)));
+        assert!(w.stalled(2.0, &x), "after PATIENCE iterations");
+        let crit = Cg::default().criteria;
+        let (mut xm, mut f, mut e, mut ev) = (x.clone(), vec![0.0; 4], 0.0, 0);
+        let mut obj = Noisy {
+            salt: 3,
+            symmetric: true,
+        };
+        e = obj.evaluate(&xm, &mut f).max(e);
+        assert!(!w.settle(&mut obj, &crit, &mut xm, &mut f, &mut e, &mut ev));
+        assert_eq!((ev, xm), (1, x), "one sample spent, nothing moved");
     }
 
     #[test]
