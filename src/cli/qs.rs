@@ -77,7 +77,9 @@ pub struct QsArgs {
     /// qs` reads as one QS step each.
     #[arg(long, default_value_t = 0)]
     pub dump_every: u64,
-    /// Force tolerance on the 2-norm of the global force vector.
+    /// Force tolerance on the 2-norm of the global force vector. Where it lies
+    /// below the force's own rounding floor (large N) a step ends on
+    /// `rounding_floor` (converged) instead.
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
     /// Relative radius margin ε of the surrogate energy (0: true energy only).
