@@ -1,9 +1,17 @@
 //! Quench of a configuration to the nearest energy minimum: overlap-free
-//! (`E = 0`) below jamming, force-balanced above it. Uses [`Fire`]; a quench
-//! that ends on anything but a converged [`crate::minimize::Stop`] is an error.
+//! (`E = 0`) below jamming, force-balanced above it. [`quench`] uses [`Fire`]
+//! through the reference pair sum (every configuration jamflow's presets and
+//! references were made with); [`quench_cg`] uses [`Cg`] through the fast
+//! frozen-pair path (`DiskObjective::new`) on the QS protocol's surrogate (radii
+//! inflated by [`crate::qs::DEFAULT_MARGIN`] until the true energy is exactly
+//! zero), so below jamming it ends at `E = 0` exactly, and it is far faster
+//! (N = 16384: 6.3 s against 6 min 50 s at φ = 0.86, 2.1 s against 126 s at
+//! φ = 0.836; 2026-12-17). A quench that ends on anything
+//! but a converged [`crate::minimize::Stop`] is an error; positions end wrapped
+//! into the box.
 
 use crate::error::{Error, Result};
-use crate::minimize::{Fire, Outcome};
+use crate::minimize::{Cg, DiskObjective, Fire, Outcome};
 use crate::neighbors::{Method, NeighborList};
 use crate::potential::Harmonic;
 use crate::system::System;
@@ -15,6 +23,26 @@ pub const DEFAULT_SKIN: f64 = 0.3;
 pub fn quench(sys: &mut System, fire: &Fire) -> Result<Outcome> {
     let mut list = NeighborList::new(sys, Method::Auto { skin: DEFAULT_SKIN })?;
     let out = fire.minimize(sys, &mut list, Harmonic::default())?;
+    converged(out)
+}
+
+/// Quenches `sys` in place with `cg` on the fast path (skin [`DEFAULT_SKIN`],
+/// surrogate margin [`crate::qs::DEFAULT_MARGIN`]); errors unless it converged.
+pub fn quench_cg(sys: &mut System, cg: &Cg) -> Result<Outcome> {
+    let mut x = DiskObjective::flatten(sys);
+    let out = {
+        let mut obj = DiskObjective::new(sys, Harmonic::default(), DEFAULT_SKIN)?
+            .with_margin(crate::qs::DEFAULT_MARGIN)?;
+        let out = cg.minimize_objective(&mut obj, &mut x)?;
+        obj.finish()?;
+        out
+    };
+    DiskObjective::unflatten(&x, sys);
+    sys.wrap_all(0.0);
+    converged(out)
+}
+
+fn converged(out: Outcome) -> Result<Outcome> {
     if !out.stop.converged() {
         return Err(Error::Blowup(format!(
             "quench did not converge: {:?} after {} iterations (E = {:e}, max |F| = {:e})",
@@ -22,4 +50,45 @@ pub fn quench(sys: &mut System, fire: &Fire) -> Result<Outcome> {
         )));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::minimize::{ForceNorm, Stop};
+    use crate::potential::{evaluate, Pairs};
+
+    /// Both quenches end at a minimum by the all-images oracle: `E = 0` below
+    /// jamming, `max_i |F_i| < ftol` (within rounding) above, wrapped positions.
+    #[test]
+    fn fire_and_cg_quenches_reach_a_minimum() {
+        for (phi, seed) in [(0.80, 1u64), (0.88, 2)] {
+            for cg in [false, true] {
+                let mut s = System::bidisperse(128, phi, seed).unwrap();
+                let out = if cg {
+                    let mut c = Cg::default();
+                    c.criteria.force_norm = ForceNorm::Max;
+                    quench_cg(&mut s, &c)
+                } else {
+                    quench(&mut s, &Fire::default())
+                }
+                .unwrap();
+                let ev = evaluate(&s, Pairs::AllImages, Harmonic::default(), false);
+                let fmax = ev.forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+                if phi < 0.84 && cg {
+                    assert_eq!(out.stop, Stop::ZeroEnergy, "{out:?}");
+                    assert_eq!(ev.energy, 0.0);
+                } else if phi < 0.84 {
+                    // FIRE on the true energy: E = 0 or a force-balanced
+                    // rounding-level remnant.
+                    assert!(ev.energy < 1e-15, "{out:?}");
+                } else {
+                    assert!(ev.energy > 1e-3, "cg {cg}: {out:?}");
+                    assert!(fmax < 2e-12, "cg {cg}: oracle max |F| {fmax:e}, {out:?}");
+                }
+                let l = s.cell.side();
+                assert!(s.pos.iter().all(|r| (0.0..l).contains(&r.x)), "wrapped");
+            }
+        }
+    }
 }

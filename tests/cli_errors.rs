@@ -90,6 +90,52 @@ fn init_then_forces_json_is_complete_and_deterministic() {
     );
 }
 
+/// `init --minimizer cg`: below jamming an exactly overlap-free state (the
+/// surrogate margin), above it force balance; `forces` confirms both, and the
+/// data file's title names the minimiser.
+#[test]
+fn init_with_cg_reaches_zero_energy_or_force_balance() {
+    let dir = tempfile::tempdir().unwrap();
+    for (phi, jammed) in [("0.8", false), ("0.88", true)] {
+        let p = dir.path().join(format!("cg{phi}.data"));
+        let o = jamflow(&[
+            "init",
+            "--n",
+            "64",
+            "--phi",
+            phi,
+            "--minimizer",
+            "cg",
+            "-o",
+            p.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let title = std::fs::read_to_string(&p).unwrap();
+        assert!(
+            title.lines().next().unwrap().contains("CG iterations"),
+            "{title}"
+        );
+        let f = jamflow(&["forces", p.to_str().unwrap(), "--json"]);
+        assert!(f.status.success(), "{}", stderr(&f));
+        let v: serde_json::Value = serde_json::from_slice(&f.stdout).unwrap();
+        let e = v["energy"].as_f64().unwrap();
+        let fmax = v["forces"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["fx"].as_f64().unwrap().hypot(f["fy"].as_f64().unwrap()))
+            .fold(0.0, f64::max);
+        if jammed {
+            assert!(
+                e > 1e-3 && fmax < 2e-12,
+                "φ = {phi}: E = {e}, max |F| = {fmax:e}"
+            );
+        } else {
+            assert_eq!((e, fmax), (0.0, 0.0), "φ = {phi}");
+        }
+    }
+}
+
 #[test]
 fn init_rejects_bad_parameters_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();

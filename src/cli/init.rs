@@ -1,14 +1,16 @@
 //! `jamflow init --n N --phi PHI --seed S -o FILE.data`: a seeded bidisperse
-//! configuration, quenched with FIRE to `E = 0` (below jamming) or force balance
+//! configuration, quenched with FIRE (default; `--minimizer cg`: CG, much faster
+//! for large jammed systems) to `E = 0` (below jamming) or force balance
 //! (above), written atomically as a LAMMPS data file. Nothing is written unless
 //! every step succeeded. `--strain` obeys the resolution rule of affine shears
 //! ([`System::check_affine_strain`], as `forces --strain`): it is refused, before
 //! the quench, when f64 cannot resolve its displacements in the generated box.
 
+use crate::cli::qs::MinimizerArg;
 use crate::error::Error;
 use crate::io::data::write_data;
-use crate::minimize::Fire;
-use crate::quench::quench;
+use crate::minimize::{Cg, Fire, ForceNorm};
+use crate::quench::{quench, quench_cg};
 use crate::system::System;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -28,6 +30,12 @@ pub struct InitArgs {
     /// Quench force tolerance on max_i |F_i| (the quench also stops at E = 0 exactly).
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
+    /// Quench minimiser: FIRE (the default, with which every reference
+    /// configuration and preset was made) or CG on the fast pair path (same
+    /// criteria, and `E = 0` exactly below jamming; at N = 16384, φ = 0.86 6.3 s
+    /// against 6 min 50 s).
+    #[arg(long, value_enum, default_value_t = MinimizerArg::Fire)]
+    pub minimizer: MinimizerArg,
     /// Apply this affine shear strain after the quench (not re-quenched); refused
     /// when f64 cannot resolve its displacements in this box (`|strain|·L` above
     /// ≈ 4.5·10⁶ diameters).
@@ -48,17 +56,31 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
     // Before the quench, which changes neither the box nor the radii the bound
     // depends on: a shear whose displacements f64 cannot resolve is refused.
     sys.check_affine_strain("--strain", a.strain)?;
-    let fire = Fire {
-        ftol: a.ftol,
-        ..Fire::default()
+    let out = match a.minimizer {
+        MinimizerArg::Fire => {
+            let fire = Fire {
+                ftol: a.ftol,
+                ..Fire::default()
+            };
+            quench(&mut sys, &fire)
+        }
+        MinimizerArg::Cg => {
+            let mut cg = Cg::default();
+            cg.criteria.ftol = a.ftol;
+            cg.criteria.force_norm = ForceNorm::Max;
+            quench_cg(&mut sys, &cg)
+        }
+    }
+    .with_context(|| format!("quenching N = {} at φ = {}", a.n, a.phi))?;
+    let name = match a.minimizer {
+        MinimizerArg::Fire => "FIRE steps",
+        MinimizerArg::Cg => "CG iterations",
     };
-    let out = quench(&mut sys, &fire)
-        .with_context(|| format!("quenching N = {} at φ = {}", a.n, a.phi))?;
     if a.strain != 0.0 {
         sys.shear_affinely(a.strain);
     }
     let title = format!(
-        "LAMMPS data file (jamflow {}: init --n {} --phi {} --seed {}; quench {:?} after {} FIRE steps, E = {:e})",
+        "LAMMPS data file (jamflow {}: init --n {} --phi {} --seed {}; quench {:?} after {} {name}, E = {:e})",
         env!("CARGO_PKG_VERSION"),
         a.n,
         a.phi,
@@ -123,6 +145,7 @@ mod tests {
             phi: 0.8,
             seed: 1,
             ftol: 1e-12,
+            minimizer: MinimizerArg::Fire,
             strain,
             output,
         }
