@@ -398,3 +398,26 @@ fn cg_and_fire_stop_at_the_rounding_floor() {
         assert!(f < 1e-11, "{name}: oracle ‖F‖₂ = {f:e}");
     }
 }
+
+/// The hardest QS step of the full preset's job at φ = 0.835 (N = 1024,
+/// `tests/data/qs_hard_step.data`, tests/data/README.md): CG stalls for
+/// thousands of iterations at ‖F‖ ≈ 10⁻⁷–10⁻⁶, far above the force's rounding
+/// noise (≈ 10⁻¹³), on its way to E = 0 after 250 957 iterations. The
+/// rounding-floor rule samples the noise at those stalls and must let the run go
+/// on (with 904c8db it takes the same 250 957 iterations as the code before the
+/// rule; the bound below leaves room for rounding-level changes of the CG path,
+/// and is far beyond the 8218 iterations after which a plain stall rule quit).
+#[test]
+fn the_rounding_floor_rule_does_not_cut_a_hard_step_short() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/qs_hard_step.data");
+    let (mut sys, _) = jamflow::io::data::read_data(&path).unwrap();
+    let params = jamflow::qs::QsParams::default();
+    let r = jamflow::qs::step(&mut sys, &params, 1).unwrap();
+    let rec = &r.record;
+    eprintln!("{rec:?}");
+    assert_eq!(rec.stop, Stop::ZeroEnergy, "{rec:?}");
+    assert!(rec.iterations > 100_000, "{rec:?}");
+    assert!(rec.evaluations > rec.iterations, "{rec:?}");
+    assert_eq!(oracle(&sys), (0.0, 0.0));
+}
