@@ -309,6 +309,17 @@ fn energy_tolerance_follows_lammps_rule() {
     assert!(out.stop.converged());
 }
 
+/// Reads `tests/data/NAME.data` and takes one QS step (default parameters)
+/// from it: the state after the step and the step's result.
+fn next_qs_step(name: &str) -> (System, jamflow::qs::StepResult) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(format!("{name}.data"));
+    let (mut sys, _) = jamflow::io::data::read_data(&path).unwrap();
+    let r = jamflow::qs::step(&mut sys, &jamflow::qs::QsParams::default(), 1).unwrap();
+    (sys, r)
+}
+
 /// A transiently jammed packing from the full preset's QS run at φ = 0.835
 /// (N = 1024; `tests/data/qs_transient_jam.data`, made by `jamflow qs` from the
 /// state at strain 3.74765 of that run, see tests/data/README.md). Its next QS
@@ -320,11 +331,7 @@ fn energy_tolerance_follows_lammps_rule() {
 /// the force tolerance.
 #[test]
 fn cg_converges_at_a_transiently_jammed_qs_step() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/qs_transient_jam.data");
-    let (mut sys, _) = jamflow::io::data::read_data(&path).unwrap();
-    let params = jamflow::qs::QsParams::default();
-    let r = jamflow::qs::step(&mut sys, &params, 1).unwrap();
+    let (sys, r) = next_qs_step("qs_transient_jam");
     let rec = &r.record;
     assert_eq!(rec.stop, Stop::ForceTolerance, "{rec:?}");
     assert!(rec.force_norm < 1e-12, "{rec:?}");
@@ -409,11 +416,7 @@ fn cg_and_fire_stop_at_the_rounding_floor() {
 /// and is far beyond the 8218 iterations after which a plain stall rule quit).
 #[test]
 fn the_rounding_floor_rule_does_not_cut_a_hard_step_short() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/qs_hard_step.data");
-    let (mut sys, _) = jamflow::io::data::read_data(&path).unwrap();
-    let params = jamflow::qs::QsParams::default();
-    let r = jamflow::qs::step(&mut sys, &params, 1).unwrap();
+    let (sys, r) = next_qs_step("qs_hard_step");
     let rec = &r.record;
     eprintln!("{rec:?}");
     assert_eq!(rec.stop, Stop::ZeroEnergy, "{rec:?}");
