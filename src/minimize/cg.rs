@@ -160,19 +160,21 @@ impl Cg {
         };
         // `ff = F·F` doubles as the finiteness test: a NaN or ±∞ component makes it
         // non-finite.
-        let converged = |obj: &O, e: f64, f: &[f64], ff: f64| -> Option<Stop> {
+        // `norm` is `crit.norm_with(f, ff)`, computed once per point.
+        let converged = |obj: &O, e: f64, ff: f64, norm: f64| -> Option<Stop> {
             if !(e.is_finite() && ff.is_finite()) {
                 Some(Stop::Diverged)
             } else if crit.zero_energy && obj.target_energy(e) == 0.0 {
                 Some(Stop::ZeroEnergy)
-            } else if crit.norm_with(f, ff) < crit.ftol {
+            } else if norm < crit.ftol {
                 Some(Stop::ForceTolerance)
             } else {
                 None
             }
         };
         let mut ff = dot4(&f, &f);
-        if let Some(stop) = converged(obj, e, &f, ff) {
+        let norm = crit.norm_with(&f, ff);
+        if let Some(stop) = converged(obj, e, ff, norm) {
             return outcome(stop, obj.target_energy(e), &f, 0, &counts);
         }
         let mut h = f.clone();
@@ -180,7 +182,7 @@ impl Cg {
         let mut gg = ff;
         let (mut g0, mut hmax) = (-ff, max_abs(&h));
         let mut watch = FloorWatch::new();
-        watch.stalled(crit.norm_with(&f, ff), x);
+        watch.stalled(norm, x);
         loop {
             if iterations >= crit.max_iterations {
                 return outcome(
@@ -238,10 +240,11 @@ impl Cg {
                 );
             }
             ff = dot4(&f, &f);
+            let norm = crit.norm_with(&f, ff);
             if end == End::Failed {
                 let stop = if counts.evaluations >= crit.max_evaluations {
                     Stop::MaxEvaluations
-                } else if let Some(s) = converged(obj, e, &f, ff) {
+                } else if let Some(s) = converged(obj, e, ff, norm) {
                     s
                 } else if watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations) {
                     Stop::RoundingFloor
@@ -250,10 +253,10 @@ impl Cg {
                 };
                 return outcome(stop, obj.target_energy(e), &f, iterations, &counts);
             }
-            if let Some(stop) = converged(obj, e, &f, ff) {
+            if let Some(stop) = converged(obj, e, ff, norm) {
                 return outcome(stop, obj.target_energy(e), &f, iterations, &counts);
             }
-            if watch.stalled(crit.norm_with(&f, ff), x)
+            if watch.stalled(norm, x)
                 && watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations)
             {
                 return outcome(
