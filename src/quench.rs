@@ -30,13 +30,13 @@ pub fn quench(sys: &mut System, fire: &Fire) -> Result<Outcome> {
 /// surrogate margin [`crate::qs::DEFAULT_MARGIN`]); errors unless it converged.
 pub fn quench_cg(sys: &mut System, cg: &Cg) -> Result<Outcome> {
     let mut x = DiskObjective::flatten(sys);
-    let out = {
-        let mut obj = DiskObjective::new(sys, Harmonic::default(), DEFAULT_SKIN)?
-            .with_margin(crate::qs::DEFAULT_MARGIN)?;
-        let out = cg.minimize_objective(&mut obj, &mut x)?;
-        obj.finish()?;
-        out
-    };
+    let out = DiskObjective::run_fast(
+        sys,
+        Harmonic::default(),
+        DEFAULT_SKIN,
+        crate::qs::DEFAULT_MARGIN,
+        |obj| cg.minimize_objective(obj, &mut x),
+    )?;
     DiskObjective::unflatten(&x, sys);
     sys.wrap_all(0.0);
     converged(out)

@@ -56,26 +56,22 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
     // Before the quench, which changes neither the box nor the radii the bound
     // depends on: a shear whose displacements f64 cannot resolve is refused.
     sys.check_affine_strain("--strain", a.strain)?;
-    let out = match a.minimizer {
+    let (out, name) = match a.minimizer {
         MinimizerArg::Fire => {
             let fire = Fire {
                 ftol: a.ftol,
                 ..Fire::default()
             };
-            quench(&mut sys, &fire)
+            (quench(&mut sys, &fire), "FIRE steps")
         }
         MinimizerArg::Cg => {
             let mut cg = Cg::default();
             cg.criteria.ftol = a.ftol;
             cg.criteria.force_norm = ForceNorm::Max;
-            quench_cg(&mut sys, &cg)
+            (quench_cg(&mut sys, &cg), "CG iterations")
         }
-    }
-    .with_context(|| format!("quenching N = {} at φ = {}", a.n, a.phi))?;
-    let name = match a.minimizer {
-        MinimizerArg::Fire => "FIRE steps",
-        MinimizerArg::Cg => "CG iterations",
     };
+    let out = out.with_context(|| format!("quenching N = {} at φ = {}", a.n, a.phi))?;
     if a.strain != 0.0 {
         sys.shear_affinely(a.strain);
     }

@@ -149,6 +149,23 @@ impl<'a> DiskObjective<'a> {
         }
     }
 
+    /// Runs `run` on the fast path of `sys` ([`DiskObjective::new`] with `skin`,
+    /// then [`DiskObjective::with_margin`] with `margin`) and ends it with
+    /// [`DiskObjective::finish`]: an error of `run` first, then a neighbour-list
+    /// error.
+    pub fn run_fast<T>(
+        sys: &mut System,
+        pot: Harmonic,
+        skin: f64,
+        margin: f64,
+        run: impl FnOnce(&mut DiskObjective<'_>) -> Result<T>,
+    ) -> Result<T> {
+        let mut obj = DiskObjective::new(sys, pot, skin)?.with_margin(margin)?;
+        let out = run(&mut obj)?;
+        obj.finish()?;
+        Ok(out)
+    }
+
     /// The positions of `sys` as a flat vector.
     pub fn flatten(sys: &System) -> Vec<f64> {
         sys.pos.iter().flat_map(|r| [r.x, r.y]).collect()

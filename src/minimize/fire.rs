@@ -148,43 +148,35 @@ impl Fire {
             let energy = obj.target_energy(value);
             evaluations += 1;
             let fnorm = dot2(&f, &f).sqrt();
-            let outcome = |stop| Outcome {
+            let outcome = |stop, energy, f: &[f64], evaluations| Outcome {
                 stop,
                 iterations: iteration,
                 evaluations,
                 energy,
-                max_force: max_pair_norm(&f),
-                force_norm: fnorm,
+                max_force: max_pair_norm(f),
+                force_norm: dot2(f, f).sqrt(),
                 curvatures: 0,
             };
             if !(value.is_finite() && energy.is_finite() && all_finite(&f)) {
-                return outcome(Stop::Diverged);
+                return outcome(Stop::Diverged, energy, &f, evaluations);
             }
             if crit.zero_energy && energy == 0.0 {
-                return outcome(Stop::ZeroEnergy);
+                return outcome(Stop::ZeroEnergy, energy, &f, evaluations);
             }
             let norm = crit.norm(&f);
             if norm < crit.ftol {
-                return outcome(Stop::ForceTolerance);
+                return outcome(Stop::ForceTolerance, energy, &f, evaluations);
             }
             if evaluations >= crit.max_evaluations {
-                return outcome(Stop::MaxEvaluations);
+                return outcome(Stop::MaxEvaluations, energy, &f, evaluations);
             }
             if iteration >= crit.max_iterations {
-                return outcome(Stop::MaxIterations);
+                return outcome(Stop::MaxIterations, energy, &f, evaluations);
             }
             if watch.stalled(norm, x) {
                 let (mut spent, mut e) = (evaluations, value);
                 if watch.settle(obj, &crit, x, &mut f, &mut e, &mut spent) {
-                    return Outcome {
-                        stop: Stop::RoundingFloor,
-                        iterations: iteration,
-                        evaluations: spent,
-                        energy: obj.target_energy(e),
-                        max_force: max_pair_norm(&f),
-                        force_norm: dot2(&f, &f).sqrt(),
-                        curvatures: 0,
-                    };
+                    return outcome(Stop::RoundingFloor, obj.target_energy(e), &f, spent);
                 }
                 evaluations = spent;
             }

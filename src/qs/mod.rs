@@ -357,12 +357,9 @@ pub fn step(sys: &mut System, params: &QsParams, index: u64) -> Result<StepResul
 
     let x0 = DiskObjective::flatten(sys);
     let mut x = x0.clone();
-    let out = {
-        let mut obj = DiskObjective::new(sys, pot, params.skin)?.with_margin(params.margin)?;
-        let out = params.minimizer.minimize(&mut obj, &mut x)?;
-        obj.finish()?;
-        out
-    };
+    let out = DiskObjective::run_fast(sys, pot, params.skin, params.margin, |obj| {
+        params.minimizer.minimize(obj, &mut x)
+    })?;
     if out.stop == Stop::Diverged {
         return Err(Error::Blowup(format!(
             "QS step {index}: the minimisation diverged (E = {:e})",
