@@ -6,7 +6,8 @@
 //! - Force on `i` from `j`: `f_ij = (2ε/σ_ij)(1 − r/σ_ij) r̂_ij`,
 //!   `r̂_ij = (r_i − r_j)/r` (through the minimum image).
 //! - Coincident centres (`r = 0`, only possible for `i ≠ j`): the direction is
-//!   defined as `r̂_ij = +x̂` for `i < j` (so `i` is pushed to `+x`, `j` to `−x`), the
+//!   defined as `r̂_ij = +x̂` for `i < j` (so `i` is pushed to `+x`, `j` to `−x`;
+//!   [`coincident_direction`], the one definition every kernel uses), the
 //!   magnitude is the exact limit `2ε/σ_ij`, the energy is `ε`. Deterministic, never
 //!   NaN. LAMMPS gives NaN there; no golden case contains coincident centres.
 //! - Virial `W_ab = Σ_pairs r_ij,a f_ij,b`; the virial pressure is `P = W/A`
@@ -76,13 +77,33 @@ impl Harmonic {
         let force = if r > 0.0 {
             d * (magnitude / r)
         } else {
-            Vec2::new(magnitude, 0.0)
+            coincident_direction(true) * magnitude
         };
         PairTerm {
             energy: self.epsilon * x * x,
             force,
             overlap: x,
         }
+    }
+}
+
+/// `r̂_ij` for coincident centres (`r = 0`): `+x̂` when `i` is the pair member with
+/// the smaller id, `−x̂` otherwise (so `i` is pushed to `+x`). The one place this
+/// rule is defined; every pair kernel (this module, the MD kernel, the minimiser's
+/// frozen-list kernel, the QS LF sums) takes its direction from here.
+#[inline(always)]
+pub fn coincident_direction(i_has_smaller_id: bool) -> Vec2 {
+    Vec2::new(if i_has_smaller_id { 1.0 } else { -1.0 }, 0.0)
+}
+
+/// The unit vector `d/r` of a pair `(i, j)` with `i` the smaller id, `r = |d|`;
+/// at `r = 0` [`coincident_direction`].
+#[inline(always)]
+pub fn unit_separation(d: Vec2, r: f64) -> Vec2 {
+    if r > 0.0 {
+        d / r
+    } else {
+        coincident_direction(true)
     }
 }
 

@@ -39,7 +39,7 @@
 //!   ([`crate::dynamics::verlet::PairList::pack_contacts`]).
 
 use crate::geometry::{min_image_in_box, ShearBox, Vec2};
-use crate::potential::Harmonic;
+use crate::potential::{coincident_direction, Harmonic};
 
 /// Sums returned by one pass (virial not divided by the area).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -203,7 +203,7 @@ fn chunk_scalar<const LF: bool>(
             (dx, dy, x, c.two_eps * inv_s * x * inv_r, inv_r)
         } else {
             // Coincident centres (always inside): r̂ = +x̂ for the smaller id.
-            let sign = if inp.id[i] < inp.id[j] { 1.0 } else { -1.0 };
+            let sign = coincident_direction(inp.id[i] < inp.id[j]).x;
             (sign, 0.0, 1.0, c.two_eps / s, 1.0)
         };
         acc.energy[k] += c.eps * x * x;

@@ -21,6 +21,8 @@
 //!   otherwise). A chunk with coincident centres runs lane by lane.
 //! - `force` is overwritten; `contacts` is cleared and refilled.
 
+use crate::potential::coincident_direction;
+
 /// A recorded contact: the pair and `(a, b, r̂_x, r̂_y)` (module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
@@ -87,9 +89,10 @@ fn pair(
         cur = [e2 + m, -m, dx * inv_r, dy * inv_r];
     } else {
         let m = 2.0 * eps * inv_sigma;
-        fx = m;
-        fy = 0.0;
-        cur = [0.0, e2, 1.0, 0.0];
+        let u = coincident_direction(i < j);
+        fx = m * u.x;
+        fy = m * u.y;
+        cur = [0.0, e2, u.x, u.y];
     }
     contacts.push(Contact { ij: [i, j], k: cur });
     let fi = &mut force[i as usize];

@@ -41,7 +41,9 @@ use crate::error::{Error, Result};
 use crate::geometry::Vec2;
 use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Outcome, Stop};
 use crate::neighbors::{Method, NeighborList};
-use crate::potential::{evaluate_into, for_each_image_pair, Evaluation, Harmonic, Pairs};
+use crate::potential::{
+    evaluate_into, for_each_image_pair, unit_separation, Evaluation, Harmonic, Pairs,
+};
 use crate::system::System;
 use serde::{Deserialize, Serialize};
 
@@ -358,16 +360,11 @@ pub struct LfSums {
 }
 
 /// `Σ_{pairs} (r̂_ij·(Δ_i − Δ_j + y_ij x̂))²` over all `pairs` and over their
-/// contacts, in one pass; `r̂ = +x̂` at `r = 0` (the potential's convention).
+/// contacts, in one pass; `r̂` by [`unit_separation`] (`+x̂` at `r = 0`).
 pub fn lf_sums(pairs: &[LfPair], delta: &[Vec2]) -> LfSums {
     let mut s = LfSums::default();
     for p in pairs {
-        let r = p.d.norm();
-        let rhat = if r > 0.0 {
-            p.d / r
-        } else {
-            Vec2::new(1.0, 0.0)
-        };
+        let rhat = unit_separation(p.d, p.d.norm());
         let w = delta[p.i as usize] - delta[p.j as usize] + Vec2::new(p.d.y, 0.0);
         let c = rhat.dot(&w);
         s.all += c * c;
