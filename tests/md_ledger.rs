@@ -15,9 +15,14 @@
 //!   by −0.5 per step): the ledger still closes (it books the power as applied),
 //!   so it cannot flag such a run; the parameter check does
 //!   (`MdParams::warnings`, and ζ dt ≥ 2 is refused);
-//! - NVE: the rms fluctuation of E(t) scales as dt² (order ≥ 1.8), and the mean
-//!   energy of the last tenth of the run differs from the first tenth by less
-//!   than the fluctuation amplitude (no drift).
+//! - NVE over T = 4000, drift = the slope of a least-squares line through E(t)
+//!   times T, fluctuation = the rms about that line: with a fixed contact network
+//!   the drift is round-off (< 0.02 of the fluctuation) and the fluctuation scales
+//!   as dt² (order ≥ 1.9); with ~10⁴ contact changes there is a systematic drift
+//!   (the pair force has a kink at r = σ), which vanishes as dt → 0 at order ≥ 1.8
+//!   (measured ≈ 2.1) — so it is the integrator's error, not an inconsistency
+//!   between forces and energy — and the fluctuation over T = 400 scales as dt²
+//!   (order ≥ 1.8).
 
 use jamflow::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
 use jamflow::minimize::Fire;
@@ -183,50 +188,131 @@ fn an_over_stiff_friction_closes_the_ledger_and_is_caught_by_the_parameter_check
     assert!(unstable.validate().is_err() && Md::new(quenched(16, 0.8, 1), unstable).is_err());
 }
 
-#[test]
-fn nve_energy_fluctuates_as_dt_squared_without_drift() {
-    // A jammed state (φ = 0.9, overlapping contacts) with random velocities:
-    // harmonic vibrations plus contact changes (E = K + U, here K_pec = K).
+/// One NVE run of `time` at `dt`: `(rms of E about its linear trend, drift of the
+/// trend over the run, number of steps at which the contact count changed)`.
+fn nve_run(sys: &System, dt: f64, time: f64) -> (f64, f64, usize) {
+    let steps = (time / dt).round() as u64;
+    let mut md = Md::new(sys.clone(), MdParams::new(dt, 0.0, Dissipation::None)).unwrap();
+    let (mut ts, mut es) = (Vec::new(), Vec::new());
+    let (mut last, mut changes) = (md.sample().contacts, 0);
+    md.run(steps, |m| {
+        let s = m.sample();
+        ts.push(m.step_count() as f64 * dt);
+        es.push(s.total_energy());
+        changes += (s.contacts != last) as usize;
+        last = s.contacts;
+        Ok(())
+    })
+    .unwrap();
+    // Least-squares line E(t) = a + b t; drift = b·T, fluctuation = rms residual.
+    let n = es.len() as f64;
+    let (mt, me) = (ts.iter().sum::<f64>() / n, es.iter().sum::<f64>() / n);
+    let sxx: f64 = ts.iter().map(|t| (t - mt).powi(2)).sum();
+    let b = ts
+        .iter()
+        .zip(&es)
+        .map(|(t, e)| (t - mt) * (e - me))
+        .sum::<f64>()
+        / sxx;
+    let rms = (ts
+        .iter()
+        .zip(&es)
+        .map(|(t, e)| (e - me - b * (t - mt)).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    println!(
+        "NVE N = {}, dt = {dt:.4}, T = {time}: E = {me:.6e}, rms fluctuation {rms:.3e}, drift over T {:.3e} (drift/rms {:.3}), contact-count changes {changes}",
+        sys.pos.len(),
+        b * time,
+        (b * time).abs() / rms
+    );
+    (rms, b * time, changes)
+}
+
+/// A jammed state (φ = 0.9, 155 contacts among 64 disks) with random velocities of
+/// amplitude `amp` (E = K + U, here K_pec = K).
+fn vibrating(amp: f64) -> System {
     let mut sys = quenched(64, 0.90, 4);
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for v in &mut sys.vel {
-        *v = Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * 0.05;
+        *v = Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * amp;
     }
-    let time = 400.0;
-    let mut dts = Vec::new();
-    let mut amps = Vec::new();
-    for k in 0..3 {
-        let dt = 0.05 / 2f64.powi(k);
-        let steps = (time / dt).round() as u64;
-        let mut md = Md::new(sys.clone(), MdParams::new(dt, 0.0, Dissipation::None)).unwrap();
-        let e0 = md.sample().total_energy();
-        let mut es = Vec::with_capacity(steps as usize);
-        md.run(steps, |m| {
-            es.push(m.sample().total_energy());
-            Ok(())
-        })
-        .unwrap();
-        let amp = es.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max);
-        let mean = es.iter().sum::<f64>() / es.len() as f64;
-        let rms = (es.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / es.len() as f64).sqrt();
-        let tenth = es.len() / 10;
-        let first = es[..tenth].iter().sum::<f64>() / tenth as f64;
-        let last = es[es.len() - tenth..].iter().sum::<f64>() / tenth as f64;
-        println!(
-            "NVE dt = {dt:.4}: E0 = {e0:.6e}, rms fluctuation {rms:.3e}, max |E − E0| = {amp:.3e} ({:.2e} relative), mean(last tenth) − mean(first tenth) = {:.2e}, contacts/N = {:.2}",
-            amp / e0,
-            last - first,
-            md.sample().contacts as f64 / 64.0
+    sys
+}
+
+const NVE_TIME: f64 = 4000.0;
+
+#[test]
+fn nve_without_contact_changes_has_bounded_dt_squared_error_and_no_drift() {
+    // Small vibrations: no contact opens or closes, the potential is smooth along
+    // the trajectory and velocity Verlet is symplectic: the energy error is a
+    // bounded O(dt²) oscillation (measured order 2.0), the drift is round-off
+    // (measured |drift|/rms ≤ 0.002 over T = 4000, i.e. ~1e-13 relative).
+    let sys = vibrating(5e-4);
+    let runs: Vec<(f64, (f64, f64, usize))> = (0..3)
+        .map(|k| 0.05 / 2f64.powi(k))
+        .map(|dt| (dt, nve_run(&sys, dt, NVE_TIME)))
+        .collect();
+    for &(dt, (rms, drift, changes)) in &runs {
+        assert_eq!(changes, 0, "dt = {dt}: the contact network changed");
+        assert!(
+            drift.abs() < 0.02 * rms,
+            "dt = {dt}: drift {drift:e} is not small against the fluctuation {rms:e}"
+        );
+    }
+    let dts: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    let rms: Vec<f64> = runs.iter().map(|r| r.1 .0).collect();
+    let p = slope(&dts, &rms);
+    println!("NVE, fixed contacts: order of the energy fluctuation p = {p:.3}");
+    assert!(p >= 1.9, "NVE fluctuation order {p:.3} < 1.9");
+}
+
+#[test]
+fn nve_with_contact_changes_drifts_only_at_the_integrator_order() {
+    // Larger vibrations: ~10⁴ contact openings/closings. The pair force is
+    // continuous but its derivative jumps at r = σ, so the shadow-Hamiltonian
+    // argument that bounds the error of velocity Verlet no longer holds: each
+    // crossing of a contact within a step leaves a small energy error, and their
+    // sum is a systematic drift (measured −1.4e-4 over T = 4000 at dt = 0.05, ~1e-3
+    // relative, ten times the fluctuation). It is a discretisation error, not a
+    // force/energy mismatch: it vanishes as dt → 0 at order ≈ 2 (measured 2.1–2.2;
+    // a mismatch would not shrink with dt). LAMMPS's velocity Verlet has the same
+    // property (same update, trajectories equal to 1e-8; tests/md_lammps.rs).
+    let sys = vibrating(0.05);
+    let runs: Vec<(f64, (f64, f64, usize))> = (0..3)
+        .map(|k| 0.05 / 2f64.powi(k))
+        .map(|dt| (dt, nve_run(&sys, dt, NVE_TIME)))
+        .collect();
+    let e = jamflow::potential::evaluate(
+        &sys,
+        jamflow::potential::Pairs::AllImages,
+        jamflow::potential::Harmonic::default(),
+        false,
+    )
+    .energy;
+    for &(dt, (rms, drift, changes)) in &runs {
+        assert!(
+            changes > 10_000,
+            "dt = {dt}: only {changes} contact changes"
         );
         assert!(
-            (last - first).abs() < amp,
-            "dt = {dt}: energy drift {} ≥ fluctuation amplitude {amp}",
-            last - first
+            drift.abs() < 2e-3 * e,
+            "dt = {dt}: drift {drift:e} beyond 2e-3 of the potential energy {e:e}"
         );
-        dts.push(dt);
-        amps.push(rms);
+        assert!(rms > 0.0);
     }
-    let p = slope(&dts, &amps);
-    println!("NVE: measured order of the energy fluctuation p = {p:.3}");
-    assert!(p >= 1.8, "NVE fluctuation order {p:.3} < 1.8");
+    let dts: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    let drifts: Vec<f64> = runs.iter().map(|r| r.1 .1).collect();
+    let pd = slope(&dts, &drifts);
+    // Over T = 4000 the residual about the line holds the random-walk part of the
+    // kink errors too; the O(dt²) oscillation is measured over a short window.
+    let short: Vec<f64> = dts.iter().map(|&dt| nve_run(&sys, dt, 400.0).0).collect();
+    let pf = slope(&dts, &short);
+    println!("NVE, changing contacts: order of the drift {pd:.3}; of the fluctuation over T = 400 {pf:.3}");
+    assert!(
+        pd >= 1.8,
+        "NVE drift order {pd:.3} < 1.8: the drift does not vanish with dt"
+    );
+    assert!(pf >= 1.8, "NVE fluctuation order {pf:.3} < 1.8");
 }
