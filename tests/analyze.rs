@@ -266,10 +266,12 @@ fn md_run() -> MdRun {
     }
 }
 
-fn write_dump(path: &Path, frames: &[System], steps: &[u64]) {
+/// The frames as `jamflow md` (`dt = Some(0.05)`: timed) or `jamflow qs`
+/// (`None`) dumps them.
+fn write_dump(path: &Path, frames: &[System], steps: &[u64], dt: Option<f64>) {
     let mut s = String::new();
     for (f, &k) in frames.iter().zip(steps) {
-        write_frame(&mut s, f, k);
+        write_frame(&mut s, f, k, dt.map(|dt| k as f64 * dt));
     }
     std::fs::write(path, s).unwrap();
 }
@@ -278,6 +280,9 @@ fn md_options() -> Options {
     let mut o = Options::new(Mode::Md);
     o.zeta = ZETA;
     o.transient_frames = 1;
+    // The runs' time step: checked against the timed dumps' ITEM: TIME, needed
+    // by the LAMMPS-styled frames, which have none.
+    o.dt = Some(0.05);
     o
 }
 
@@ -290,7 +295,7 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
     let run = md_run();
     let dir = &run.dir;
     let dump = dir.join("traj.dump");
-    write_dump(&dump, &run.frames, &run.steps);
+    write_dump(&dump, &run.frames, &run.steps, Some(0.05));
 
     // The jamflow md binary on the same data file: the same trajectory.
     let mdout = dir.join("md");
@@ -506,8 +511,8 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
     // Two files, the second repeating the boundary frame.
     let cut = run.frames.len() / 2;
     let (p1, p2) = (dir.join("part1.dump"), dir.join("part2.dump"));
-    write_dump(&p1, &run.frames[..=cut], &run.steps[..=cut]);
-    write_dump(&p2, &run.frames[cut..], &run.steps[cut..]);
+    write_dump(&p1, &run.frames[..=cut], &run.steps[..=cut], Some(0.05));
+    write_dump(&p2, &run.frames[cut..], &run.steps[cut..], Some(0.05));
     let two = analyze(&[p1.clone(), p2.clone()], &md_options(), None, &mut |_| {}).unwrap();
     assert_eq!(two.provenance.repeated_frames_skipped, 1);
     let strip = |v: &Value| {
@@ -599,7 +604,12 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     loop {
         let smp = *md.sample();
         let frame = md.system();
-        write_frame(&mut text, &frame, md.step_count());
+        write_frame(
+            &mut text,
+            &frame,
+            md.step_count(),
+            Some(md.step_count() as f64 * 0.05),
+        );
         let mut box_of_forces = frame;
         box_of_forces.cell.set_strain(smp.force_strain);
         at.push(Md::sample_at(box_of_forces, params).unwrap());
@@ -892,7 +902,7 @@ fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
         qsout.to_str().unwrap(),
     ]));
     let own = dir.join("own.dump");
-    write_dump(&own, &frames, &(0..=steps).collect::<Vec<_>>());
+    write_dump(&own, &frames, &(0..=steps).collect::<Vec<_>>(), None);
     assert!(
         std::fs::read(qsout.join("traj.dump")).unwrap() == std::fs::read(&own).unwrap(),
         "jamflow qs --dump-every 1 wrote other frames than the run's"
@@ -901,7 +911,7 @@ fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
     let ts: Vec<u64> = (0..=steps).map(|k| 7 * k).collect();
 
     let dump = dir.join("qs.dump");
-    write_dump(&dump, &frames, &ts);
+    write_dump(&dump, &frames, &ts, None);
     let out = dir.join("an");
     ok(&jamflow(&[
         "analyze",
@@ -997,7 +1007,7 @@ fn small_dump() -> String {
     }
     let mut s = String::new();
     for k in 0..4u64 {
-        write_frame(&mut s, &sys, 10 * k);
+        write_frame(&mut s, &sys, 10 * k, None);
         sys.shear_affinely(0.001);
     }
     s
@@ -1014,16 +1024,17 @@ fn write_with_token(path: &Path, lines: &[&str], row: usize, col: usize, value: 
     std::fs::write(path, out.join("\n") + "\n").unwrap();
 }
 
+/// `analyze --mode md --dt 0.05` of `dump` fails naming every needle.
 fn expect_failure(dir: &Path, dump: &Path, needles: &[String]) {
+    expect_failure_with(dir, dump, &["--dt", "0.05"], needles)
+}
+
+fn expect_failure_with(dir: &Path, dump: &Path, args: &[&str], needles: &[String]) {
     let out = dir.join("out");
-    let o = jamflow(&[
-        "analyze",
-        dump.to_str().unwrap(),
-        "--mode",
-        "md",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let mut argv = vec!["analyze", dump.to_str().unwrap(), "--mode", "md"];
+    argv.extend_from_slice(args);
+    argv.extend(["-o", out.to_str().unwrap()]);
+    let o = jamflow(&argv);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "must fail: {err}");
     for n in needles {
@@ -1122,10 +1133,71 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
         ],
     );
 
-    // A valid dump passes (and the rate is inferred).
+    // A valid dump passes (and the rate is inferred from --dt).
     let p = dir.join("good.dump");
     std::fs::write(&p, &text).unwrap();
     let out = dir.join("good");
+    ok(&jamflow(&[
+        "analyze",
+        p.to_str().unwrap(),
+        "--mode",
+        "md",
+        "--dt",
+        "0.05",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let v = read_json(&out.join("summary.json"));
+    close(
+        "rate",
+        v["rate"].as_f64().unwrap(),
+        0.001 / (10.0 * 0.05),
+        1e-9,
+    );
+    assert_eq!(v["analyze"]["dt_source"], "--dt");
+
+    // Without ITEM: TIME and without --dt the time step is unknown: refused
+    // (not guessed), naming the first frame — also when --rate is given.
+    for args in [&[][..], &["--rate", "0.002"][..]] {
+        expect_failure_with(
+            dir,
+            &p,
+            args,
+            &[
+                format!("{}:1:", p.display()),
+                "no ITEM: TIME".into(),
+                "--dt".into(),
+            ],
+        );
+    }
+}
+
+#[test]
+fn the_time_step_comes_from_item_time_and_is_checked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    // The frames of small_dump timed with dt = 0.02 (LAMMPS's `time yes`).
+    let timed = |dt: f64, bad: Option<(u64, f64)>| -> String {
+        let mut out = String::new();
+        let mut k = 0u64;
+        for frame in small_dump().split_inclusive("ITEM: TIMESTEP\n") {
+            if frame.ends_with("ITEM: TIMESTEP\n") {
+                let t = match bad {
+                    Some((at, t)) if at == k => t,
+                    _ => 10.0 * k as f64 * dt,
+                };
+                let head = frame.strip_suffix("ITEM: TIMESTEP\n").unwrap();
+                out.push_str(&format!("{head}ITEM: TIME\n{t:?}\nITEM: TIMESTEP\n"));
+                k += 1;
+            } else {
+                out.push_str(frame);
+            }
+        }
+        out
+    };
+    let p = dir.join("timed.dump");
+    std::fs::write(&p, timed(0.02, None)).unwrap();
+    let out = dir.join("timed");
     ok(&jamflow(&[
         "analyze",
         p.to_str().unwrap(),
@@ -1138,7 +1210,60 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
     close(
         "rate",
         v["rate"].as_f64().unwrap(),
-        0.001 / (10.0 * 0.05),
+        0.001 / (10.0 * 0.02),
         1e-9,
+    );
+    assert_eq!(v["analyze"]["dt_source"], "ITEM: TIME");
+    close("dt", v["analyze"]["dt"].as_f64().unwrap(), 0.02, 1e-12);
+    // A --dt that disagrees with the times is refused, naming frame 2 (line 18:
+    // frames of 17 lines); one that agrees is accepted.
+    expect_failure(
+        dir,
+        &p,
+        &[format!("{}:18:", p.display()), "--dt 0.05 disagrees".into()],
+    );
+    let o = jamflow(&[
+        "analyze",
+        p.to_str().unwrap(),
+        "--mode",
+        "md",
+        "--dt",
+        "0.02",
+        "-o",
+        dir.join("timed2").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // A time step that changes along the trajectory (frame 3's time) is refused.
+    let p = dir.join("changed.dump");
+    std::fs::write(&p, timed(0.02, Some((2, 0.5)))).unwrap();
+    expect_failure_with(
+        dir,
+        &p,
+        &[],
+        &[
+            format!("{}:35:", p.display()),
+            "frame 3".into(),
+            "time step changed".into(),
+        ],
+    );
+    // Times in some frames only.
+    let p = dir.join("mixed.dump");
+    let t = timed(0.02, None);
+    let cut = t.rfind("ITEM: TIME\n").unwrap();
+    let mixed = format!(
+        "{}{}",
+        &t[..cut],
+        &t[cut..].replacen("ITEM: TIME\n0.6\n", "", 1)
+    );
+    assert!(mixed.len() < t.len());
+    std::fs::write(&p, mixed).unwrap();
+    expect_failure_with(
+        dir,
+        &p,
+        &[],
+        &[
+            "frame 4".into(),
+            "has no ITEM: TIME and the first frame has one".into(),
+        ],
     );
 }

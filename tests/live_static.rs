@@ -290,7 +290,7 @@ fn live_readback_of_jamflow_files() {
         )
         .unwrap();
         let mut frame = String::new();
-        write_frame(&mut frame, &sys, 0);
+        write_frame(&mut frame, &sys, 0, Some(0.25)); // timed, as `jamflow md` writes
         std::fs::write(&dump, frame).unwrap();
         std::fs::write(&xyz, write_extxyz_string(&sys)).unwrap();
         let ev = evaluate(&sys, Pairs::AllImages, Harmonic::default(), true);

@@ -5,7 +5,7 @@
 
 use super::{
     analysis, json_err, pair_sum, radii_label, radii_of, set_common, system_at, Analysis,
-    FrameStream, Options, Particles, Provenance, DEFAULT_DT, RATE_TOLERANCE,
+    FrameStream, Loaded, Options, Particles, Provenance, RATE_TOLERANCE,
 };
 use crate::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
 use crate::error::{Error, Result};
@@ -49,8 +49,7 @@ pub(super) fn analyze_md(
     };
     // The drag exponent, 1 for LF (the exponent of η = σ/γ̇^ν and of ⟨|Δ|^(1+ν)⟩).
     let nu = model.nu();
-    let dt = opts.dt.unwrap_or(DEFAULT_DT);
-    // One frame of look-ahead for the rate inference.
+    // One frame of look-ahead for the time step and the rate inference.
     let Some(first) = stream.next_frame()? else {
         return Err(Error::param(
             "dump files",
@@ -60,6 +59,7 @@ pub(super) fn analyze_md(
     };
     let mut pending = stream.next_frame()?;
     progress(stream.bytes_read());
+    let (dt, dt_source) = time_step(&first, pending.as_ref(), opts.dt)?;
     let strain_per_step = pending
         .as_ref()
         .map(|b| (b.strain - first.strain) / (b.frame.timestep - first.frame.timestep) as f64);
@@ -88,7 +88,8 @@ pub(super) fn analyze_md(
     }
     prov.rate_source = Some(if inferred { "inferred" } else { "--rate" }.into());
     prov.strain_per_step = strain_per_step;
-    prov.dt = (inferred || opts.dt.is_some()).then_some(dt);
+    prov.dt = Some(dt);
+    prov.dt_source = Some(dt_source.into());
     prov.radii = radii_label(&first, particles);
     let ocfg = ObserveConfig {
         transient_strain: 0.0,
@@ -115,6 +116,14 @@ pub(super) fn analyze_md(
                 )));
             }
             step_strain = s;
+        }
+        if let (Some(t0), Some(t)) = (first.frame.time, f.frame.time) {
+            let want = t0 + (f.frame.timestep - first.frame.timestep) as f64 * dt;
+            if (t - want).abs() > TIME_TOLERANCE * want.abs().max(dt) {
+                return Err(f.origin.error(format!(
+                    "ITEM: TIME {t} is not {want} (the first frame's time plus {dt} per step): the time step changed along the trajectory"
+                )));
+            }
         }
         last_check = Some((f.frame.timestep, f.strain));
         last_ts = f.frame.timestep;
@@ -185,7 +194,7 @@ pub(super) fn analyze_md(
                 })?;
                 Sample {
                     step: f.frame.timestep,
-                    time: f.frame.timestep as f64 * dt,
+                    time: f.frame.time.unwrap_or(f.frame.timestep as f64 * dt),
                     strain: f.strain,
                     force_strain,
                     ..s
@@ -193,7 +202,7 @@ pub(super) fn analyze_md(
             } else {
                 let mut sample = Sample {
                     step: f.frame.timestep,
-                    time: f.frame.timestep as f64 * dt,
+                    time: f.frame.time.unwrap_or(f.frame.timestep as f64 * dt),
                     strain: f.strain,
                     force_strain,
                     n,
@@ -252,7 +261,7 @@ pub(super) fn analyze_md(
         n: first.frame.id.len(),
         phi,
         rate,
-        dt: prov.dt.unwrap_or(f64::NAN),
+        dt,
         dissipation: model,
         steps: last_ts,
         strain: last_strain,
@@ -281,4 +290,49 @@ pub(super) fn analyze_md(
         }
     }
     analysis(doc, obs.histogram().clone(), prov)
+}
+
+/// Relative tolerance of the `ITEM: TIME` checks (LAMMPS accumulates the time
+/// in floating point across runs).
+const TIME_TOLERANCE: f64 = 1e-9;
+
+/// The time step and where it came from: the first two frames' `ITEM: TIME`
+/// (`Δt/Δstep`), which `--dt` must then agree with; without times, `--dt`.
+/// Unknown (no times, no `--dt`) is an error: a guessed time step would scale
+/// the inferred rate and every time silently.
+fn time_step(
+    first: &Loaded,
+    second: Option<&Loaded>,
+    given: Option<f64>,
+) -> Result<(f64, &'static str)> {
+    let timed = match (first.frame.time, second) {
+        (Some(t0), Some(b)) => b.frame.time.map(|t1| (t0, t1, b)),
+        _ => None,
+    };
+    let Some((t0, t1, b)) = timed else {
+        return given.map(|dt| (dt, "--dt")).ok_or_else(|| {
+            let why = if first.frame.time.is_some() {
+                "a single frame: its ITEM: TIME does not give the time step"
+            } else {
+                "the dump has no ITEM: TIME (LAMMPS: `dump_modify ID time yes`)"
+            };
+            first
+                .origin
+                .error(format!("{why}; give --dt (the run's time step)"))
+        });
+    };
+    let dt = (t1 - t0) / (b.frame.timestep - first.frame.timestep) as f64;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(b.origin.error(format!(
+            "ITEM: TIME {t1} does not come after the first frame's {t0}: no time step"
+        )));
+    }
+    if let Some(g) = given {
+        if (g - dt).abs() > TIME_TOLERANCE * dt {
+            return Err(b.origin.error(format!(
+                "--dt {g} disagrees with the time step {dt} of the dump's ITEM: TIME (first two frames)"
+            )));
+        }
+    }
+    Ok((dt, "ITEM: TIME"))
 }

@@ -44,11 +44,15 @@
 //!   the model of `jamflow md --lf`) pairwise normal damping of contacts,
 //!   `f^d_ij(on i) = −ζ r̂_ij (r̂_ij·v_ij)`, no drag, `ν = 1` in `η` and `⟨|Δ|^(1+ν)⟩`.
 //!   `lf` excludes a `ν` other than the default (as `jamflow md`'s `--nu | --lf`).
+//! - Time step `dt`: from the frames' `ITEM: TIME` (`Δt/Δstep` of the first two;
+//!   `jamflow md` dumps and `export-lammps` decks write it, LAMMPS with
+//!   `dump_modify ID time yes`), every later frame checked against it (relative
+//!   10⁻⁹) and `--dt`, if given, too; dumps without times need `--dt`. An unknown
+//!   time step is an error naming the first frame, never a default.
 //! - Rate `γ̇`: given, or inferred as `(strain per timestep)/dt` from the first two
-//!   frames (`dt` given, default 0.05 as in `jamflow md` and `export-lammps`); the
-//!   inference is checked on every later pair of frames (relative 10⁻⁶) and fails
-//!   with an error naming the frame when the strain per step changes (then give
-//!   the rate).
+//!   frames; the inference is checked on every later pair of frames (relative
+//!   10⁻⁶) and fails with an error naming the frame when the strain per step
+//!   changes (then give the rate).
 //! - Per frame: `c_i = v_i − γ̇ (y_i − y_lo) x̂` with the dumped `y` (wrapped input:
 //!   the `y` that matches LAMMPS's `remap v` velocity, and the position LAMMPS's
 //!   forces saw). Unwrapped input is first wrapped into the dumped box; that is
@@ -144,9 +148,6 @@ use crate::system::System;
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// Default time step for the rate inference (that of `jamflow md`).
-pub const DEFAULT_DT: f64 = 0.05;
-
 /// Relative tolerance of the strain-per-step consistency check.
 pub const RATE_TOLERANCE: f64 = 1e-6;
 
@@ -166,7 +167,8 @@ pub struct Options {
     pub mode: Mode,
     /// Shear rate (MD); `None`: inferred from the tilt.
     pub rate: Option<f64>,
-    /// Time step for the rate inference (`None`: [`DEFAULT_DT`]).
+    /// Time step (MD): checked against the dumps' `ITEM: TIME` when they have
+    /// it, needed when they do not.
     pub dt: Option<f64>,
     /// Friction coefficient ζ (MD: Γ; QS: η_QS).
     pub zeta: f64,
@@ -398,8 +400,10 @@ pub struct Provenance {
     pub rate_source: Option<String>,
     /// Strain per timestep of the first two frames (MD).
     pub strain_per_step: Option<f64>,
-    /// Time step used for the inference (MD).
+    /// Time step of the frames (MD).
     pub dt: Option<f64>,
+    /// `ITEM: TIME` (the dumps' times) or `--dt`.
+    pub dt_source: Option<String>,
     /// Smallest and largest QS strain step.
     pub gamma0_min: Option<f64>,
     pub gamma0_max: Option<f64>,
@@ -462,6 +466,7 @@ pub fn analyze(
         rate_source: None,
         strain_per_step: None,
         dt: None,
+        dt_source: None,
         gamma0_min: None,
         gamma0_max: None,
         delta_bound: None,
@@ -513,12 +518,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut s = System::bidisperse(4, 0.5, 1).unwrap();
         let mut text = String::new();
-        crate::io::dump::write_frame(&mut text, &s, 0);
+        crate::io::dump::write_frame(&mut text, &s, 0, None);
         s.shear_affinely(1e-3);
-        crate::io::dump::write_frame(&mut text, &s, 10);
+        crate::io::dump::write_frame(&mut text, &s, 10, None);
         let p = dir.path().join("t.dump");
         std::fs::write(&p, edit(text)).unwrap();
-        let r = analyze(std::slice::from_ref(&p), opts, None, &mut |_| {});
+        // The frames carry no ITEM: TIME: MD analyses are given the time step.
+        let mut opts = opts.clone();
+        if opts.mode == Mode::Md && opts.dt.is_none() {
+            opts.dt = Some(0.05);
+        }
+        let r = analyze(std::slice::from_ref(&p), &opts, None, &mut |_| {});
         (dir, p, r)
     }
 

@@ -1,8 +1,8 @@
 //! The frames of one or more LAMMPS text dumps as one trajectory (the "Input"
 //! and "Strain" rules of [`super`]): rows sorted by id, positions relative to
 //! `(xlo, ylo)`, the tilt unfolded into an accumulated strain, continuity
-//! checked (same `N`, side and columns, timesteps in order), every error naming file,
-//! line and frame.
+//! checked (same `N`, side and columns, `ITEM: TIME` in all frames or none,
+//! timesteps in order), every error naming file, line and frame.
 
 use crate::error::{Error, Result};
 use crate::geometry::{ShearBox, Vec2};
@@ -116,6 +116,8 @@ pub struct FrameStream {
     atoms: Option<usize>,
     /// Columns of the first frame, its file and `ITEM: ATOMS` line.
     columns: Option<(Columns, PathBuf, usize)>,
+    /// Whether the first frame has `ITEM: TIME`.
+    timed: Option<bool>,
     prev: Option<Previous>,
     /// Frames accepted so far.
     pub frames: u64,
@@ -141,6 +143,7 @@ impl FrameStream {
             strict,
             atoms: None,
             columns: None,
+            timed: None,
             prev: None,
             frames: 0,
             skipped: 0,
@@ -266,6 +269,18 @@ impl FrameStream {
             }
             Some(_) => {}
         }
+        let timed = f.time.is_some();
+        match self.timed {
+            None => self.timed = Some(timed),
+            Some(first) if first != timed => {
+                return Err(origin.error(format!(
+                    "the frame {} ITEM: TIME and the first frame {}: every frame must be timed alike",
+                    if timed { "has" } else { "has no" },
+                    if first { "has one" } else { "has none" }
+                )));
+            }
+            Some(_) => {}
+        }
         let side = f.side;
         let strain = match &self.prev {
             None => f.tilt / side,
@@ -290,6 +305,7 @@ impl FrameStream {
         let pick = |v: &[Vec2]| -> Vec<Vec2> { order.iter().map(|&k| v[k]).collect() };
         let frame = Frame {
             timestep: f.timestep,
+            time: f.time,
             side,
             tilt: f.tilt,
             origin: Vec2::zeros(),

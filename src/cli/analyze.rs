@@ -43,10 +43,11 @@ pub struct AnalyzeArgs {
     /// What the frames are.
     #[arg(long, value_enum)]
     pub mode: ModeArg,
-    /// Shear rate γ̇ (MD; default: inferred from the tilt change and --dt).
+    /// Shear rate γ̇ (MD; default: inferred from the tilt change and the time step).
     #[arg(long, allow_hyphen_values = true)]
     pub rate: Option<f64>,
-    /// Time step for the rate inference (MD; default 0.05).
+    /// Time step (MD): needed when the dumps have no `ITEM: TIME`; otherwise
+    /// checked against it.
     #[arg(long)]
     pub dt: Option<f64>,
     /// Friction coefficient ζ (MD: Γ and, with --lf, the damping forces; QS: η_QS).
@@ -220,9 +221,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut s = System::bidisperse(16, 0.8, 4).unwrap();
         let mut text = String::new();
-        write_frame(&mut text, &s, 0);
+        write_frame(&mut text, &s, 0, Some(0.0));
         s.shear_affinely(1e-3);
-        write_frame(&mut text, &s, 10);
+        write_frame(&mut text, &s, 10, Some(0.5));
         if !radius {
             text = text
                 .lines()

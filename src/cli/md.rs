@@ -526,6 +526,7 @@ pub fn execute(
         layout: &TIMESERIES,
         dump: &dump_path,
         dump_every: cfg.dump_every,
+        dump_dt: Some(cfg.params.dt),
     };
     let mut streams = if resume {
         let streams = Streams::resume(&spec, md.system().len(), step, &ckpt_path)?;
@@ -712,7 +713,9 @@ mod tests {
             1 + 1200 / 50,
             "a frame at step 0 and every 50 steps"
         );
-        assert_eq!(dump.lines().count(), 25 * (9 + 64));
+        assert_eq!(dump.lines().count(), 25 * (11 + 64), "timed frames");
+        assert!(dump.starts_with("ITEM: TIME\n0.0\nITEM: TIMESTEP\n0\n"));
+        assert!(dump.contains("ITEM: TIME\n2.5\nITEM: TIMESTEP\n50\n"));
         for f in [
             "summary.json",
             "timeseries.csv",

@@ -297,6 +297,7 @@ fn stream_spec<'a>(a: &QsArgs, steps: &'a Path, dump: &'a Path) -> StreamSpec<'a
         layout: &STEPS,
         dump,
         dump_every: a.dump_every,
+        dump_dt: None,
     }
 }
 

@@ -181,7 +181,10 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
         "dump            traj all custom {} ${{out}}.dump id type x y vx vy",
         e.dump_every
     );
-    let _ = writeln!(w, "dump_modify     traj sort id format float %.17g");
+    let _ = writeln!(
+        w,
+        "dump_modify     traj sort id format float %.17g time yes"
+    );
     let _ = writeln!(w);
     let _ = writeln!(w, "run             {}", e.steps);
     Ok(s)
@@ -225,7 +228,7 @@ mod tests {
             "variable        cx atom vx-0.001*(y-ylo)",
             "variable        fx atom -0.1*v_cx",
             "neigh_modify    every 1 delay 0 check yes",
-            "dump_modify     traj sort id format float %.17g",
+            "dump_modify     traj sort id format float %.17g time yes",
             "run             100",
         ] {
             assert!(d.contains(needle), "missing `{needle}` in\n{d}");

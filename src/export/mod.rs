@@ -46,7 +46,8 @@
 //!   peculiar kinetic part (`compute temp/deform`), and `f_avg[k]`, their means over
 //!   the preceding `thermo_every` steps (`fix ave/time 1 K K`), `%.17g`;
 //!   `dump custom K ${out}.dump id type x y vx vy` with
-//!   `dump_modify sort id format float %.17g`. LAMMPS's `x y` are wrapped only at
+//!   `dump_modify sort id format float %.17g time yes` (`ITEM: TIME` in every
+//!   frame: `jamflow analyze` takes the time step from it). LAMMPS's `x y` are wrapped only at
 //!   neighbour rebuilds (between rebuilds an atom may sit slightly outside the box
 //!   with its velocity still unshifted): compare through the minimum image and with
 //!   peculiar velocities `v − γ̇ y x̂`, which are continuous.

@@ -1,6 +1,7 @@
 //! LAMMPS text dumps (`dump custom`) with a triclinic box, written as LAMMPS does.
 //!
-//! Contract: `ITEM: BOX BOUNDS xy xz yz pp pp pp` with the *bounding-box* convention
+//! Contract: an optional `ITEM: TIME` (MD frames), then `ITEM: TIMESTEP`;
+//! `ITEM: BOX BOUNDS xy xz yz pp pp pp` with the *bounding-box* convention
 //! `xlo_bound = xlo + min(0, xy)`, `xhi_bound = xhi + max(0, xy)` (xz = yz = 0 in
 //! 2D), the folded tilt, columns `id type x y z vx vy vz radius`, rows ordered by
 //! id. Positions are jamflow's (wrapped into `[0, L)²`, equivalent to LAMMPS's
@@ -9,7 +10,9 @@
 //! [`DumpReader`] streams frames from any `BufRead` (memory independent of the
 //! number of frames). It accepts orthogonal (`ITEM: BOX BOUNDS BX BY BZ`, two
 //! numbers a line) and triclinic (`ITEM: BOX BOUNDS xy xz yz BX BY BZ`, three
-//! numbers a line, `xz = yz = 0`) bounds, columns in any order among
+//! numbers a line, `xz = yz = 0`) bounds, an optional `ITEM: TIME` (finite) before
+//! `ITEM: TIMESTEP` (`dump_modify time yes`; jamflow's MD dumps have it, its QS
+//! dumps do not), columns in any order among
 //! `id type x y xu yu vx vy radius …`, and reports malformed or truncated input as
 //! an error naming the frame (1-based), line and field. Rules checked per frame:
 //! - every line valid UTF-8 (LAMMPS writes ASCII; lines are read as bytes, so an
@@ -30,10 +33,14 @@ use std::fmt::Write as _;
 use std::io::BufRead;
 use std::path::PathBuf;
 
-/// One dump frame of `sys` at `timestep`.
-pub fn write_frame(out: &mut String, sys: &System, timestep: u64) {
+/// One dump frame of `sys` at `timestep`, headed by `ITEM: TIME` when `time` is
+/// given (MD frames: `time = step · dt`, LAMMPS's `dump_modify time yes`).
+pub fn write_frame(out: &mut String, sys: &System, timestep: u64, time: Option<f64>) {
     let l = sys.cell.side();
     let t = sys.cell.tilt();
+    if let Some(time) = time {
+        let _ = writeln!(out, "ITEM: TIME\n{}", exact(time));
+    }
     let _ = writeln!(
         out,
         "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}",
@@ -70,6 +77,8 @@ pub fn write_frame(out: &mut String, sys: &System, timestep: u64) {
 pub struct Frame {
     /// `ITEM: TIMESTEP` value.
     pub timestep: u64,
+    /// `ITEM: TIME` value, if the frame has one (LAMMPS: `dump_modify time yes`).
+    pub time: Option<f64>,
     /// Box side `L` (square boxes only).
     pub side: f64,
     /// Tilt `xy` as written (not folded).
@@ -201,12 +210,29 @@ impl<R: BufRead> DumpReader<R> {
                 Some(l) => break l.to_string(),
             }
         };
-        if first != "ITEM: TIMESTEP" {
+        let time = if first == "ITEM: TIME" {
+            let l = self.expect_line("time")?;
+            let t = l
+                .parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite())
+                .ok_or_else(|| self.err("time", format!("`{l}` is not a finite time")))?;
+            let l = self.expect_line("ITEM: TIMESTEP")?;
+            if l != "ITEM: TIMESTEP" {
+                return Err(self.err(
+                    "ITEM: TIMESTEP",
+                    format!("expected `ITEM: TIMESTEP` after the frame's time, found `{l}`"),
+                ));
+            }
+            Some(t)
+        } else if first == "ITEM: TIMESTEP" {
+            None
+        } else {
             return Err(self.err(
                 "ITEM: TIMESTEP",
-                format!("expected `ITEM: TIMESTEP`, found `{first}`"),
+                format!("expected `ITEM: TIMESTEP` (or `ITEM: TIME` before it), found `{first}`"),
             ));
-        }
+        };
         let l = self.expect_line("timestep")?;
         let timestep = l
             .parse::<u64>()
@@ -292,6 +318,7 @@ impl<R: BufRead> DumpReader<R> {
         let first_row = self.line + 1;
         let mut f = Frame {
             timestep,
+            time,
             side,
             tilt,
             origin: Vec2::new(xlo, by[0]),
@@ -414,26 +441,66 @@ mod tests {
         s.shear_affinely(-0.37);
         s.vel[2] = Vec2::new(0.25, -1e-30);
         let mut out = String::new();
-        write_frame(&mut out, &s, 3);
-        write_frame(&mut out, &s, 4);
+        write_frame(&mut out, &s, 3, None);
+        write_frame(&mut out, &s, 4, Some(0.2));
         let mut r = DumpReader::new(out.as_bytes(), "mem.dump");
         let f = r.next_frame().unwrap().unwrap();
-        assert_eq!(f.timestep, 3);
+        assert_eq!((f.timestep, f.time), (3, None));
         assert_eq!(f.side, s.cell.side());
         assert_eq!(f.tilt, s.cell.tilt());
         assert_eq!(f.pos, s.pos);
         assert_eq!(f.vel.as_ref().unwrap(), &s.vel);
         assert_eq!(f.radius.as_ref().unwrap(), &s.radius);
-        assert_eq!(r.next_frame().unwrap().unwrap().timestep, 4);
+        let g = r.next_frame().unwrap().unwrap();
+        assert_eq!((g.timestep, g.time), (4, Some(0.2)));
+        assert_eq!(g.pos, s.pos);
         assert!(r.next_frame().unwrap().is_none());
+    }
+
+    #[test]
+    fn a_bad_time_item_names_its_line() {
+        let s = System::bidisperse(4, 0.7, 9).unwrap();
+        let mut good = String::new();
+        write_frame(&mut good, &s, 0, None);
+        write_frame(&mut good, &s, 10, Some(0.5));
+        let first = 9 + 4; // lines of the first frame (untimed)
+        for (from, to, line, want) in [
+            (
+                "ITEM: TIME\n0.5\n",
+                "ITEM: TIME\nnan\n",
+                first + 2,
+                "`nan` is not a finite time",
+            ),
+            (
+                "ITEM: TIME\n0.5\n",
+                "ITEM: TIME\n0.5 s\n",
+                first + 2,
+                "`0.5 s` is not a finite time",
+            ),
+            (
+                "ITEM: TIME\n0.5\nITEM: TIMESTEP",
+                "ITEM: TIME\n0.5\nITEM: TIMESTEPS",
+                first + 3,
+                "after the frame's time",
+            ),
+        ] {
+            let bad = good.replacen(from, to, 1);
+            let mut r = DumpReader::new(bad.as_bytes(), "t.dump");
+            r.next_frame().unwrap().unwrap();
+            let e = r.next_frame().unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("t.dump:{line}")) && e.contains("frame 2") && e.contains(want),
+                "{e}"
+            );
+        }
     }
 
     #[test]
     fn truncated_dump_names_frame_and_line() {
         let s = System::bidisperse(4, 0.7, 9).unwrap();
         let mut out = String::new();
-        write_frame(&mut out, &s, 0);
-        write_frame(&mut out, &s, 1);
+        write_frame(&mut out, &s, 0, None);
+        write_frame(&mut out, &s, 1, None);
         let cut: String = out
             .lines()
             .take(9 + 9 + 2)
@@ -458,7 +525,7 @@ mod tests {
         let mut s = System::bidisperse(4, 0.5, 1).unwrap();
         s.shear_affinely(0.3);
         let mut out = String::new();
-        write_frame(&mut out, &s, 7);
+        write_frame(&mut out, &s, 7, None);
         let l = s.cell.side();
         let line = out.lines().nth(5).unwrap();
         let v: Vec<f64> = line
@@ -468,7 +535,7 @@ mod tests {
         assert_eq!(v, vec![0.0, l + s.cell.tilt(), s.cell.tilt()]);
         s.shear_affinely(-0.6);
         let mut out = String::new();
-        write_frame(&mut out, &s, 7);
+        write_frame(&mut out, &s, 7, None);
         let v: Vec<f64> = out
             .lines()
             .nth(5)
@@ -486,9 +553,9 @@ mod tests {
     fn read_error(edit: impl FnOnce(&mut Vec<String>)) -> String {
         let mut s = System::bidisperse(4, 0.5, 2).unwrap();
         let mut out = String::new();
-        write_frame(&mut out, &s, 0);
+        write_frame(&mut out, &s, 0, None);
         s.shear_affinely(0.01);
-        write_frame(&mut out, &s, 10);
+        write_frame(&mut out, &s, 10, None);
         let mut lines: Vec<String> = out.lines().map(str::to_string).collect();
         edit(&mut lines);
         let text = lines.join("\n") + "\n";
@@ -552,7 +619,7 @@ mod tests {
         let mut s = System::bidisperse(4, 0.5, 2).unwrap();
         s.shear_affinely(0.1);
         let mut out = String::new();
-        write_frame(&mut out, &s, 0);
+        write_frame(&mut out, &s, 0, None);
         let mut lines: Vec<&str> = out.lines().collect();
         lines[9..].reverse();
         let text = lines.join("\n") + "\n";
@@ -591,7 +658,7 @@ mod tests {
         let mut s = System::bidisperse(4, 0.5, 2).unwrap();
         s.shear_affinely(0.2);
         let mut out = String::new();
-        write_frame(&mut out, &s, 0);
+        write_frame(&mut out, &s, 0, None);
         let text = out.replace("pp pp pp", "pp pp fm");
         let f = DumpReader::new(text.as_bytes(), "z.dump")
             .next_frame()
@@ -628,9 +695,9 @@ mod tests {
         // first line on).
         let mut s = System::bidisperse(4, 0.5, 2).unwrap();
         let mut out = String::new();
-        write_frame(&mut out, &s, 0);
+        write_frame(&mut out, &s, 0, None);
         s.shear_affinely(0.01);
-        write_frame(&mut out, &s, 10);
+        write_frame(&mut out, &s, 10, None);
         for (line, col) in [(24usize, 5usize), (14, 1)] {
             let mut bytes = Vec::new();
             for (k, l) in out.lines().enumerate() {

@@ -33,6 +33,9 @@ pub struct StreamSpec<'a> {
     pub dump: &'a Path,
     /// The dump's interval in steps (0: no dump).
     pub dump_every: u64,
+    /// The time step the dump's frames are timed with (`ITEM: TIME`; MD), or
+    /// `None` (QS).
+    pub dump_dt: Option<f64>,
 }
 
 /// A run's open streams (module doc).
@@ -50,7 +53,7 @@ impl Streams {
         let dump = match spec.dump_every {
             0 => None,
             k => {
-                let mut t = Trajectory::create(spec.dump, k)?;
+                let mut t = Trajectory::create(spec.dump, k, spec.dump_dt)?;
                 t.record(sys, step)?;
                 Some(t)
             }
@@ -76,7 +79,9 @@ impl Streams {
             Appended::resume(spec.series, spec.every, spec.layout, step).with_context(context)?;
         let dump = match spec.dump_every {
             0 => None,
-            k => Some(Trajectory::resume(spec.dump, k, n, step).with_context(context)?),
+            k => Some(
+                Trajectory::resume(spec.dump, k, n, step, spec.dump_dt).with_context(context)?,
+            ),
         };
         Ok(Self { series, dump })
     }

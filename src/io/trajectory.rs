@@ -2,13 +2,15 @@
 //! resumed run continues byte for byte.
 //!
 //! Contract:
-//! - Frames are [`crate::io::dump::write_frame`]'s (`9 + N` lines each: triclinic
+//! - Frames are [`crate::io::dump::write_frame`]'s (`9 + N` lines each, `11 + N`
+//!   with `ITEM: TIME` = step · dt first, as MD runs write them; triclinic
 //!   bounding box, `id type x y z vx vy vz radius` in id order, floats in shortest
 //!   round-trip form), at step 0 and every `every` steps ([`Trajectory::record`]
 //!   ignores the other steps; [`Trajectory::due`] tells them apart), so `jamflow analyze` and LAMMPS's `read_dump` read
 //!   them as they read LAMMPS's own dumps.
 //! - The file is an [`crate::io::appended`] file (no header; a record is a frame
-//!   of `9 + N` lines whose second line is its step): appended through a buffer,
+//!   of `9 + N` (`11 + N`) lines whose `ITEM: TIMESTEP` line is followed by its
+//!   step): appended through a buffer,
 //!   [`Trajectory::sync`]ed by a run before each checkpoint, so a checkpoint never
 //!   refers to frames that are not on disk.
 //! - [`Trajectory::resume`] reopens the dump of a run resumed at `step`: it keeps
@@ -29,19 +31,32 @@ use std::path::Path;
 pub struct Trajectory {
     file: Appended,
     frame: String,
+    /// The time step: frames carry `ITEM: TIME` = step · dt (MD); `None`: no
+    /// time (QS).
+    dt: Option<f64>,
 }
 
-/// The frames of `n` particles: `ITEM: TIMESTEP`, then the step.
-fn layout(n: usize) -> Layout {
+/// The frames of `n` particles: `ITEM: TIMESTEP`, then the step — after
+/// `ITEM: TIME` and the time when `timed`.
+fn layout(n: usize, timed: bool) -> Layout {
     Layout {
         what: "trajectory",
         record: "frame",
         header: None,
-        lines: 9 + n as u64,
-        check: |j, text, step| match j {
-            0 => text == "ITEM: TIMESTEP",
-            1 => text.parse::<u64>() == Ok(step),
-            _ => true,
+        lines: 9 + 2 * timed as u64 + n as u64,
+        check: if timed {
+            |j, text, step| match j {
+                0 => text == "ITEM: TIME",
+                2 => text == "ITEM: TIMESTEP",
+                3 => text.parse::<u64>() == Ok(step),
+                _ => true,
+            }
+        } else {
+            |j, text, step| match j {
+                0 => text == "ITEM: TIMESTEP",
+                1 => text.parse::<u64>() == Ok(step),
+                _ => true,
+            }
         },
         first: 0,
     }
@@ -49,22 +64,25 @@ fn layout(n: usize) -> Layout {
 
 impl Trajectory {
     /// A new dump at `path` (an existing file is replaced) with a frame every
-    /// `every ≥ 1` steps.
-    pub fn create(path: &Path, every: u64) -> Result<Self> {
-        Ok(Self::open(Appended::create(path, every, &layout(0))?))
+    /// `every ≥ 1` steps, timed with `dt` if given.
+    pub fn create(path: &Path, every: u64, dt: Option<f64>) -> Result<Self> {
+        let file = Appended::create(path, every, &layout(0, dt.is_some()))?;
+        Ok(Self::open(file, dt))
     }
 
-    fn open(file: Appended) -> Self {
+    fn open(file: Appended, dt: Option<f64>) -> Self {
         Self {
             file,
             frame: String::new(),
+            dt,
         }
     }
 
     /// The dump at `path` of a run of `n` particles resumed at `step`, cut back
-    /// to the frames of steps `≤ step` (module doc).
-    pub fn resume(path: &Path, every: u64, n: usize, step: u64) -> Result<Self> {
-        Ok(Self::open(Appended::resume(path, every, &layout(n), step)?))
+    /// to the frames of steps `≤ step` (module doc); `dt` as at its creation.
+    pub fn resume(path: &Path, every: u64, n: usize, step: u64, dt: Option<f64>) -> Result<Self> {
+        let file = Appended::resume(path, every, &layout(n, dt.is_some()), step)?;
+        Ok(Self::open(file, dt))
     }
 
     /// Whether `step` gets a frame (a multiple of the interval): callers check it
@@ -79,7 +97,12 @@ impl Trajectory {
             return Ok(());
         }
         self.frame.clear();
-        write_frame(&mut self.frame, sys, step);
+        write_frame(
+            &mut self.frame,
+            sys,
+            step,
+            self.dt.map(|dt| step as f64 * dt),
+        );
         self.file.append(self.frame.as_bytes())
     }
 
@@ -93,10 +116,10 @@ impl Trajectory {
 mod tests {
     use super::*;
 
-    fn frames(sys: &System, steps: &[u64]) -> String {
+    fn frames(sys: &System, steps: &[u64], dt: Option<f64>) -> String {
         let mut s = String::new();
         for &k in steps {
-            write_frame(&mut s, sys, k);
+            write_frame(&mut s, sys, k, dt.map(|dt| k as f64 * dt));
         }
         s
     }
@@ -106,7 +129,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("traj.dump");
         let sys = System::bidisperse(4, 0.6, 3).unwrap();
-        let mut t = Trajectory::create(&path, 5).unwrap();
+        let mut t = Trajectory::create(&path, 5, Some(0.1)).unwrap();
         for step in 0..=17 {
             t.record(&sys, step).unwrap();
         }
@@ -114,17 +137,17 @@ mod tests {
         drop(t);
         assert_eq!(
             std::fs::read_to_string(&path).unwrap(),
-            frames(&sys, &[0, 5, 10, 15])
+            frames(&sys, &[0, 5, 10, 15], Some(0.1))
         );
         // Resumed at step 12: the frame of 15 goes, 15 and 20 are written again.
-        let mut t = Trajectory::resume(&path, 5, 4, 12).unwrap();
+        let mut t = Trajectory::resume(&path, 5, 4, 12, Some(0.1)).unwrap();
         for step in 13..=20 {
             t.record(&sys, step).unwrap();
         }
         t.sync().unwrap();
         assert_eq!(
             std::fs::read_to_string(&path).unwrap(),
-            frames(&sys, &[0, 5, 10, 15, 20])
+            frames(&sys, &[0, 5, 10, 15, 20], Some(0.1))
         );
     }
 
@@ -133,26 +156,26 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("traj.dump");
         let sys = System::bidisperse(4, 0.6, 3).unwrap();
-        let missing = Trajectory::resume(&path, 5, 4, 12)
+        let missing = Trajectory::resume(&path, 5, 4, 12, None)
             .err()
             .unwrap()
             .to_string();
         assert!(missing.contains("traj.dump"), "{missing}");
         // A frame short of one line, and a frame of the wrong step.
-        let text = frames(&sys, &[0, 5]);
+        let text = frames(&sys, &[0, 5], None);
         let cut: String = text
             .lines()
             .take(9 + 4 + 12)
             .map(|l| format!("{l}\n"))
             .collect();
         std::fs::write(&path, cut).unwrap();
-        let e = Trajectory::resume(&path, 5, 4, 7)
+        let e = Trajectory::resume(&path, 5, 4, 7, None)
             .err()
             .unwrap()
             .to_string();
         assert!(e.contains("frame 2") && e.contains("ends inside"), "{e}");
-        std::fs::write(&path, frames(&sys, &[0, 6])).unwrap();
-        let e = Trajectory::resume(&path, 5, 4, 7)
+        std::fs::write(&path, frames(&sys, &[0, 6], None)).unwrap();
+        let e = Trajectory::resume(&path, 5, 4, 7, None)
             .err()
             .unwrap()
             .to_string();
@@ -161,11 +184,22 @@ mod tests {
             "{e}"
         );
         // The wrong number of particles shows as a frame that does not end right.
-        std::fs::write(&path, frames(&sys, &[0, 5])).unwrap();
-        let e = Trajectory::resume(&path, 5, 3, 7)
+        std::fs::write(&path, frames(&sys, &[0, 5], None)).unwrap();
+        let e = Trajectory::resume(&path, 5, 3, 7, None)
             .err()
             .unwrap()
             .to_string();
         assert!(e.contains("frame 2"), "{e}");
+        // Frames without ITEM: TIME (QS, or an MD dump of an older jamflow) do
+        // not resume as timed ones, and the other way round.
+        std::fs::write(&path, frames(&sys, &[0, 5], None)).unwrap();
+        let e = Trajectory::resume(&path, 5, 4, 7, Some(0.1))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("frame 1") && e.contains(":1:"), "{e}");
+        std::fs::write(&path, frames(&sys, &[0, 5], Some(0.1))).unwrap();
+        assert!(Trajectory::resume(&path, 5, 4, 7, None).is_err());
+        assert!(Trajectory::resume(&path, 5, 4, 7, Some(0.1)).is_ok());
     }
 }
