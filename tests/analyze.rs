@@ -798,6 +798,12 @@ fn lammps_golden_dumps_reproduce_lammps_thermo() {
     o.zeta = 0.1;
     let dump = golden.join(case).join("lammps.dump");
     let a = analyze(&[dump], &o, Some(&parts(case)), &mut |_| {}).unwrap();
+    // The time step from LAMMPS's ITEM: TIME, the rate from the tilts.
+    assert_eq!(a.summary["analyze"]["dt_source"], "ITEM: TIME");
+    let dt = a.summary["analyze"]["dt"].as_f64().unwrap();
+    assert!((dt - 0.05).abs() < 1e-12, "dt {dt}");
+    let rate = a.summary["rate"].as_f64().unwrap();
+    assert!((rate - 0.01).abs() < 1e-9 * 0.01, "rate {rate}");
     let rows: Vec<_> = thermo(case)
         .into_iter()
         .filter(|r| r.0 % 100 == 0)
@@ -815,12 +821,13 @@ fn lammps_golden_dumps_reproduce_lammps_thermo() {
     let d = (a.summary["shear_stress"].as_f64().unwrap() + pxy_total).abs();
     assert!(d < 1e-12 * scale, "{case}: σ vs pxy_total: {d:e}");
 
-    // LF, the setup frame (its 9 + 128 lines) with the run's rate.
+    // LF, the setup frame (its 11 + 128 lines) with the run's rate and time
+    // step (one frame's ITEM: TIME does not give it).
     let case = "traj_lf";
     let text = std::fs::read_to_string(golden.join(case).join("lammps.dump")).unwrap();
     let first: String = text
         .lines()
-        .take(9 + 128)
+        .take(11 + 128)
         .map(|l| format!("{l}\n"))
         .collect();
     let tmp = tempfile::tempdir().unwrap();
@@ -830,6 +837,7 @@ fn lammps_golden_dumps_reproduce_lammps_thermo() {
     o.zeta = 0.1;
     o.lf = true;
     o.rate = Some(0.01);
+    o.dt = Some(0.05);
     let a = analyze(&[p], &o, Some(&parts(case)), &mut |_| {}).unwrap();
     let (step, pv, pt) = thermo(case)[0];
     assert_eq!(
