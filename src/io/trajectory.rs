@@ -21,7 +21,7 @@
 //!   frame: the frames cannot be regenerated. The resumed file is then
 //!   byte-identical to that of an uninterrupted run.
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::io::appended::{Appended, Layout};
 use crate::io::dump::write_frame;
 use crate::system::System;
@@ -81,7 +81,28 @@ impl Trajectory {
     /// The dump at `path` of a run of `n` particles resumed at `step`, cut back
     /// to the frames of steps `≤ step` (module doc); `dt` as at its creation.
     pub fn resume(path: &Path, every: u64, n: usize, step: u64, dt: Option<f64>) -> Result<Self> {
-        let file = Appended::resume(path, every, &layout(n, dt.is_some()), step)?;
+        let file = Appended::resume(path, every, &layout(n, dt.is_some()), step).map_err(|e| {
+            // Frames timed otherwise than this run's (an MD dump of a jamflow
+            // before ITEM: TIME): say so rather than only which line differs.
+            let mut head = [0u8; 11];
+            let timed = std::fs::File::open(path)
+                .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+                .ok()
+                .map(|()| &head == b"ITEM: TIME\n");
+            match timed {
+                Some(t) if t != dt.is_some() => Error::Parse {
+                    file: path.to_path_buf(),
+                    line: 1,
+                    field: "frame 1".into(),
+                    reason: format!(
+                        "the frames {} ITEM: TIME and this run's {}: the dump was written by another kind of run or another jamflow version and cannot be continued ({e})",
+                        if t { "have" } else { "have no" },
+                        if dt.is_some() { "do (MD)" } else { "do not (QS)" }
+                    ),
+                },
+                _ => e,
+            }
+        })?;
         Ok(Self::open(file, dt))
     }
 
@@ -197,7 +218,10 @@ mod tests {
             .err()
             .unwrap()
             .to_string();
-        assert!(e.contains("frame 1") && e.contains(":1:"), "{e}");
+        assert!(
+            e.contains("frame 1") && e.contains(":1:") && e.contains("have no ITEM: TIME"),
+            "{e}"
+        );
         std::fs::write(&path, frames(&sys, &[0, 5], Some(0.1))).unwrap();
         assert!(Trajectory::resume(&path, 5, 4, 7, None).is_err());
         assert!(Trajectory::resume(&path, 5, 4, 7, Some(0.1)).is_ok());
