@@ -581,12 +581,17 @@ pub fn check_dump(data: &[u8]) {
         .expect("a temporary file for the dump");
     std::io::Write::write_all(&mut file, data).expect("write the temporary dump");
     let path = file.path().to_path_buf();
-    let mut given_rate = Options::new(Mode::Md);
+    // Untimed frames need a time step, timed ones are checked against it: the
+    // MD options with `dt` go past that for both.
+    let mut given_dt = Options::new(Mode::Md);
+    given_dt.dt = Some(0.05);
+    let mut given_rate = given_dt.clone();
     given_rate.rate = Some(1e-3);
-    let mut lf = Options::new(Mode::Md);
+    let mut lf = given_dt.clone();
     lf.lf = true;
     for opts in [
         Options::new(Mode::Md),
+        given_dt,
         given_rate,
         lf,
         Options::new(Mode::Qs),
