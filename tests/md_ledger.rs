@@ -1,6 +1,7 @@
 //! Energy ledger of sheared MD (DESIGN §3): `W_shear − D = Δ(K_pec + U)` up to the
 //! integrator's error, with the measured convergence order; the steady-state
-//! relation `⟨σ⟩γ̇ = ⟨Γ⟩`; NVE energy conservation.
+//! relation `⟨σ⟩γ̇ = ⟨Γ⟩` (also through the paired series `σγ̇ − Γ`, whose error
+//! bar accounts for the correlation of the two); NVE energy conservation.
 //!
 //! What is measured (printed with `--nocapture`):
 //! - residual/W at the default dt = 0.05 over t = 50 (drag ν = 1, ν = 2/3, LF);
@@ -26,7 +27,7 @@
 
 use jamflow::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
 use jamflow::minimize::Fire;
-use jamflow::observe::{ObserveConfig, Observer};
+use jamflow::observe::{BlockAverage, ObserveConfig, Observer};
 use jamflow::{System, Vec2};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -135,8 +136,19 @@ fn steady_state_stress_power_equals_dissipation() {
         };
         let mut obs = Observer::new(cfg, md.strain()).unwrap();
         let steps = (6.0 / (RATE * 0.05)) as u64; // strain 6, the first 1 discarded
+                                                  // The paired series σγ̇ − Γ of the same samples (= d(K + U)/dt / A at
+                                                  // each sample): the two move together, so the error of the paired mean is
+                                                  // smaller than the separate error bars combined as if independent
+                                                  // (measured 0.48× for drag, 0.66× for LF; what remains is the fast,
+                                                  // sampled fluctuation of the power) and tests the balance more sharply.
+        let start = md.strain();
+        let mut paired = BlockAverage::new();
         md.run(steps, |m| {
             obs.observe(m);
+            let smp = m.sample();
+            if smp.step % 10 == 0 && smp.strain - start > 1.0 {
+                paired.push(smp.sigma() * RATE - smp.dissipation);
+            }
             Ok(())
         })
         .unwrap();
@@ -154,6 +166,20 @@ fn steady_state_stress_power_equals_dissipation() {
             2.0 * err
         );
         assert!(s.eta.is_finite() && s.eta_err.is_finite() && s.eta_err > 0.0);
+        let (d, de) = (paired.mean(), paired.error());
+        println!(
+            "{diss:?}: paired ⟨σγ̇ − Γ⟩ = {d:.2e} ± {de:.1e} ({:.1}% of ⟨Γ⟩; the separate error bars combine to {err:.1e})",
+            100.0 * d / s.dissipation
+        );
+        assert!(
+            de > 0.0 && de < err,
+            "{diss:?}: paired error {de:e} vs {err:e}"
+        );
+        assert!(
+            d.abs() < 2.0 * de,
+            "{diss:?}: paired ⟨σγ̇ − Γ⟩ = {d:e} beyond 2σ = {:e}",
+            2.0 * de
+        );
     }
 }
 
