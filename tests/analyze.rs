@@ -1032,6 +1032,16 @@ fn write_with_token(path: &Path, lines: &[&str], row: usize, col: usize, value: 
     std::fs::write(path, out.join("\n") + "\n").unwrap();
 }
 
+/// `analyze DUMP --mode md ARGS -o DIR/NAME` succeeds; its summary.json.
+fn analyze_md_ok(dir: &Path, dump: &Path, args: &[&str], name: &str) -> Value {
+    let out = dir.join(name);
+    let mut argv = vec!["analyze", dump.to_str().unwrap(), "--mode", "md"];
+    argv.extend_from_slice(args);
+    argv.extend(["-o", out.to_str().unwrap()]);
+    ok(&jamflow(&argv));
+    read_json(&out.join("summary.json"))
+}
+
 /// `analyze --mode md --dt 0.05` of `dump` fails naming every needle.
 fn expect_failure(dir: &Path, dump: &Path, needles: &[String]) {
     expect_failure_with(dir, dump, &["--dt", "0.05"], needles)
@@ -1144,18 +1154,7 @@ fn truncated_and_malformed_dumps_name_file_frame_and_line() {
     // A valid dump passes (and the rate is inferred from --dt).
     let p = dir.join("good.dump");
     std::fs::write(&p, &text).unwrap();
-    let out = dir.join("good");
-    ok(&jamflow(&[
-        "analyze",
-        p.to_str().unwrap(),
-        "--mode",
-        "md",
-        "--dt",
-        "0.05",
-        "-o",
-        out.to_str().unwrap(),
-    ]));
-    let v = read_json(&out.join("summary.json"));
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.05"], "good");
     close(
         "rate",
         v["rate"].as_f64().unwrap(),
@@ -1205,16 +1204,7 @@ fn the_time_step_comes_from_item_time_and_is_checked() {
     };
     let p = dir.join("timed.dump");
     std::fs::write(&p, timed(0.02, None)).unwrap();
-    let out = dir.join("timed");
-    ok(&jamflow(&[
-        "analyze",
-        p.to_str().unwrap(),
-        "--mode",
-        "md",
-        "-o",
-        out.to_str().unwrap(),
-    ]));
-    let v = read_json(&out.join("summary.json"));
+    let v = analyze_md_ok(dir, &p, &[], "timed");
     close(
         "rate",
         v["rate"].as_f64().unwrap(),
@@ -1230,17 +1220,8 @@ fn the_time_step_comes_from_item_time_and_is_checked() {
         &p,
         &[format!("{}:18:", p.display()), "--dt 0.05 disagrees".into()],
     );
-    let o = jamflow(&[
-        "analyze",
-        p.to_str().unwrap(),
-        "--mode",
-        "md",
-        "--dt",
-        "0.02",
-        "-o",
-        dir.join("timed2").to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.02"], "timed2");
+    assert_eq!(v["analyze"]["dt_source"], "ITEM: TIME");
     // A time step that changes along the trajectory (frame 3's time) is refused.
     let p = dir.join("changed.dump");
     std::fs::write(&p, timed(0.02, Some((2, 0.5)))).unwrap();
