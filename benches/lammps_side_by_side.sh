@@ -40,9 +40,9 @@ pair_coeff 1 1 hooke 2.0 0.0 tangential linear_nohistory 0 0 damping velocity
 pair_coeff 1 2 hooke 1.3888888888888888 0.0 tangential linear_nohistory 0 0 damping velocity
 pair_coeff 2 2 hooke 1.0204081632653061 0.0 tangential linear_nohistory 0 0 damping velocity' "$footer" > "$work/in.granular"
 printf '%s\n%s\n%s\n' "$header" 'pair_style table linear 2000
-pair_coeff 1 1 ${table} S11 1.0
-pair_coeff 1 2 ${table} S12 1.2
-pair_coeff 2 2 ${table} S22 1.4' "$footer" > "$work/in.table"
+pair_coeff 1 1 ${table} S11
+pair_coeff 1 2 ${table} S12
+pair_coeff 2 2 ${table} S22' "$footer" > "$work/in.table"
 
 lammps_time() { # form k check steps field -> seconds per step
   "$LMP" -in "$work/in.$1" -var data "$work/cfg.data" -var table "$work/harmonic.table" \

@@ -119,9 +119,9 @@ run ${steps}
 EOF
 cat > "$work/pair.table" <<EOF
 pair_style table linear $NTAB
-pair_coeff 1 1 $work/harmonic.table S11 1.0
-pair_coeff 1 2 $work/harmonic.table S12 1.2
-pair_coeff 2 2 $work/harmonic.table S22 1.4
+pair_coeff 1 1 $work/harmonic.table S11
+pair_coeff 1 2 $work/harmonic.table S12
+pair_coeff 2 2 $work/harmonic.table S22
 EOF
 for eta in 0.0 "$ZETA"; do
   cat > "$work/pair.granular.$eta" <<EOF
