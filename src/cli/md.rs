@@ -576,7 +576,7 @@ pub fn execute(
         if streams.series.due(step) {
             append_row(&mut streams.series, &mut row, &md)?;
         }
-        streams.record_frame(&md.system(), step)?;
+        streams.record_frame(step, || md.system())?;
         if cfg.checkpoint_every > 0 && step % cfg.checkpoint_every == 0 && step < total {
             save_checkpoint(dir, &key, &md, &obs, &mut streams)?;
         }

@@ -319,7 +319,7 @@ fn record(streams: &mut Streams, st: &QsState, r: &StepRecord) -> anyhow::Result
     let mut row = csv_row(r, st.system.len());
     row.push('\n');
     streams.series.append(row.as_bytes())?;
-    streams.record_frame(&st.system, st.step)
+    streams.record_frame(st.step, || st.system.clone())
 }
 
 /// The state at the current step: the streams synced, then `p_delta_y.csv`,

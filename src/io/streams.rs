@@ -86,10 +86,12 @@ impl Streams {
         Ok(Self { series, dump })
     }
 
-    /// Appends the dump's frame of `step` if it is due.
-    pub fn record_frame(&mut self, sys: &System, step: u64) -> anyhow::Result<()> {
+    /// Appends the dump's frame of `step` if it is due; `sys` builds the state
+    /// only then (for MD a copy out of the engine's slot order: building it at
+    /// every step made the MD loop 1.4–2× slower without a dump).
+    pub fn record_frame(&mut self, step: u64, sys: impl FnOnce() -> System) -> anyhow::Result<()> {
         if let Some(t) = self.dump.as_mut().filter(|t| t.due(step)) {
-            t.record(sys, step)?;
+            t.record(&sys(), step)?;
         }
         Ok(())
     }
@@ -109,6 +111,43 @@ impl Streams {
         match self.sync() {
             Ok(()) => e,
             Err(s) => e.context(format!("also, syncing the streamed outputs failed: {s:#}")),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_is_built_only_when_it_is_due() {
+        // Building the state is the expensive part for MD (a copy out of the
+        // engine's slot order): `record_frame` must not do it on other steps.
+        let dir = tempfile::tempdir().unwrap();
+        let (series, dump) = (dir.path().join("s.csv"), dir.path().join("t.dump"));
+        let layout = Layout::csv("series", "step", 0);
+        let sys = System::bidisperse(4, 0.5, 1).unwrap();
+        for dump_every in [0, 5] {
+            let spec = StreamSpec {
+                series: &series,
+                every: 1,
+                layout: &layout,
+                dump: &dump,
+                dump_every,
+                dump_dt: Some(0.1),
+            };
+            let mut s = Streams::create(&spec, &sys, 0).unwrap();
+            let mut built = Vec::new();
+            for step in 1..=12 {
+                s.record_frame(step, || {
+                    built.push(step);
+                    sys.clone()
+                })
+                .unwrap();
+            }
+            let want: Vec<u64> = if dump_every == 0 { vec![] } else { vec![5, 10] };
+            assert_eq!(built, want, "dump_every = {dump_every}");
+            let _ = std::fs::remove_file(&dump);
         }
     }
 }
