@@ -23,7 +23,8 @@
 //!   [`TIMESERIES_HEADER`], then a row at step 0 and every `--sample-every`
 //!   steps) and, with `--dump-every K`, the trajectory `traj.dump`
 //!   ([`crate::io::trajectory`]: LAMMPS text dump frames at step 0 and every `K`
-//!   steps). Atomically (temporary file, fsync, rename): `checkpoint.bin` every
+//!   steps, each headed by `ITEM: TIME` = step · dt; a frame's state is built
+//!   only at those steps). Atomically (temporary file, fsync, rename): `checkpoint.bin` every
 //!   `--checkpoint-every` steps and at the end, `p_delta_y.csv`
 //!   ([`crate::observe::Histogram::to_csv`]: the histogram of `Δ_y = c_y/γ̇`, see
 //!   [`crate::observe`]) and `final.data` (the last configuration) at the end,
