@@ -75,6 +75,17 @@ fn quenched(n: usize, phi: f64, seed: u64) -> System {
     s
 }
 
+/// A quenched packing sheared affinely by `strain` and quenched again (a start
+/// close to a tilt flip), also written to `dir/start.data`.
+fn sheared_start(dir: &Path, (n, phi, seed): (usize, f64, u64), strain: f64) -> (System, PathBuf) {
+    let mut sys = quenched(n, phi, seed);
+    sys.shear_affinely(strain);
+    quench(&mut sys, &Fire::default()).unwrap();
+    let data = dir.join("start.data");
+    write_data(&data, &sys, "analyze test start").unwrap();
+    (sys, data)
+}
+
 fn rel(a: f64, b: f64) -> f64 {
     if a == b {
         0.0
@@ -565,11 +576,7 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     const STEPS: u64 = 300;
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let mut start = quenched(128, 0.85, 3);
-    start.shear_affinely(0.45);
-    quench(&mut start, &Fire::default()).unwrap();
-    let data = dir.join("start.data");
-    write_data(&data, &start, "analyze LF test").unwrap();
+    let (start, data) = sheared_start(dir, (128, 0.85, 3), 0.45);
     let strain = STEPS as f64 * RATE_LF * 0.05;
     let mdout = dir.join("md");
     ok(&jamflow(&[
@@ -865,11 +872,7 @@ fn lammps_golden_dumps_reproduce_lammps_thermo() {
 fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let mut sys = quenched(64, 0.84, 4);
-    sys.shear_affinely(0.49);
-    quench(&mut sys, &Fire::default()).unwrap();
-    let data = dir.join("start.data");
-    write_data(&data, &sys, "qs analyze test").unwrap();
+    let (mut sys, data) = sheared_start(dir, (64, 0.84, 4), 0.49);
     let params = QsParams {
         gamma0: 1e-3,
         ..QsParams::default()

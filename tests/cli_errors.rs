@@ -4,6 +4,8 @@
 //! `init` + `forces --json` work end to end and that `forces` output is
 //! deterministic.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -420,29 +422,14 @@ fn a_box_far_smaller_than_its_disks_is_refused_not_summed_for_hours() {
 /// with a message; a closed pipe (`| head`) ends the output quietly.
 #[test]
 fn unwritable_standard_output_fails_cleanly_and_a_closed_pipe_is_quiet() {
-    use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let good = good_file(dir.path());
     let good = good.to_str().unwrap();
-    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
-        let o = Command::new(env!("CARGO_BIN_EXE_jamflow"))
-            .args(["forces", good, "--json"])
-            .stdout(full)
-            .output()
-            .unwrap();
+    if let Some(o) = common::jamflow_to_dev_full(&["forces", good, "--json"]) {
         fails_with(&o, &["writing to standard output"]);
-    } else {
-        eprintln!("SKIPPED: /dev/full is missing, the full-device half of this test did not run");
     }
     // A reader that closes its end before jamflow writes.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_jamflow"))
-        .args(["forces", good, "--json"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let o = child.wait_with_output().unwrap();
+    let o = common::jamflow_to_closed_pipe(&["forces", good, "--json"]);
     let e = stderr(&o);
     assert!(
         o.status.success() && !e.contains("panicked"),

@@ -7,8 +7,10 @@
 //! overshooting friction update, a steady window too short for error bars), and
 //! how `md` treats a stdout it cannot write.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 fn jamflow(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_jamflow"))
@@ -540,16 +542,7 @@ fn an_unstable_friction_update_is_refused_and_an_overshooting_one_warned() {
 fn md_reports_a_stdout_it_cannot_write_and_ends_quietly_on_a_closed_pipe() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), "a.data", "1");
-    if Path::new("/dev/full").exists() {
-        let full = std::fs::OpenOptions::new()
-            .write(true)
-            .open("/dev/full")
-            .unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_jamflow"))
-            .args(refs(&md(&cfg, &d.path().join("a"), &[])))
-            .stdout(full)
-            .output()
-            .unwrap();
+    if let Some(o) = common::jamflow_to_dev_full(&refs(&md(&cfg, &d.path().join("a"), &[]))) {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(
@@ -562,14 +555,7 @@ fn md_reports_a_stdout_it_cannot_write_and_ends_quietly_on_a_closed_pipe() {
         );
     }
     // The reader is gone before the result line is written.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_jamflow"))
-        .args(refs(&md(&cfg, &d.path().join("b"), &[])))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let o = child.wait_with_output().unwrap();
+    let o = common::jamflow_to_closed_pipe(&refs(&md(&cfg, &d.path().join("b"), &[])));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(!err.contains("panicked"), "{err}");

@@ -1,6 +1,7 @@
 //! Shared helpers for the integration tests: locating the external reference tools
-//! (LAMMPS, Python with ASE) and reporting a missing tool, plus the static golden
-//! reference readers and comparison ([`static_ref`]).
+//! (LAMMPS, Python with ASE) and reporting a missing tool, running `jamflow` with
+//! a standard output it cannot write, plus the static golden reference readers
+//! and comparison ([`static_ref`]).
 //!
 //! Conventions (also followed by `reference/regen_static.py`):
 //! - LAMMPS binary: `$JAMFLOW_LMP`, else `lmp` on `PATH`.
@@ -16,7 +17,7 @@ pub mod static_ref;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output, Stdio};
 
 /// Repository root (the crate's manifest directory).
 pub fn repo_root() -> PathBuf {
@@ -131,4 +132,32 @@ pub fn run_ok(cmd: &mut Command) -> String {
         );
     }
     String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs `jamflow ARGS` with its standard output on `/dev/full` (every write
+/// fails); `None`, with a visible `SKIPPED` line, where `/dev/full` is missing.
+pub fn jamflow_to_dev_full(args: &[&str]) -> Option<Output> {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        eprintln!("SKIPPED: /dev/full is missing, the full-device half of this test did not run");
+        return None;
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(args)
+        .stdout(full)
+        .output()
+        .expect("run jamflow");
+    Some(o)
+}
+
+/// Runs `jamflow ARGS` with its standard output a pipe whose reader is gone
+/// before jamflow writes.
+pub fn jamflow_to_closed_pipe(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run jamflow");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("wait for jamflow")
 }
