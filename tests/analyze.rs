@@ -1225,6 +1225,24 @@ fn the_time_step_comes_from_item_time_and_is_checked() {
     );
     let v = analyze_md_ok(dir, &p, &["--dt", "0.02"], "timed2");
     assert_eq!(v["analyze"]["dt_source"], "ITEM: TIME");
+    // ζ is not in a dump either: without --zeta, ζ = 1 with a warning.
+    for (zeta, warned) in [(None, true), (Some("0.1"), false)] {
+        let out = dir.join("zeta");
+        let mut argv = vec!["analyze", p.to_str().unwrap(), "--mode", "md"];
+        argv.extend(zeta.map(|z| ["--zeta", z]).iter().flatten());
+        argv.extend(["-o", out.to_str().unwrap()]);
+        let o = jamflow(&argv);
+        ok(&o);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            err.contains("no --zeta given, ζ = 1 assumed"),
+            warned,
+            "{err}"
+        );
+        let z = read_json(&out.join("summary.json"))["zeta"].as_f64();
+        assert_eq!(z, Some(zeta.map_or(1.0, |z| z.parse().unwrap())));
+        std::fs::remove_dir_all(&out).unwrap();
+    }
     // A time step that changes along the trajectory (frame 3's time) is refused.
     let p = dir.join("changed.dump");
     std::fs::write(&p, timed(0.02, Some((2, 0.5)))).unwrap();

@@ -51,8 +51,10 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     pub dt: Option<f64>,
     /// Friction coefficient ζ (MD: Γ and, with --lf, the damping forces; QS: η_QS).
-    #[arg(long, default_value_t = 1.0)]
-    pub zeta: f64,
+    /// Default 1, with a warning: a dump does not record ζ, and Γ, the LF damping
+    /// stress and η_QS are proportional to it.
+    #[arg(long)]
+    pub zeta: Option<f64>,
     /// MD: the drag exponent ν (default 1); QS: the exponents of η_QS(ν)
     /// (default 2/3,1,4/3). Comma-separated or repeated.
     #[arg(long, value_delimiter = ',')]
@@ -89,7 +91,7 @@ impl AnalyzeArgs {
         let mut o = Options::new(mode);
         o.rate = self.rate;
         o.dt = self.dt;
-        o.zeta = self.zeta;
+        o.zeta = self.zeta.unwrap_or(DEFAULT_ZETA);
         if !self.nu.is_empty() {
             o.nus = self.nu.clone();
         }
@@ -173,11 +175,19 @@ fn console_line(an: &crate::analyze::Analysis, output: &std::path::Path) -> Stri
 }
 
 /// Runs `jamflow analyze`.
+/// ζ when `--zeta` is not given.
+const DEFAULT_ZETA: f64 = 1.0;
+
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let opts = a.options();
     // Usage errors before any file is read.
     opts.validate()
         .context("jamflow analyze: nothing written")?;
+    if a.zeta.is_none() {
+        eprintln!(
+            "jamflow: warning: analyze: no --zeta given, ζ = {DEFAULT_ZETA} assumed (a dump does not record it; Γ, the LF damping stress and η_QS are proportional to ζ)"
+        );
+    }
     let particles = match &a.data {
         Some(p) => {
             let (sys, _) = read_data(p).with_context(|| format!("reading {}", p.display()))?;
