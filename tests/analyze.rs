@@ -1035,14 +1035,19 @@ fn write_with_token(path: &Path, lines: &[&str], row: usize, col: usize, value: 
     std::fs::write(path, out.join("\n") + "\n").unwrap();
 }
 
-/// `analyze DUMP --mode md ARGS -o DIR/NAME` succeeds; its summary.json.
-fn analyze_md_ok(dir: &Path, dump: &Path, args: &[&str], name: &str) -> Value {
+/// Runs `analyze DUMP --mode md ARGS -o DIR/NAME`.
+fn analyze_md(dir: &Path, dump: &Path, args: &[&str], name: &str) -> std::process::Output {
     let out = dir.join(name);
     let mut argv = vec!["analyze", dump.to_str().unwrap(), "--mode", "md"];
     argv.extend_from_slice(args);
     argv.extend(["-o", out.to_str().unwrap()]);
-    ok(&jamflow(&argv));
-    read_json(&out.join("summary.json"))
+    jamflow(&argv)
+}
+
+/// [`analyze_md`] succeeds; its summary.json.
+fn analyze_md_ok(dir: &Path, dump: &Path, args: &[&str], name: &str) -> Value {
+    ok(&analyze_md(dir, dump, args, name));
+    read_json(&dir.join(name).join("summary.json"))
 }
 
 /// `analyze --mode md --dt 0.05` of `dump` fails naming every needle.
@@ -1052,10 +1057,7 @@ fn expect_failure(dir: &Path, dump: &Path, needles: &[String]) {
 
 fn expect_failure_with(dir: &Path, dump: &Path, args: &[&str], needles: &[String]) {
     let out = dir.join("out");
-    let mut argv = vec!["analyze", dump.to_str().unwrap(), "--mode", "md"];
-    argv.extend_from_slice(args);
-    argv.extend(["-o", out.to_str().unwrap()]);
-    let o = jamflow(&argv);
+    let o = analyze_md(dir, dump, args, "out");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "must fail: {err}");
     for n in needles {
@@ -1228,10 +1230,8 @@ fn the_time_step_comes_from_item_time_and_is_checked() {
     // ζ is not in a dump either: without --zeta, ζ = 1 with a warning.
     for (zeta, warned) in [(None, true), (Some("0.1"), false)] {
         let out = dir.join("zeta");
-        let mut argv = vec!["analyze", p.to_str().unwrap(), "--mode", "md"];
-        argv.extend(zeta.map(|z| ["--zeta", z]).iter().flatten());
-        argv.extend(["-o", out.to_str().unwrap()]);
-        let o = jamflow(&argv);
+        let args: Vec<&str> = zeta.map(|z| ["--zeta", z]).into_iter().flatten().collect();
+        let o = analyze_md(dir, &p, &args, "zeta");
         ok(&o);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(

@@ -174,6 +174,13 @@ mod tests {
 
     #[test]
     fn resume_refuses_a_dump_without_the_kept_frames() {
+        // The error of resuming the dump at `path` (every 5 steps) at step 7.
+        let resume_err = |path: &Path, n: usize, dt: Option<f64>| {
+            Trajectory::resume(path, 5, n, 7, dt)
+                .err()
+                .unwrap()
+                .to_string()
+        };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("traj.dump");
         let sys = System::bidisperse(4, 0.6, 3).unwrap();
@@ -190,34 +197,22 @@ mod tests {
             .map(|l| format!("{l}\n"))
             .collect();
         std::fs::write(&path, cut).unwrap();
-        let e = Trajectory::resume(&path, 5, 4, 7, None)
-            .err()
-            .unwrap()
-            .to_string();
+        let e = resume_err(&path, 4, None);
         assert!(e.contains("frame 2") && e.contains("ends inside"), "{e}");
         std::fs::write(&path, frames(&sys, &[0, 6], None)).unwrap();
-        let e = Trajectory::resume(&path, 5, 4, 7, None)
-            .err()
-            .unwrap()
-            .to_string();
+        let e = resume_err(&path, 4, None);
         assert!(
             e.contains(":15:") && e.contains("step 5") && e.contains("`6`"),
             "{e}"
         );
         // The wrong number of particles shows as a frame that does not end right.
         std::fs::write(&path, frames(&sys, &[0, 5], None)).unwrap();
-        let e = Trajectory::resume(&path, 5, 3, 7, None)
-            .err()
-            .unwrap()
-            .to_string();
+        let e = resume_err(&path, 3, None);
         assert!(e.contains("frame 2"), "{e}");
         // Frames without ITEM: TIME (QS, or an MD dump of an older jamflow) do
         // not resume as timed ones, and the other way round.
         std::fs::write(&path, frames(&sys, &[0, 5], None)).unwrap();
-        let e = Trajectory::resume(&path, 5, 4, 7, Some(0.1))
-            .err()
-            .unwrap()
-            .to_string();
+        let e = resume_err(&path, 4, Some(0.1));
         assert!(
             e.contains("frame 1") && e.contains(":1:") && e.contains("have no ITEM: TIME"),
             "{e}"
