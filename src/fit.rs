@@ -91,42 +91,115 @@ pub fn fit_fixed(phi: &[f64], y: &[f64], s: &[f64], phi_c: f64) -> Result<PowerL
             format!("must be below φ_c = {phi_c}"),
         ));
     }
-    // Model ln y = a + α x with x = −ln(φ_c − φ), weights w = (y/s)².
-    let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for k in 0..phi.len() {
-        let w = (y[k] / s[k]).powi(2);
-        let x = -(phi_c - phi[k]).ln();
-        let ly = y[k].ln();
-        sw += w;
-        sx += w * x;
-        sy += w * ly;
-        sxx += w * x * x;
-        sxy += w * x * ly;
-    }
-    let det = sw * sxx - sx * sx;
-    if det.abs() <= 1e-300 {
-        return Err(Error::param(
-            "phi",
-            "all equal",
-            "needs at least two distinct φ",
-        ));
-    }
-    let alpha = (sw * sxy - sx * sy) / det;
-    let a = (sy - alpha * sx) / sw;
-    let mut chi2 = 0.0;
-    for k in 0..phi.len() {
-        let x = -(phi_c - phi[k]).ln();
-        chi2 += ((y[k].ln() - a - alpha * x) * y[k] / s[k]).powi(2);
-    }
-    let dof = phi.len() - 2;
+    // Model ln y = a + α x with x = −ln(φ_c − φ); the error of ln y is s/y.
+    let u: Vec<f64> = phi.iter().map(|p| -(phi_c - p).ln()).collect();
+    let v: Vec<f64> = y.iter().map(|y| y.ln()).collect();
+    let inv: Vec<f64> = y.iter().zip(s).map(|(y, s)| y / s).collect();
+    let l = line(&u, &v, &inv)?;
     Ok(PowerLaw {
-        amplitude: a.exp(),
-        alpha,
-        alpha_err: (sw / det).sqrt() * scatter(chi2, dof),
+        amplitude: l.intercept.exp(),
+        alpha: l.slope,
+        alpha_err: l.slope_var.sqrt() * scatter(l.chi2, l.dof),
         phi_c,
         phi_c_err: 0.0,
+        chi2: l.chi2,
+        dof: l.dof,
+    })
+}
+
+/// A weighted straight line `v = a + b u` ([`line`]).
+struct Line {
+    intercept: f64,
+    slope: f64,
+    /// The formal variance of `b`, `Σw / (Σw Σwu² − (Σwu)²)`, from the errors alone.
+    slope_var: f64,
+    chi2: f64,
+    dof: usize,
+}
+
+/// Weighted least squares of `v_k = a + b u_k` with inverse errors `q_k = 1/e_k`
+/// (weights `w = q²`), solved exactly; `χ² = Σ (q (v − a − b u))²`, `dof = n − 2`.
+fn line(u: &[f64], v: &[f64], q: &[f64]) -> Result<Line> {
+    let (mut sw, mut su, mut sv, mut suu, mut suv) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..u.len() {
+        let w = q[k].powi(2);
+        sw += w;
+        su += w * u[k];
+        sv += w * v[k];
+        suu += w * u[k] * u[k];
+        suv += w * u[k] * v[k];
+    }
+    let det = sw * suu - su * su;
+    if det <= 1e-12 * sw * suu {
+        return Err(Error::param(
+            "fit data",
+            "all abscissae equal",
+            "needs at least two distinct points",
+        ));
+    }
+    let slope = (sw * suv - su * sv) / det;
+    let intercept = (sv - slope * su) / sw;
+    let chi2 = (0..u.len())
+        .map(|k| ((v[k] - intercept - slope * u[k]) * q[k]).powi(2))
+        .sum();
+    Ok(Line {
+        intercept,
+        slope,
+        slope_var: sw / det,
         chi2,
-        dof,
+        dof: u.len() - 2,
+    })
+}
+
+/// The exponent of a power-law relation `y = c x^s` between two measured
+/// quantities (e.g. η against √⟨Δ_y²⟩ over φ, where α = β(1+ν) predicts
+/// `s = 1+ν` without reference to φ_c) ([`fit_log_slope`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Slope {
+    pub slope: f64,
+    /// Standard error of `slope`, from the scatter of the points about the line.
+    pub slope_err: f64,
+    /// `χ²` with the effective-variance weights.
+    pub chi2: f64,
+    /// `n − 2`.
+    pub dof: usize,
+}
+
+/// Fits `ln y = ln c + s ln x` to points `(x_k ± sx_k, y_k ± sy_k)`.
+///
+/// Weights: the effective variance at the expected slope `s0`,
+/// `σ_k² = (sy_k/y_k)² + s0² (sx_k/x_k)²`, which sets only the points'
+/// relative weights. Error: the formal error of the weighted line times
+/// `√(χ²/dof)`, up or down: x and y of one point come from one run, so their
+/// errors are correlated, which the formal error (treating them as
+/// independent) ignores; the scatter of the points about the line, which are
+/// independent runs, measures the error directly. Needs `n ≥ 3` (dof ≥ 1),
+/// positive finite x, y and errors.
+pub fn fit_log_slope(x: &[f64], sx: &[f64], y: &[f64], sy: &[f64], s0: f64) -> Result<Slope> {
+    if x.len() != sx.len() || !s0.is_finite() {
+        return Err(Error::param(
+            "fit data",
+            x.len(),
+            "x and its errors must have equal lengths, s0 finite",
+        ));
+    }
+    check(x, y, sy, 3)?;
+    check(y, x, sx, 3)?;
+    let u: Vec<f64> = x.iter().map(|x| x.ln()).collect();
+    let v: Vec<f64> = y.iter().map(|y| y.ln()).collect();
+    let inv: Vec<f64> = (0..x.len())
+        .map(|k| {
+            ((sy[k] / y[k]).powi(2) + (s0 * sx[k] / x[k]).powi(2))
+                .sqrt()
+                .recip()
+        })
+        .collect();
+    let l = line(&u, &v, &inv)?;
+    Ok(Slope {
+        slope: l.slope,
+        slope_err: (l.slope_var * l.chi2 / l.dof as f64).sqrt(),
+        chi2: l.chi2,
+        dof: l.dof,
     })
 }
 
@@ -218,6 +291,14 @@ pub fn fit_free(phi: &[f64], y: &[f64], s: &[f64]) -> Result<PowerLaw> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A standard normal deviate (Box–Muller), for synthetic noise.
+    fn gauss(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+        let u1: f64 = 1.0 - rng.random::<f64>();
+        let u2: f64 = rng.random();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
 
     fn synthetic(alpha: f64, phi_c: f64, noise: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let phi: Vec<f64> = (0..noise.len()).map(|k| 0.78 + 0.01 * k as f64).collect();
@@ -250,6 +331,74 @@ mod tests {
         let (phi, y, s) = synthetic(2.2, 0.843, &noisy);
         let f = fit_free(&phi, &y, &s).unwrap();
         assert!((f.alpha - 2.2).abs() < 3.0 * f.alpha_err + 0.05, "{f:?}");
+    }
+
+    #[test]
+    fn fixed_fit_error_matches_the_spread_of_refits() {
+        // Gaussian noise of 2 % (the stated errors) on ln y: the reported α
+        // error must match the standard deviation of α over many draws.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let alphas: Vec<(f64, f64)> = (0..4000)
+            .map(|_| {
+                let noise: Vec<f64> = (0..5).map(|_| 0.02 * gauss(&mut rng)).collect();
+                let (phi, y, _) = synthetic(2.2, 0.843, &noise);
+                let s: Vec<f64> = y.iter().map(|v| 0.02 * v).collect();
+                let f = fit_fixed(&phi, &y, &s, 0.843).unwrap();
+                (f.alpha, f.alpha_err / scatter(f.chi2, f.dof))
+            })
+            .collect();
+        let n = alphas.len() as f64;
+        let mean = alphas.iter().map(|a| a.0).sum::<f64>() / n;
+        let sd = (alphas.iter().map(|a| (a.0 - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let formal = alphas[0].1;
+        println!("α: mean {mean:.5}, spread {sd:.5}, formal error {formal:.5}");
+        assert!((mean - 2.2).abs() < 4.0 * sd / n.sqrt(), "biased: {mean}");
+        assert!(
+            (sd / formal - 1.0).abs() < 0.05,
+            "spread {sd} vs formal {formal}"
+        );
+    }
+
+    #[test]
+    fn log_slope_recovers_an_exact_relation_and_its_error_is_the_scatter() {
+        // y = 2 x^1.7 exactly, with large (correlated) stated errors: slope
+        // exact, error ≈ 0 — the stated errors do not inflate it.
+        let x = [1.0, 1.5, 2.2, 3.1, 4.0];
+        let y: Vec<f64> = x.iter().map(|x: &f64| 2.0 * x.powf(1.7)).collect();
+        let sx: Vec<f64> = x.iter().map(|x| 0.2 * x).collect();
+        let sy: Vec<f64> = y.iter().map(|y| 0.3 * y).collect();
+        let f = fit_log_slope(&x, &sx, &y, &sy, 1.7).unwrap();
+        assert!((f.slope - 1.7).abs() < 1e-12, "{f:?}");
+        assert!(f.slope_err < 1e-10, "{f:?}");
+        assert_eq!(f.dof, 3);
+        // Independent scatter of 3 % in ln y: the error estimate is unbiased in
+        // the mean of its square (the Monte-Carlo spread of the slopes).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let fits: Vec<Slope> = (0..4000)
+            .map(|_| {
+                let yn: Vec<f64> = y
+                    .iter()
+                    .map(|y| y * (0.03 * gauss(&mut rng)).exp())
+                    .collect();
+                fit_log_slope(&x, &sx, &yn, &sy, 1.7).unwrap()
+            })
+            .collect();
+        let n = fits.len() as f64;
+        let mean = fits.iter().map(|f| f.slope).sum::<f64>() / n;
+        let var = fits.iter().map(|f| (f.slope - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let mean_err2 = fits.iter().map(|f| f.slope_err.powi(2)).sum::<f64>() / n;
+        println!("slope spread² {var:.3e}, mean reported err² {mean_err2:.3e}");
+        assert!(
+            (mean - 1.7).abs() < 4.0 * (var / n).sqrt(),
+            "biased: {mean}"
+        );
+        assert!((mean_err2 / var - 1.0).abs() < 0.1, "{mean_err2} vs {var}");
+        // Too few points, or bad values, are errors.
+        assert!(fit_log_slope(&x[..2], &sx[..2], &y[..2], &sy[..2], 1.7).is_err());
+        assert!(fit_log_slope(&x, &sx, &y, &sy, f64::NAN).is_err());
+        let mut bad = x;
+        bad[1] = -1.0;
+        assert!(fit_log_slope(&bad, &sx, &y, &sy, 1.7).is_err());
     }
 
     #[test]

@@ -1,0 +1,239 @@
+//! Reading a study's job outputs for the report: the checked `summary.json`
+//! of a finished job ([`Study::md`], [`Study::qs`]), its P(Δ_y) histogram
+//! ([`Study::histogram`]), and estimates `{mean, err}` from a summary ([`est`]).
+//!
+//! Contract: a job without `summary.json` has not finished and reads as `None`
+//! (its histogram too: an interrupted job's is partial); a finished job's
+//! summary must be the summary of that job as the plan runs it
+//! ([`check_summary`]), and a damaged output is an error naming the file, line
+//! and field.
+
+use super::Est;
+use crate::qs::observe::transient_steps;
+use crate::reproduce::{job_dir, Job, Kind, Model, Plan, LF_GAP};
+use anyhow::{anyhow, bail, Context};
+use serde_json::Value;
+use std::path::Path;
+
+/// The finished study being reported: its plan and directory.
+pub struct Study<'a> {
+    pub plan: &'a Plan,
+    pub dir: &'a Path,
+}
+
+impl Study<'_> {
+    /// The checked summary of the MD job `(φ, model, ζ, γ̇)`.
+    pub fn md(
+        &self,
+        phi: f64,
+        model: Model,
+        zeta: f64,
+        rate: f64,
+    ) -> anyhow::Result<Option<Value>> {
+        summary(
+            self.dir,
+            self.plan,
+            &Kind::Md {
+                phi,
+                model,
+                zeta,
+                rate,
+            },
+        )
+    }
+
+    /// The checked summary of the QS job at `phi`.
+    pub fn qs(&self, phi: f64) -> anyhow::Result<Option<Value>> {
+        summary(self.dir, self.plan, &Kind::Qs { phi })
+    }
+
+    /// P(Δ_y) of a finished job ([`histogram`]).
+    pub fn histogram(&self, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
+        histogram(self.dir, self.plan, kind)
+    }
+}
+
+/// A JSON file, with its path in the error.
+pub fn read_json(path: &Path) -> anyhow::Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+/// `v[key]` as an estimate: either `{mean, err}` or a number with `key_err` beside it.
+pub fn est(v: &Value, key: &str) -> Option<Est> {
+    let x = v.get(key)?;
+    if let Some(m) = x.get("mean").and_then(Value::as_f64) {
+        let e = x.get("err").and_then(Value::as_f64).unwrap_or(f64::NAN);
+        return Some(Est { value: m, err: e });
+    }
+    let m = x.as_f64()?;
+    let e = v
+        .get(format!("{key}_err"))
+        .and_then(Value::as_f64)
+        .unwrap_or(f64::NAN);
+    Some(Est { value: m, err: e })
+}
+
+/// The job of `kind` in `plan`.
+fn job_of(plan: &Plan, kind: &Kind) -> anyhow::Result<Job> {
+    plan.jobs()
+        .into_iter()
+        .find(|j| &j.kind == kind)
+        .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))
+}
+
+/// The checked `summary.json` of a job, `None` when the job has not finished
+/// (no summary yet).
+fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Value>> {
+    let job = job_of(plan, kind)?;
+    let jd = job_dir(dir, &job);
+    let path = jd.join("summary.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let v = read_json(&path)?;
+    check_summary(&v, kind, plan).with_context(|| {
+        format!(
+            "{}: not a finished summary of job {} as this plan runs it (a job directory \
+             left by an older plan or another job, or a damaged file): remove {} and \
+             rerun to redo the job",
+            path.display(),
+            job.name,
+            jd.display()
+        )
+    })?;
+    Ok(Some(v))
+}
+
+/// A summary must carry its job's settings as `plan` runs it — MD: φ (to 1e−9),
+/// model, ν, ζ, γ̇, strain and transient (to 1e−12); QS: φ, ζ, γ₀, steps, the
+/// transient (strain and steps) and the LF gap — and a finite η (MD) or an
+/// `eta_qs` table (QS): a file from an older plan, copied from another job, or
+/// damaged, is refused (naming the field) instead of entering the figures.
+fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
+    let num = |ptr: &str| v.pointer(ptr).and_then(Value::as_f64);
+    let close = |name: &str, ptr: &str, want: f64, rel: f64| match num(ptr) {
+        Some(x) if (x - want).abs() <= rel * want.abs() => Ok(()),
+        other => Err(anyhow!("{name} = {other:?}, the job's is {want:e}")),
+    };
+    let same = |name: &str, want: f64| close(name, &format!("/{name}"), want, 1e-12);
+    let count = |name: &str, want: u64| match v.get(name).and_then(Value::as_u64) {
+        Some(x) if x == want => Ok(()),
+        other => Err(anyhow!("{name} = {other:?}, the job's is {want}")),
+    };
+    match kind {
+        Kind::Md {
+            phi,
+            model,
+            zeta,
+            rate,
+        } => {
+            close("phi", "/phi", *phi, 1e-9)?;
+            same("rate", *rate)?;
+            same("zeta", *zeta)?;
+            let m = v.get("model").and_then(Value::as_str);
+            match model {
+                Model::Lf if m != Some("lf") => bail!("model {m:?}, the job's is lf"),
+                Model::Drag(nu) => {
+                    if m != Some("drag") {
+                        bail!("model {m:?}, the job's is drag");
+                    }
+                    same("nu", *nu)?;
+                }
+                _ => {}
+            }
+            let reg = plan.regime(*model);
+            // The requested strain and transient (the summary's top-level
+            // `strain` is the strain reached, a whole number of steps).
+            close("strain", "/config/strain", reg.strain, 1e-12)?;
+            close("transient", "/config/transient", reg.transient, 1e-12)?;
+            if !num("/eta").is_some_and(f64::is_finite) {
+                bail!("no finite eta");
+            }
+        }
+        Kind::Qs { phi } => {
+            close("phi", "/phi", *phi, 1e-9)?;
+            same("zeta", plan.zeta)?;
+            same("gamma0", plan.qs_gamma0)?;
+            count("steps", plan.qs_steps)?;
+            same("transient", plan.qs_transient)?;
+            count(
+                "transient_steps",
+                transient_steps(plan.qs_transient, plan.qs_gamma0)?,
+            )?;
+            close("LF gap", "/params/lf_pairs/Gap", LF_GAP, 1e-12)?;
+            if !v.get("eta_qs").is_some_and(Value::is_object) {
+                bail!("no eta_qs table");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// P(Δ_y) of a finished job as `(Δ_y centre, density, count)`; `None` when the
+/// job has not finished (an interrupted job's histogram is partial).
+fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
+    let job = job_of(plan, kind)?;
+    let jd = job_dir(dir, &job);
+    if !jd.join("summary.json").exists() {
+        return Ok(None);
+    }
+    let path = jd.join("p_delta_y.csv");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().map_or("", |(_, l)| l).split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| anyhow!("{}: no {n} column", path.display()))
+    };
+    let (c_x, c_count, c_dens) = (col("delta_y")?, col("count")?, col("density")?);
+    let mut out = Vec::new();
+    for (k, l) in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let get = |c: usize, name: &str| -> anyhow::Result<f64> {
+            let t = f.get(c).map(|t| t.trim()).unwrap_or("");
+            t.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{}:{}: field `{name}`: `{t}` is not a finite number",
+                        path.display(),
+                        k + 1
+                    )
+                })
+        };
+        out.push((
+            get(c_x, "delta_y")?,
+            get(c_dens, "density")?,
+            get(c_count, "count")?,
+        ));
+    }
+    Ok(Some(out))
+}
+
+/// `f` of a finished job's summary (an error when the summary lacks it), `None`
+/// for an unfinished job.
+pub fn of(
+    s: Option<&Value>,
+    what: &str,
+    f: impl Fn(&Value) -> Option<Est>,
+) -> anyhow::Result<Option<Est>> {
+    s.map(|v| f(v).ok_or_else(|| anyhow!("no {what}")))
+        .transpose()
+}
+
+/// The `(φ, value)` pairs of the finished jobs.
+pub fn available(phis: &[f64], ys: &[Option<Est>]) -> (Vec<f64>, Vec<Est>) {
+    phis.iter()
+        .zip(ys)
+        .filter_map(|(&p, e)| e.map(|e| (p, e)))
+        .unzip()
+}
