@@ -1010,18 +1010,80 @@ fn qs_frames_agree_with_the_qs_observer_through_a_flip() {
     assert_eq!(t.summary["steps"].as_u64().unwrap(), steps - 5);
 }
 
-/// A small MD dump of 4 frames of 6 atoms (9 header + 6 rows = 15 lines each).
+/// A small MD dump of 4 frames of 6 atoms (9 header + 6 rows = 15 lines each),
+/// 10 timesteps and a strain of 0.001 apart.
 fn small_dump() -> String {
+    dump_sheared_by(&[0.001; 3])
+}
+
+/// Frames of 6 atoms 10 timesteps apart, frame `k + 1` sheared by
+/// `increments[k]` from frame `k`.
+fn dump_sheared_by(increments: &[f64]) -> String {
     let mut sys = System::bidisperse(6, 0.5, 3).unwrap();
     for (k, v) in sys.vel.iter_mut().enumerate() {
         *v = Vec2::new(0.01 * k as f64, -0.02);
     }
     let mut s = String::new();
-    for k in 0..4u64 {
-        write_frame(&mut s, &sys, 10 * k, None);
-        sys.shear_affinely(0.001);
+    write_frame(&mut s, &sys, 0, None);
+    for (k, d) in increments.iter().enumerate() {
+        sys.shear_affinely(*d);
+        write_frame(&mut s, &sys, 10 * (k as u64 + 1), None);
     }
     s
+}
+
+#[test]
+fn the_shear_rate_is_inferred_from_the_tilts_and_checked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = dir.join("small.dump");
+    std::fs::write(&p, small_dump()).unwrap();
+    // Inferred: strain per step over dt, 0.001 / (10 × 0.05); or given.
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.05"], "inferred");
+    close("rate", v["rate"].as_f64().unwrap(), 0.002, 1e-9);
+    assert_eq!(v["analyze"]["rate_source"], "inferred");
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.003"], "given");
+    assert_eq!(v["rate"].as_f64(), Some(0.003));
+    assert_eq!(v["analyze"]["rate_source"], "--rate");
+    // One frame: nothing to infer from; --rate makes it analysable.
+    let p = dir.join("one.dump");
+    let one: String = small_dump()
+        .lines()
+        .take(15)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&p, one).unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &["a single frame: the shear rate cannot be inferred from the tilt; give --rate".into()],
+    );
+    analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.002"], "one");
+    // No strain between the first two frames: refused, naming frame 2 (line 16).
+    let p = dir.join("still.dump");
+    std::fs::write(&p, dump_sheared_by(&[0.0, 0.001, 0.001])).unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:16:", p.display()),
+            "no strain between the first two frames".into(),
+        ],
+    );
+    // A rate that changes along the trajectory (frame 4) is refused when
+    // inferred, and accepted when given (the given rate is the model's).
+    let p = dir.join("changed.dump");
+    std::fs::write(&p, dump_sheared_by(&[0.001, 0.001, 0.003])).unwrap();
+    expect_failure(
+        dir,
+        &p,
+        &[
+            format!("{}:46:", p.display()),
+            "frame 4".into(),
+            "since the previous frame differs from 1e-4 (first two frames)".into(),
+        ],
+    );
+    analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.002"], "changed");
 }
 
 /// Writes `lines` to `path` with token `col` (space-separated) of line `row`

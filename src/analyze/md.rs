@@ -47,8 +47,6 @@ pub(super) fn analyze_md(
             nu: opts.nus[0],
         }
     };
-    // The drag exponent, 1 for LF (the exponent of η = σ/γ̇^ν and of ⟨|Δ|^(1+ν)⟩).
-    let nu = model.nu();
     // One frame of look-ahead for the time step and the rate inference.
     let Some(first) = stream.next_frame()? else {
         return Err(Error::param(
@@ -59,37 +57,18 @@ pub(super) fn analyze_md(
     };
     let mut pending = stream.next_frame()?;
     progress(stream.bytes_read());
-    let (dt, dt_source) = time_step(&first, pending.as_ref(), opts.dt)?;
-    let strain_per_step = pending
-        .as_ref()
-        .map(|b| (b.strain - first.strain) / (b.frame.timestep - first.frame.timestep) as f64);
-    let (rate, inferred) = match (opts.rate, strain_per_step) {
-        (Some(r), _) => (r, false),
-        (None, Some(s)) if s != 0.0 && s.is_finite() => (s / dt, true),
-        (None, Some(_)) => {
-            return Err(pending.as_ref().expect("two frames").origin.error(
-                "no strain between the first two frames: the shear rate cannot be inferred; give --rate",
-            ))
+    let timing = Timing::of(&first, pending.as_ref(), opts, model.nu())?;
+    prov.rate_source = Some(
+        if timing.inferred {
+            "inferred"
+        } else {
+            "--rate"
         }
-        (None, None) => {
-            return Err(first.origin.error(
-                "a single frame: the shear rate cannot be inferred from the tilt; give --rate",
-            ))
-        }
-    };
-    if inferred {
-        crate::observe::viscosity_scale(rate, nu, "inferred from the tilts").map_err(|e| {
-            pending
-                .as_ref()
-                .expect("an inferred rate has two frames")
-                .origin
-                .error(e.to_string())
-        })?;
-    }
-    prov.rate_source = Some(if inferred { "inferred" } else { "--rate" }.into());
-    prov.strain_per_step = strain_per_step;
-    prov.dt = Some(dt);
-    prov.dt_source = Some(dt_source.into());
+        .into(),
+    );
+    prov.strain_per_step = timing.strain_per_step;
+    prov.dt = Some(timing.dt);
+    prov.dt_source = Some(timing.dt_source.into());
     prov.radii = radii_label(&first, particles);
     let ocfg = ObserveConfig {
         transient_strain: 0.0,
@@ -99,142 +78,24 @@ pub(super) fn analyze_md(
     let mut obs: Option<Observer> = None;
     let mut index = 0usize;
     let (mut last_ts, mut last_strain, mut last_check) = (first.frame.timestep, first.strain, None);
-    let mut phi = f64::NAN;
-    let mut have_radii = false;
+    let mut phi = None;
     let mut frame = Some(first.clone());
     let mut c = Vec::new();
     while let Some(f) = frame.take() {
         index += 1;
-        // Strain per timestep of the interval ending here (the first frame: that
-        // of the first interval; a single frame: γ̇ dt).
-        let mut step_strain = strain_per_step.unwrap_or(rate * dt);
-        if let (Some(s0), Some((ts, g))) = (strain_per_step, last_check) {
-            let s: f64 = (f.strain - g) / (f.frame.timestep - ts) as f64;
-            if inferred && (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
-                return Err(f.origin.error(format!(
-                    "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames): the shear rate cannot be inferred; give --rate"
-                )));
-            }
-            step_strain = s;
-        }
-        if let (Some(t0), Some(t)) = (first.frame.time, f.frame.time) {
-            let want = t0 + (f.frame.timestep - first.frame.timestep) as f64 * dt;
-            if (t - want).abs() > TIME_TOLERANCE * want.abs().max(dt) {
-                return Err(f.origin.error(format!(
-                    "ITEM: TIME {t} is not {want} (the first frame's time plus {dt} per step): the time step changed along the trajectory"
-                )));
-            }
-        }
+        let step_strain = timing.check_frame(&first, &f, last_check)?;
         last_check = Some((f.frame.timestep, f.strain));
         last_ts = f.frame.timestep;
         last_strain = f.strain;
         if index > opts.transient_frames {
-            let vel = f
-                .frame
-                .vel
-                .as_ref()
-                .ok_or_else(|| f.origin.error("MD mode needs the velocity columns `vx vy`"))?;
-            let n = f.frame.pos.len();
-            // Unwrapped input: wrapped into the dumped box (whose tilt the
-            // unwrapped coordinates carry), the analyze module doc.
-            let mut pos = f.frame.pos.clone();
-            if f.frame.unwrapped {
-                let dumped = f.cell()?;
-                for r in &mut pos {
-                    dumped.wrap_position(r);
-                }
-            }
-            // The box the dumped step's forces were evaluated in (the analyze
-            // module doc): the previous step's, except at the setup frame
-            // (timestep 0), whose forces were computed in its own box.
-            let force_strain = if f.frame.timestep == 0 {
-                f.strain
-            } else {
-                f.strain - step_strain
-            };
-            let cell = ShearBox::new(f.frame.side, force_strain)?;
-            let area = cell.area();
-            c.clear();
-            let (mut kxx, mut kxy, mut kyy, mut pow) = (0.0, 0.0, 0.0, 0.0);
-            for (r, v) in pos.iter().zip(vel) {
-                let ci = v - ShearBox::streaming(rate, r.y);
-                kxx += ci.x * ci.x;
-                kxy += ci.x * ci.y;
-                kyy += ci.y * ci.y;
-                // The drag power (LF frames take Γ from the pair damping).
-                if !opts.lf {
-                    let c2 = ci.norm_squared();
-                    pow += if nu == 1.0 {
-                        c2
-                    } else {
-                        c2.powf(0.5 * (1.0 + nu))
-                    };
-                }
-                c.push(ci);
-            }
-            let gamma = zeta * pow / area;
-            let radii = radii_of(&f, particles)?;
-            let sample = if opts.lf {
-                let Some((radius, kind)) = radii else {
-                    return Err(f.origin.error(
-                        "LF frames need radii (the pair damping acts on contacts): give --data CONFIG.data or dump the `radius` column",
-                    ));
-                };
-                have_radii = true;
-                let mut sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
-                phi = sys.packing_fraction();
-                // Lab-frame velocities of the wrapped positions (`remap v`):
-                // `v_i = c_i + γ̇ y_i x̂`, `c_i` from the dumped `y` above.
-                set_streaming_velocities(&mut sys, rate, Some(&c));
-                let params = MdParams::new(dt, rate, model);
-                let s = Md::sample_at(sys, params).map_err(|e| {
-                    f.origin.error(format!(
-                        "the LF frame is evaluated by the MD engine, which refuses it: {e}"
-                    ))
-                })?;
-                Sample {
-                    step: f.frame.timestep,
-                    time: f.frame.time.unwrap_or(f.frame.timestep as f64 * dt),
-                    strain: f.strain,
-                    force_strain,
-                    ..s
-                }
-            } else {
-                let mut sample = Sample {
-                    step: f.frame.timestep,
-                    time: f.frame.time.unwrap_or(f.frame.timestep as f64 * dt),
-                    strain: f.strain,
-                    force_strain,
-                    n,
-                    area,
-                    rate,
-                    energy: 0.0,
-                    kinetic: 0.5 * (kxx + kyy),
-                    virial: [0.0; 3],
-                    virial_diss_xy: 0.0,
-                    kinetic_tensor: [kxx, kxy, kyy],
-                    dissipation: gamma,
-                    dissipation_formula: gamma,
-                    contacts: 0,
-                    max_overlap: 0.0,
-                };
-                if let Some((radius, kind)) = radii {
-                    have_radii = true;
-                    let sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
-                    phi = sys.packing_fraction();
-                    let ev = pair_sum(&sys, 0.0)?;
-                    sample.energy = ev.energy;
-                    sample.virial = [ev.virial[(0, 0)], ev.virial[(0, 1)], ev.virial[(1, 1)]];
-                    sample.contacts = ev.contacts as u64;
-                    sample.max_overlap = ev.max_overlap;
-                }
-                sample
-            };
+            let (sample, frame_phi) =
+                frame_sample(&f, opts, model, &timing, step_strain, particles, &mut c)?;
+            phi = frame_phi.or(phi);
             let o = match obs.as_mut() {
                 Some(o) => o,
                 None => obs.insert(Observer::new(ocfg, f.strain)?),
             };
-            o.observe_state(&sample, nu, c.iter().copied());
+            o.observe_state(&sample, model.nu(), c.iter().copied());
         }
         frame = match pending.take() {
             Some(p) => {
@@ -259,9 +120,9 @@ pub(super) fn analyze_md(
     set_common(&mut prov, stream, &first, last_ts);
     let summary = obs.summary_of(&RunFacts {
         n: first.frame.id.len(),
-        phi,
-        rate,
-        dt,
+        phi: phi.unwrap_or(f64::NAN),
+        rate: timing.rate,
+        dt: timing.dt,
         dissipation: model,
         steps: last_ts,
         strain: last_strain,
@@ -284,12 +145,198 @@ pub(super) fn analyze_md(
         .expect("a struct serialises to an object");
     map.remove("ledger");
     map.remove("list_builds");
-    if !have_radii {
+    if phi.is_none() {
         for k in MD_RADIUS_KEYS {
             map.remove(k);
         }
     }
     analysis(doc, obs.histogram().clone(), prov)
+}
+
+/// The time step and the shear rate of a trajectory, and where they came from.
+struct Timing {
+    dt: f64,
+    dt_source: &'static str,
+    rate: f64,
+    /// The rate was inferred from the tilts (no `--rate`).
+    inferred: bool,
+    /// Strain per timestep between the first two frames (`None`: one frame).
+    strain_per_step: Option<f64>,
+}
+
+impl Timing {
+    /// From the options and the first two frames: dt by [`time_step`]; γ̇ from
+    /// `--rate`, else inferred as the strain per step of the first two frames
+    /// over dt (an error with one frame or no strain between them).
+    fn of(first: &Loaded, second: Option<&Loaded>, opts: &Options, nu: f64) -> Result<Self> {
+        let (dt, dt_source) = time_step(first, second, opts.dt)?;
+        let strain_per_step = second
+            .map(|b| (b.strain - first.strain) / (b.frame.timestep - first.frame.timestep) as f64);
+        let (rate, inferred) = match (opts.rate, strain_per_step, second) {
+            (Some(r), _, _) => (r, false),
+            (None, Some(s), _) if s != 0.0 && s.is_finite() => (s / dt, true),
+            (None, _, Some(b)) => return Err(b.origin.error(
+                "no strain between the first two frames: the shear rate cannot be inferred; give --rate",
+            )),
+            (None, _, None) => return Err(first.origin.error(
+                "a single frame: the shear rate cannot be inferred from the tilt; give --rate",
+            )),
+        };
+        if let (true, Some(b)) = (inferred, second) {
+            crate::observe::viscosity_scale(rate, nu, "inferred from the tilts")
+                .map_err(|e| b.origin.error(e.to_string()))?;
+        }
+        Ok(Timing {
+            dt,
+            dt_source,
+            rate,
+            inferred,
+            strain_per_step,
+        })
+    }
+
+    /// The strain per timestep of the interval ending at frame `f` (the first
+    /// frame: that of the first interval; a single frame: γ̇ dt), after checking
+    /// that an inferred rate holds since the previous check (`last`: its
+    /// timestep and strain) and that `f`'s `ITEM: TIME` follows dt.
+    fn check_frame(&self, first: &Loaded, f: &Loaded, last: Option<(u64, f64)>) -> Result<f64> {
+        let mut step_strain = self.strain_per_step.unwrap_or(self.rate * self.dt);
+        if let (Some(s0), Some((ts, g))) = (self.strain_per_step, last) {
+            let s: f64 = (f.strain - g) / (f.frame.timestep - ts) as f64;
+            if self.inferred && (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
+                return Err(f.origin.error(format!(
+                    "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames): the shear rate cannot be inferred; give --rate"
+                )));
+            }
+            step_strain = s;
+        }
+        if let (Some(t0), Some(t)) = (first.frame.time, f.frame.time) {
+            let want = t0 + (f.frame.timestep - first.frame.timestep) as f64 * self.dt;
+            if (t - want).abs() > TIME_TOLERANCE * want.abs().max(self.dt) {
+                return Err(f.origin.error(format!(
+                    "ITEM: TIME {t} is not {want} (the first frame's time plus {} per step): the time step changed along the trajectory",
+                    self.dt
+                )));
+            }
+        }
+        Ok(step_strain)
+    }
+}
+
+/// The observer's sample of frame `f`, with the peculiar velocities
+/// `c_i = v_i − γ̇ y_i x̂` left in `c`, and φ when radii are known. Forces,
+/// energy and virial are evaluated in the box of the dumped step's force
+/// evaluation (the analyze module doc: the previous step's box, except at the
+/// setup frame, timestep 0). Drag frames: pair sum and the drag power
+/// `Γ = (ζ/A) Σ |c_i|^(1+ν)` here (without radii: kinetic part only). LF
+/// frames: the MD engine's own sample (Γ and the damping stress from the
+/// contacts; radii required).
+fn frame_sample(
+    f: &Loaded,
+    opts: &Options,
+    model: Dissipation,
+    timing: &Timing,
+    step_strain: f64,
+    particles: Option<&Particles>,
+    c: &mut Vec<nalgebra::Vector2<f64>>,
+) -> Result<(Sample, Option<f64>)> {
+    let (rate, dt, nu) = (timing.rate, timing.dt, model.nu());
+    let vel = f
+        .frame
+        .vel
+        .as_ref()
+        .ok_or_else(|| f.origin.error("MD mode needs the velocity columns `vx vy`"))?;
+    // Unwrapped input: wrapped into the dumped box (whose tilt the unwrapped
+    // coordinates carry), the analyze module doc.
+    let mut pos = f.frame.pos.clone();
+    if f.frame.unwrapped {
+        let dumped = f.cell()?;
+        for r in &mut pos {
+            dumped.wrap_position(r);
+        }
+    }
+    let force_strain = if f.frame.timestep == 0 {
+        f.strain
+    } else {
+        f.strain - step_strain
+    };
+    let cell = ShearBox::new(f.frame.side, force_strain)?;
+    let area = cell.area();
+    c.clear();
+    let (mut kxx, mut kxy, mut kyy, mut pow) = (0.0, 0.0, 0.0, 0.0);
+    for (r, v) in pos.iter().zip(vel) {
+        let ci = v - ShearBox::streaming(rate, r.y);
+        kxx += ci.x * ci.x;
+        kxy += ci.x * ci.y;
+        kyy += ci.y * ci.y;
+        // The drag power (LF frames take Γ from the pair damping).
+        if !opts.lf {
+            let c2 = ci.norm_squared();
+            pow += if nu == 1.0 {
+                c2
+            } else {
+                c2.powf(0.5 * (1.0 + nu))
+            };
+        }
+        c.push(ci);
+    }
+    let time = f.frame.time.unwrap_or(f.frame.timestep as f64 * dt);
+    let radii = radii_of(f, particles)?;
+    if opts.lf {
+        let Some((radius, kind)) = radii else {
+            return Err(f.origin.error(
+                "LF frames need radii (the pair damping acts on contacts): give --data CONFIG.data or dump the `radius` column",
+            ));
+        };
+        let mut sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
+        let phi = sys.packing_fraction();
+        // Lab-frame velocities of the wrapped positions (`remap v`):
+        // `v_i = c_i + γ̇ y_i x̂`, `c_i` from the dumped `y` above.
+        set_streaming_velocities(&mut sys, rate, Some(c));
+        let s = Md::sample_at(sys, MdParams::new(dt, rate, model)).map_err(|e| {
+            f.origin.error(format!(
+                "the LF frame is evaluated by the MD engine, which refuses it: {e}"
+            ))
+        })?;
+        let sample = Sample {
+            step: f.frame.timestep,
+            time,
+            strain: f.strain,
+            force_strain,
+            ..s
+        };
+        return Ok((sample, Some(phi)));
+    }
+    let gamma = opts.zeta * pow / area;
+    let mut sample = Sample {
+        step: f.frame.timestep,
+        time,
+        strain: f.strain,
+        force_strain,
+        n: pos.len(),
+        area,
+        rate,
+        energy: 0.0,
+        kinetic: 0.5 * (kxx + kyy),
+        virial: [0.0; 3],
+        virial_diss_xy: 0.0,
+        kinetic_tensor: [kxx, kxy, kyy],
+        dissipation: gamma,
+        dissipation_formula: gamma,
+        contacts: 0,
+        max_overlap: 0.0,
+    };
+    let Some((radius, kind)) = radii else {
+        return Ok((sample, None));
+    };
+    let sys = system_at(&f.origin, cell, pos, &radius, &kind)?;
+    let phi = sys.packing_fraction();
+    let ev = pair_sum(&sys, 0.0)?;
+    sample.energy = ev.energy;
+    sample.virial = [ev.virial[(0, 0)], ev.virial[(0, 1)], ev.virial[(1, 1)]];
+    sample.contacts = ev.contacts as u64;
+    sample.max_overlap = ev.max_overlap;
+    Ok((sample, Some(phi)))
 }
 
 /// Relative tolerance of the `ITEM: TIME` checks (LAMMPS accumulates the time
