@@ -275,92 +275,11 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     if lines.is_empty() {
         return Err(p.err(1, "title", "empty file"));
     }
-    let mut natoms: Option<usize> = None;
-    let mut ntypes: Option<u32> = None;
-    let (mut x, mut y) = (None::<(f64, f64)>, None::<(f64, f64)>);
-    let mut tilt = (0.0, 0.0, 0.0);
-    let mut tilt_line = 0;
-    let mut seen: Vec<(&str, usize)> = Vec::new();
-    let mut k = 1;
-    // Header: until the first line that is not a header line.
-    while k < lines.len() {
-        let c = content(lines[k]);
-        let ln = k + 1;
-        if c.is_empty() {
-            k += 1;
-            continue;
-        }
-        let toks: Vec<&str> = c.split_whitespace().collect();
-        let Some((kw, nvals)) = header_keyword(&toks) else {
-            if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
-                break; // the first section keyword
-            }
-            return Err(p.err(ln, "header", format!("unsupported header line `{c}`")));
-        };
-        if let Some(&(_, first)) = seen.iter().find(|(s, _)| *s == kw) {
-            return Err(p.err(
-                ln,
-                kw,
-                format!("repeats the `{kw}` header line of line {first}"),
-            ));
-        }
-        seen.push((kw, ln));
-        let vals = &toks[..toks.len() - kw.split(' ').count()];
-        if vals.len() > nvals {
-            return Err(p.err(
-                ln,
-                kw,
-                format!(
-                    "`{c}`: expected {nvals} value(s) before `{kw}`, got {}",
-                    vals.len()
-                ),
-            ));
-        }
-        let v = |i: usize| vals.get(i).copied();
-        match kw {
-            "atoms" => natoms = Some(p.num(v(0), ln, "atoms")?),
-            "atom types" => {
-                let t: u32 = p.num(v(0), ln, "atom types")?;
-                if t == 0 {
-                    return Err(p.err(ln, "atom types", "must be at least 1"));
-                }
-                ntypes = Some(t);
-            }
-            "xlo xhi" => x = Some((p.float(v(0), ln, "xlo")?, p.float(v(1), ln, "xhi")?)),
-            "ylo yhi" => y = Some((p.float(v(0), ln, "ylo")?, p.float(v(1), ln, "yhi")?)),
-            "zlo zhi" => {
-                let (zlo, zhi) = (p.float(v(0), ln, "zlo")?, p.float(v(1), ln, "zhi")?);
-                if !(zlo < zhi) {
-                    return Err(p.err(
-                        ln,
-                        "zlo zhi",
-                        format!("zlo = {zlo} must be below zhi = {zhi}"),
-                    ));
-                }
-            }
-            "xy xz yz" => {
-                tilt = (
-                    p.float(v(0), ln, "xy")?,
-                    p.float(v(1), ln, "xz")?,
-                    p.float(v(2), ln, "yz")?,
-                );
-                tilt_line = ln;
-            }
-            _ => {
-                return Err(p.err(
-                    ln,
-                    kw,
-                    format!(
-                        "header line `{c}` is not supported: jamflow reads atom_style sphere \
-                         without molecular topology or bonus data"
-                    ),
-                ))
-            }
-        }
-        k += 1;
-    }
-    let n =
-        natoms.ok_or_else(|| p.err(k.min(lines.len()), "atoms", "header has no `N atoms` line"))?;
+    let h = parse_header(&p, &lines)?;
+    let k = h.end;
+    let n = h
+        .natoms
+        .ok_or_else(|| p.err(k.min(lines.len()), "atoms", "header has no `N atoms` line"))?;
     if n == 0 {
         return Err(p.err(k, "atoms", "the file declares 0 atoms"));
     }
@@ -376,21 +295,19 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             ),
         ));
     }
-    let ntypes = ntypes.ok_or_else(|| {
+    let ntypes = h.ntypes.ok_or_else(|| {
         p.err(
             k.min(lines.len()),
             "atom types",
             "header has no `T atom types` line",
         )
     })?;
-    let line_of = |kw: &str| seen.iter().find(|(s, _)| *s == kw).map_or(k, |e| e.1);
-    let x_line = line_of("xlo xhi");
-    let (xlo, xhi) = x.ok_or_else(|| p.err(k, "xlo xhi", "missing box line"))?;
-    let (ylo, yhi) = y.ok_or_else(|| p.err(k, "ylo yhi", "missing box line"))?;
+    let (xlo, xhi) = h.x.ok_or_else(|| p.err(k, "xlo xhi", "missing box line"))?;
+    let (ylo, yhi) = h.y.ok_or_else(|| p.err(k, "ylo yhi", "missing box line"))?;
     let side = xhi - xlo;
     if !(side > 0.0) || ((yhi - ylo) - side).abs() > 1e-12 * side {
         return Err(p.err(
-            line_of("ylo yhi"),
+            h.line_of("ylo yhi"),
             "xlo xhi / ylo yhi",
             format!(
                 "box must be a square of positive side, got {side:e} × {:e}",
@@ -398,13 +315,184 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
             ),
         ));
     }
+    let tilt = h.tilt;
     if tilt.1 != 0.0 || tilt.2 != 0.0 {
-        return Err(p.err(tilt_line, "xz yz", "a 2D box needs xz = yz = 0"));
+        return Err(p.err(h.tilt_line, "xz yz", "a 2D box needs xz = yz = 0"));
     }
-    let mut strain = tilt.0 / side;
-    let mut strain_from_title = false;
-    // jamflow's title convention: the writer appends `strain = γ`, so the last
-    // occurrence is the one it wrote; once claimed, it must hold a number.
+    let (strain, strain_from_title) = title_strain(&p, &title, side, tilt.0)?;
+    let cell = ShearBox::new(side, strain)?;
+
+    let origin = Vec2::new(xlo, ylo);
+    let atoms = parse_sections(&p, &lines, k, n, ntypes, origin)?;
+    let Atoms {
+        pos,
+        line: atom_line,
+        radius,
+        kind,
+        vel,
+        had_velocities,
+    } = atoms;
+    // The resolution rule of `System::new`, reported at the row it concerns.
+    if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
+        let (name, lo) = [("x", xlo), ("y", ylo)][u.axis];
+        let reason = format!("{:?} {} (measured from {name}lo)", u.value + lo, u.reason);
+        return Err(p.err(atom_line[u.index], name, reason));
+    }
+    // The packing-fraction rule of `System::new`, reported at the box line.
+    check_packing_fraction(&radius, side)
+        .map_err(|e| p.err(h.line_of("xlo xhi"), "xlo xhi", reason_of(e)))?;
+    let sys = System::new(cell, pos, vel, radius, kind)?;
+    // The resolution rule of affine strains, for the tilt read as the strain
+    // `xy/L`: the strain taken when the title has none. The title's accumulated
+    // strain is not held to it (module doc).
+    let tilt_strain = tilt.0 / side;
+    sys.check_affine_strain("xy/L", tilt_strain).map_err(|e| {
+        let reason = reason_of(e);
+        p.err(
+            h.tilt_line,
+            "xy",
+            format!(
+                "the tilt {:?} is a strain xy/L = {tilt_strain:?} in this box of side {side:?}: \
+                 {reason}",
+                tilt.0
+            ),
+        )
+    })?;
+    Ok((
+        sys,
+        DataExtras {
+            title,
+            strain_from_title,
+            had_velocities,
+        },
+    ))
+}
+
+/// The header lines of a data file as read, before the checks of [`parse_data`].
+struct Header {
+    natoms: Option<usize>,
+    ntypes: Option<u32>,
+    x: Option<(f64, f64)>,
+    y: Option<(f64, f64)>,
+    /// `xy xz yz` (zero without that line) and its line.
+    tilt: (f64, f64, f64),
+    tilt_line: usize,
+    /// Each header keyword read, with its line (1-based).
+    seen: Vec<(&'static str, usize)>,
+    /// Index of the first line after the header.
+    end: usize,
+}
+
+impl Header {
+    /// The line of header keyword `kw`, or the end of the header without it.
+    fn line_of(&self, kw: &str) -> usize {
+        self.seen
+            .iter()
+            .find(|(s, _)| *s == kw)
+            .map_or(self.end, |e| e.1)
+    }
+}
+
+/// Reads the header: from the second line to the first that is not a header
+/// line (a section keyword); a repeated, malformed or unsupported header line
+/// is an error at its line.
+fn parse_header(p: &Parser, lines: &[&str]) -> Result<Header> {
+    let mut h = Header {
+        natoms: None,
+        ntypes: None,
+        x: None,
+        y: None,
+        tilt: (0.0, 0.0, 0.0),
+        tilt_line: 0,
+        seen: Vec::new(),
+        end: 1,
+    };
+    let mut k = 1;
+    while k < lines.len() {
+        let c = content(lines[k]);
+        let ln = k + 1;
+        if c.is_empty() {
+            k += 1;
+            continue;
+        }
+        let toks: Vec<&str> = c.split_whitespace().collect();
+        let Some((kw, nvals)) = header_keyword(&toks) else {
+            if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
+                break; // the first section keyword
+            }
+            return Err(p.err(ln, "header", format!("unsupported header line `{c}`")));
+        };
+        if let Some(&(_, first)) = h.seen.iter().find(|(s, _)| *s == kw) {
+            return Err(p.err(
+                ln,
+                kw,
+                format!("repeats the `{kw}` header line of line {first}"),
+            ));
+        }
+        h.seen.push((kw, ln));
+        let vals = &toks[..toks.len() - kw.split(' ').count()];
+        if vals.len() > nvals {
+            return Err(p.err(
+                ln,
+                kw,
+                format!(
+                    "`{c}`: expected {nvals} value(s) before `{kw}`, got {}",
+                    vals.len()
+                ),
+            ));
+        }
+        let v = |i: usize| vals.get(i).copied();
+        match kw {
+            "atoms" => h.natoms = Some(p.num(v(0), ln, "atoms")?),
+            "atom types" => {
+                let t: u32 = p.num(v(0), ln, "atom types")?;
+                if t == 0 {
+                    return Err(p.err(ln, "atom types", "must be at least 1"));
+                }
+                h.ntypes = Some(t);
+            }
+            "xlo xhi" => h.x = Some((p.float(v(0), ln, "xlo")?, p.float(v(1), ln, "xhi")?)),
+            "ylo yhi" => h.y = Some((p.float(v(0), ln, "ylo")?, p.float(v(1), ln, "yhi")?)),
+            "zlo zhi" => {
+                let (zlo, zhi) = (p.float(v(0), ln, "zlo")?, p.float(v(1), ln, "zhi")?);
+                if !(zlo < zhi) {
+                    return Err(p.err(
+                        ln,
+                        "zlo zhi",
+                        format!("zlo = {zlo} must be below zhi = {zhi}"),
+                    ));
+                }
+            }
+            "xy xz yz" => {
+                h.tilt = (
+                    p.float(v(0), ln, "xy")?,
+                    p.float(v(1), ln, "xz")?,
+                    p.float(v(2), ln, "yz")?,
+                );
+                h.tilt_line = ln;
+            }
+            _ => {
+                return Err(p.err(
+                    ln,
+                    kw,
+                    format!(
+                        "header line `{c}` is not supported: jamflow reads atom_style sphere \
+                         without molecular topology or bonus data"
+                    ),
+                ))
+            }
+        }
+        k += 1;
+    }
+    h.end = k;
+    Ok(h)
+}
+
+/// The accumulated strain: the title's `strain = γ` when it folds to the tilt
+/// `xy` (jamflow's title convention: the writer appends it, so the last
+/// occurrence is the one it wrote; once claimed, it must hold a number), else
+/// `xy/L`. Also whether it came from the title.
+fn title_strain(p: &Parser, title: &str, side: f64, xy: f64) -> Result<(f64, bool)> {
     if let Some(pos) = title.rfind(TITLE_STRAIN) {
         let tok = title[pos + TITLE_STRAIN.len()..].split_whitespace().next();
         let g = p.float(tok, 1, "strain").map_err(|e| {
@@ -418,13 +506,37 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                 ),
             )
         })?;
-        if (side * fold_strain(g) - tilt.0).abs() <= 1e-9 * side {
-            strain = g;
-            strain_from_title = true;
+        if (side * fold_strain(g) - xy).abs() <= 1e-9 * side {
+            return Ok((g, true));
         }
     }
-    let cell = ShearBox::new(side, strain)?;
+    Ok((xy / side, false))
+}
 
+/// The per-atom data of the sections, indexed by id − 1.
+struct Atoms {
+    /// Positions measured from `(xlo, ylo)`.
+    pos: Vec<Vec2>,
+    /// The line of each atom's `Atoms` row.
+    line: Vec<usize>,
+    radius: Vec<f64>,
+    kind: Vec<u32>,
+    /// Zero without a `Velocities` section.
+    vel: Vec<Vec2>,
+    had_velocities: bool,
+}
+
+/// Reads the sections from line index `k` on: `Atoms` (required) and
+/// `Velocities` (optional), each once with exactly `n` rows; LAMMPS's other
+/// sections are skipped ([`SKIPPED_SECTIONS`]), any other is an error.
+fn parse_sections(
+    p: &Parser,
+    lines: &[&str],
+    mut k: usize,
+    n: usize,
+    ntypes: u32,
+    origin: Vec2,
+) -> Result<Atoms> {
     let mut pos = vec![None::<Vec2>; n];
     let mut atom_line = vec![0usize; n];
     let mut radius = vec![0.0; n];
@@ -453,27 +565,6 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         }
         sections.push((section.clone(), header_line));
         k += 1;
-        let rows = |k: &mut usize, what: &str| -> Result<Vec<(usize, Vec<&str>)>> {
-            let mut out = Vec::with_capacity(n);
-            while *k < lines.len() && out.len() < n {
-                let c = content(lines[*k]);
-                if !c.is_empty() {
-                    if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
-                        break;
-                    }
-                    out.push((*k + 1, c.split_whitespace().collect()));
-                }
-                *k += 1;
-            }
-            if out.len() < n {
-                return Err(p.err(
-                    (*k).min(lines.len()).max(1),
-                    what,
-                    format!("section `{what}` (line {header_line}) has {} rows, the header declares {n} atoms", out.len()),
-                ));
-            }
-            Ok(out)
-        };
         match section.as_str() {
             "Atoms" => {
                 if !hint.is_empty() && hint != "sphere" {
@@ -485,82 +576,21 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
                         ),
                     ));
                 }
-                for (ln, t) in rows(&mut k, "Atoms")? {
-                    if t.len() != 7 && t.len() != 10 {
-                        return Err(p.err(ln, "Atoms row", format!("expected 7 or 10 fields (id type diameter density x y z [ix iy iz]), got {}", t.len())));
-                    }
-                    let id: usize = p.num(Some(t[0]), ln, "id")?;
-                    if id == 0 || id > n {
-                        return Err(p.err(ln, "id", format!("{id} is outside 1..={n}")));
-                    }
-                    if pos[id - 1].is_some() {
-                        return Err(p.err(ln, "id", format!("duplicate id {id}")));
-                    }
-                    let ty: u32 = p.num(Some(t[1]), ln, "type")?;
-                    if ty == 0 || ty > ntypes {
-                        return Err(p.err(
-                            ln,
-                            "type",
-                            format!(
-                                "{ty} is outside 1..={ntypes} (the header declares \
-                                 `{ntypes} atom types`)"
-                            ),
-                        ));
-                    }
-                    let d = p.float(Some(t[2]), ln, "diameter")?;
-                    if d <= 0.0 {
-                        return Err(p.err(ln, "diameter", format!("{d} must be positive")));
-                    }
-                    let rho = p.float(Some(t[3]), ln, "density")?;
-                    let mass = 4.0 / 3.0 * std::f64::consts::PI * (0.5 * d).powi(3) * rho;
-                    if (mass - 1.0).abs() > 1e-9 {
-                        return Err(p.err(
-                            ln,
-                            "density",
-                            format!(
-                                "gives mass {mass} (4/3 π r³ ρ); jamflow's model has unit masses"
-                            ),
-                        ));
-                    }
-                    let px = p.float(Some(t[4]), ln, "x")? - xlo;
-                    let py = p.float(Some(t[5]), ln, "y")? - ylo;
-                    p.float(Some(t[6]), ln, "z")?;
-                    for (f, name) in t.iter().skip(7).zip(["ix", "iy", "iz"]) {
-                        let _: i64 = p.num(Some(f), ln, name)?;
-                    }
-                    pos[id - 1] = Some(Vec2::new(px, py));
+                for (ln, t) in section_rows(p, lines, &mut k, n, "Atoms", header_line)? {
+                    let (id, ty, r, at) = atom_row(p, ln, &t, &pos, ntypes)?;
+                    pos[id - 1] = Some(at - origin);
                     atom_line[id - 1] = ln;
-                    radius[id - 1] = 0.5 * d;
+                    radius[id - 1] = r;
                     kind[id - 1] = ty;
                 }
                 seen_atoms = true;
             }
             "Velocities" => {
                 let mut seen = vec![false; n];
-                for (ln, t) in rows(&mut k, "Velocities")? {
-                    if t.len() != 7 {
-                        return Err(p.err(
-                            ln,
-                            "Velocities row",
-                            format!("expected 7 fields (id vx vy vz wx wy wz), got {}", t.len()),
-                        ));
-                    }
-                    let id: usize = p.num(Some(t[0]), ln, "id")?;
-                    if id == 0 || id > n || seen[id - 1] {
-                        return Err(p.err(
-                            ln,
-                            "id",
-                            format!("{id} is outside 1..={n} or repeated"),
-                        ));
-                    }
+                for (ln, t) in section_rows(p, lines, &mut k, n, "Velocities", header_line)? {
+                    let (id, v) = velocity_row(p, ln, &t, &seen)?;
                     seen[id - 1] = true;
-                    vel[id - 1] = Vec2::new(
-                        p.float(Some(t[1]), ln, "vx")?,
-                        p.float(Some(t[2]), ln, "vy")?,
-                    );
-                    for (f, name) in t[3..].iter().zip(["vz", "wx", "wy", "wz"]) {
-                        p.float(Some(f), ln, name)?;
-                    }
+                    vel[id - 1] = v;
                 }
                 had_velocities = true;
             }
@@ -591,43 +621,141 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
     if !seen_atoms {
         return Err(p.err(lines.len(), "Atoms", "no `Atoms` section"));
     }
-    let pos: Vec<Vec2> = pos
-        .into_iter()
-        .map(|p| p.expect("every id 1..=N was seen exactly once"))
-        .collect();
-    // The resolution rule of `System::new`, reported at the row it concerns.
-    if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
-        let (name, lo) = [("x", xlo), ("y", ylo)][u.axis];
-        let reason = format!("{:?} {} (measured from {name}lo)", u.value + lo, u.reason);
-        return Err(p.err(atom_line[u.index], name, reason));
+    Ok(Atoms {
+        pos: pos
+            .into_iter()
+            .map(|p| p.expect("every id 1..=N was seen exactly once"))
+            .collect(),
+        line: atom_line,
+        radius,
+        kind,
+        vel,
+        had_velocities,
+    })
+}
+
+/// The `n` non-empty rows of the section whose keyword is on line
+/// `header_line`, from line index `k` on (left after the last row), each with
+/// its line and tokens; fewer than `n` rows before the next keyword or the end
+/// is an error.
+fn section_rows<'a>(
+    p: &Parser,
+    lines: &[&'a str],
+    k: &mut usize,
+    n: usize,
+    what: &str,
+    header_line: usize,
+) -> Result<Vec<(usize, Vec<&'a str>)>> {
+    let mut out = Vec::with_capacity(n);
+    while *k < lines.len() && out.len() < n {
+        let c = content(lines[*k]);
+        if !c.is_empty() {
+            if c.starts_with(|ch: char| ch.is_ascii_alphabetic()) {
+                break;
+            }
+            out.push((*k + 1, c.split_whitespace().collect()));
+        }
+        *k += 1;
     }
-    // The packing-fraction rule of `System::new`, reported at the box line.
-    check_packing_fraction(&radius, side).map_err(|e| p.err(x_line, "xlo xhi", reason_of(e)))?;
-    let sys = System::new(cell, pos, vel, radius, kind)?;
-    // The resolution rule of affine strains, for the tilt read as the strain
-    // `xy/L`: the strain taken when the title has none. The title's accumulated
-    // strain is not held to it (module doc).
-    let tilt_strain = tilt.0 / side;
-    sys.check_affine_strain("xy/L", tilt_strain).map_err(|e| {
-        let reason = reason_of(e);
-        p.err(
-            tilt_line,
-            "xy",
+    if out.len() < n {
+        return Err(p.err(
+            (*k).min(lines.len()).max(1),
+            what,
             format!(
-                "the tilt {:?} is a strain xy/L = {tilt_strain:?} in this box of side {side:?}: \
-                 {reason}",
-                tilt.0
+                "section `{what}` (line {header_line}) has {} rows, the header declares {n} atoms",
+                out.len()
             ),
-        )
-    })?;
-    Ok((
-        sys,
-        DataExtras {
-            title,
-            strain_from_title,
-            had_velocities,
-        },
-    ))
+        ));
+    }
+    Ok(out)
+}
+
+/// One `Atoms` row of atom_style sphere, `id type diameter density x y z
+/// [ix iy iz]`: id in 1..=n and not yet in `pos` (n = its length), type in 1..=ntypes, diameter > 0, unit mass
+/// (4/3 π r³ ρ = 1), finite coordinates, integer image flags (ignored: the
+/// positions are wrapped by the box). Returns id, type, radius and (x, y).
+fn atom_row(
+    p: &Parser,
+    ln: usize,
+    t: &[&str],
+    pos: &[Option<Vec2>],
+    ntypes: u32,
+) -> Result<(usize, u32, f64, Vec2)> {
+    let n = pos.len();
+    if t.len() != 7 && t.len() != 10 {
+        return Err(p.err(
+            ln,
+            "Atoms row",
+            format!(
+                "expected 7 or 10 fields (id type diameter density x y z [ix iy iz]), got {}",
+                t.len()
+            ),
+        ));
+    }
+    let id: usize = p.num(Some(t[0]), ln, "id")?;
+    if id == 0 || id > n {
+        return Err(p.err(ln, "id", format!("{id} is outside 1..={n}")));
+    }
+    if pos[id - 1].is_some() {
+        return Err(p.err(ln, "id", format!("duplicate id {id}")));
+    }
+    let ty: u32 = p.num(Some(t[1]), ln, "type")?;
+    if ty == 0 || ty > ntypes {
+        return Err(p.err(
+            ln,
+            "type",
+            format!(
+                "{ty} is outside 1..={ntypes} (the header declares \
+                 `{ntypes} atom types`)"
+            ),
+        ));
+    }
+    let d = p.float(Some(t[2]), ln, "diameter")?;
+    if d <= 0.0 {
+        return Err(p.err(ln, "diameter", format!("{d} must be positive")));
+    }
+    let rho = p.float(Some(t[3]), ln, "density")?;
+    let mass = 4.0 / 3.0 * std::f64::consts::PI * (0.5 * d).powi(3) * rho;
+    if (mass - 1.0).abs() > 1e-9 {
+        return Err(p.err(
+            ln,
+            "density",
+            format!("gives mass {mass} (4/3 π r³ ρ); jamflow's model has unit masses"),
+        ));
+    }
+    let x = p.float(Some(t[4]), ln, "x")?;
+    let y = p.float(Some(t[5]), ln, "y")?;
+    p.float(Some(t[6]), ln, "z")?;
+    for (f, name) in t.iter().skip(7).zip(["ix", "iy", "iz"]) {
+        let _: i64 = p.num(Some(f), ln, name)?;
+    }
+    Ok((id, ty, 0.5 * d, Vec2::new(x, y)))
+}
+
+/// One `Velocities` row of atom_style sphere, `id vx vy vz wx wy wz`: id in
+/// 1..=n and not yet `seen` (n = its length), every field finite. Returns id
+/// and (vx, vy).
+fn velocity_row(p: &Parser, ln: usize, t: &[&str], seen: &[bool]) -> Result<(usize, Vec2)> {
+    let n = seen.len();
+    if t.len() != 7 {
+        return Err(p.err(
+            ln,
+            "Velocities row",
+            format!("expected 7 fields (id vx vy vz wx wy wz), got {}", t.len()),
+        ));
+    }
+    let id: usize = p.num(Some(t[0]), ln, "id")?;
+    if id == 0 || id > n || seen[id - 1] {
+        return Err(p.err(ln, "id", format!("{id} is outside 1..={n} or repeated")));
+    }
+    let v = Vec2::new(
+        p.float(Some(t[1]), ln, "vx")?,
+        p.float(Some(t[2]), ln, "vy")?,
+    );
+    for (f, name) in t[3..].iter().zip(["vz", "wx", "wy", "wz"]) {
+        p.float(Some(f), ln, name)?;
+    }
+    Ok((id, v))
 }
 
 #[cfg(test)]
