@@ -28,12 +28,12 @@
 //!   small-rate plateau).
 //! - Ratios carry the errors of both factors, added in quadrature.
 //! - The relation α = β(1+ν) two ways: the quotient of the fitted exponents,
-//!   and the exponent of η against √⟨Δ_y²⟩ over φ ([`exponents`]).
+//!   and the exponent of η against √⟨Δ_y²⟩ over φ (`exponents`).
 //!
-//! One file per part of the report: [`jobs`] reads the jobs' outputs,
-//! [`viscosity`] (Fig. 1, α, plateau check, LF ratio), [`exponents`] (β and the
-//! relation), [`flow`] (Fig. 2a, collapse), [`pdelta`] (Fig. 2b–c, Fig. 3,
-//! shoulder), [`contacts`] (Z), [`table`] (rows and their formatting), [`text`]
+//! One file per part of the report: `jobs` reads the jobs' outputs,
+//! `viscosity` (Fig. 1, α, plateau check, LF ratio), `exponents` (β and the
+//! relation), `flow` (Fig. 2a, collapse), `pdelta` (Fig. 2b–c, Fig. 3,
+//! shoulder), `contacts` (Z), `table` (rows and their formatting), `text`
 //! (`report.md`).
 //!
 //! Every job's summary is checked against the plan (`check_summary`): a job
