@@ -34,8 +34,9 @@ use std::path::Path;
 
 /// Magic tag at the start of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"JAMFLOWC";
-/// Format version; bump on any change of the serialised types (3: checksum).
-pub const VERSION: u32 = 3;
+/// Format version; bump on any change of the serialised types (3: checksum;
+/// 4: the P(Δ_y) histogram in blocks). Older versions are refused, naming both.
+pub const VERSION: u32 = 4;
 
 /// A saved run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -150,7 +150,7 @@ pub(super) fn analyze_md(
             map.remove(k);
         }
     }
-    analysis(doc, obs.histogram().clone(), prov)
+    analysis(doc, obs.blocked_histogram(), prov)
 }
 
 /// The time step and the shear rate of a trajectory, and where they came from.

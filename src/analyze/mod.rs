@@ -140,7 +140,7 @@ pub use stream::{unfold, FrameOrigin, FrameStream, Loaded};
 use crate::error::{Error, Result};
 use crate::geometry::{ShearBox, Vec2};
 use crate::neighbors::{Method, NeighborList};
-use crate::observe::{Histogram, HistogramSpec};
+use crate::observe::{BlockedHistogram, Histogram, HistogramSpec};
 use crate::potential::{evaluate, Evaluation, Harmonic};
 use crate::qs::observe::QsObserveConfig;
 use crate::qs::LfPairs;
@@ -422,13 +422,15 @@ pub struct Analysis {
     pub summary: serde_json::Value,
     /// `P(Δ_y)`.
     pub histogram: Histogram,
+    /// `P(Δ_y)` in blocks of consecutive frames (`p_delta_y_blocks.csv`).
+    pub blocked: BlockedHistogram,
     pub provenance: Provenance,
 }
 
 /// The result: `doc` (a summary object) with the provenance added under `analyze`.
 fn analysis(
     mut doc: serde_json::Value,
-    histogram: Histogram,
+    blocked: &BlockedHistogram,
     prov: Provenance,
 ) -> Result<Analysis> {
     let prov_doc = serde_json::to_value(&prov).map_err(json_err)?;
@@ -437,7 +439,8 @@ fn analysis(
         .insert("analyze".into(), prov_doc);
     Ok(Analysis {
         summary: doc,
-        histogram,
+        histogram: blocked.total(),
+        blocked: blocked.clone(),
         provenance: prov,
     })
 }

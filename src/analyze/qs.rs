@@ -197,5 +197,5 @@ pub(super) fn analyze_qs(
         }
         .into(),
     );
-    analysis(doc, obs.histogram().clone(), prov)
+    analysis(doc, obs.blocked_histogram(), prov)
 }

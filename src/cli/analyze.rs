@@ -209,10 +209,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let an = result.context("jamflow analyze: nothing written")?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("creating {}", a.output.display()))?;
-    write_atomic(
-        &a.output.join("p_delta_y.csv"),
-        an.histogram.to_csv().as_bytes(),
-    )?;
+    an.blocked.write_files(&a.output)?;
     let mut json = serde_json::to_string_pretty(&an.summary)?;
     json.push('\n');
     write_atomic(&a.output.join("summary.json"), json.as_bytes())?;

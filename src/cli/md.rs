@@ -27,7 +27,8 @@
 //!   only at those steps). Atomically (temporary file, fsync, rename): `checkpoint.bin` every
 //!   `--checkpoint-every` steps and at the end, `p_delta_y.csv`
 //!   ([`crate::observe::Histogram::to_csv`]: the histogram of `Δ_y = c_y/γ̇`, see
-//!   [`crate::observe`]) and `final.data` (the last configuration) at the end,
+//!   [`crate::observe`]) with its blocks of consecutive samples in
+//!   `p_delta_y_blocks.csv` ([`crate::observe::BlockedHistogram`]), and `final.data` (the last configuration) at the end,
 //!   and last `summary.json` ([`crate::observe::Summary`], the run configuration
 //!   and the run's warnings, e.g. an energy ledger that does not close,
 //!   [`warnings`]): its presence marks a finished run.
@@ -406,10 +407,7 @@ fn write_outputs(dir: &Path, cfg: &RunConfig, md: &Md, obs: &Observer) -> anyhow
             .chain(warnings(&summary))
             .collect(),
     })?;
-    write_atomic(
-        &dir.join("p_delta_y.csv"),
-        obs.histogram().to_csv().as_bytes(),
-    )?;
+    obs.blocked_histogram().write_files(dir)?;
     let title = format!("jamflow md step {}", md.step_count());
     write_data(&dir.join("final.data"), &md.system(), &title)?;
     // Last: its presence marks the run as complete (`reproduce` skips such jobs).

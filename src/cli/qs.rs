@@ -21,7 +21,9 @@
 //!   frames (timestep = QS step).
 //!
 //! Written atomically ([`write_atomic`]):
-//! - `p_delta_y.csv`: the histogram `P(Δ_y)` ([`crate::observe::Histogram::to_csv`]);
+//! - `p_delta_y.csv`: the histogram `P(Δ_y)` ([`crate::observe::Histogram::to_csv`]),
+//!   and `p_delta_y_blocks.csv`, the same in blocks of consecutive steps
+//!   ([`crate::observe::BlockedHistogram`]);
 //! - `summary.json` (only when the run is complete, written last): run parameters and [`crate::qs::observe::QsSummary`]
 //!   (`eta_qs` keyed by ν as `"0.6667"`, `"1"`, `"1.3333"`, each `{mean, err}`,
 //!   with its blocking curve `eta_qs_blocking`; `eta_qs_lf` over the run's LF pair
@@ -55,8 +57,9 @@
 //! until it ends again. A step that fails (an error, not an unconverged
 //! minimisation) syncs the streamed files, which keep the rows and frames of the
 //! steps before it, and ends the run with the error. A checkpoint of format
-//! version 4 (which carried the per-step rows too) is still read, its rows
-//! dropped. The observer, transient
+//! version 4 (which carried the per-step rows too) or 5 is still read, the
+//! rows dropped and the P(Δ_y) histogram kept without blocks (no jackknife
+//! error for that run). The observer, transient
 //! included, is part of the checkpoint, so a run resumed inside or after its
 //! transient ends as an uninterrupted one; `--transient` may not change on
 //! `--resume`. Standalone runs draw no progress bar; [`execute`] advances one
@@ -69,7 +72,7 @@ use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data_string};
 use crate::io::streams::{StreamSpec, Streams};
 use crate::qs::observe::{
-    csv_row, transient_steps, QsObserveConfig, QsObserver, QsSummary, CSV_HEADER,
+    csv_row, transient_steps, QsObserveConfig, QsObserver, QsObserverV5, QsSummary, CSV_HEADER,
 };
 use crate::qs::{step, LfPairs, Minimizer, QsParams, StepRecord, DEFAULT_GAMMA0, DEFAULT_MARGIN};
 use crate::system::System;
@@ -147,8 +150,9 @@ pub struct QsArgs {
 pub const MAGIC: [u8; 8] = *b"JAMFLOWQ";
 /// Checkpoint format version (2: checksum; 3: the transient, the LF contact sums;
 /// 4: the jammed-step count; 5: no per-step records, they are streamed to
-/// `steps.csv`). Version 4 is still read ([`QsState::from_bytes`]).
-pub const VERSION: u32 = 5;
+/// `steps.csv`; 6: the P(Δ_y) histogram in blocks). Versions 4 and 5 are still
+/// read ([`QsState::from_bytes`]).
+pub const VERSION: u32 = 6;
 
 /// `steps.csv` as an appended file: the header, then one row per step done
 /// (the first at step 1) whose first field is its step.
@@ -170,8 +174,8 @@ pub struct QsState {
 }
 
 /// A [`QsState`] of checkpoint format version 4: the same fields in the same
-/// order, with the per-step records between `step` and `observer` (postcard
-/// encodes a tuple as a struct).
+/// order, with the per-step records between `step` and `observer` and the
+/// observer before blocks (postcard encodes a tuple as a struct).
 type QsStateV4 = (
     u64,
     QsParams,
@@ -180,7 +184,18 @@ type QsStateV4 = (
     System,
     u64,
     Vec<StepRecord>,
-    QsObserver,
+    QsObserverV5,
+);
+
+/// A [`QsState`] of checkpoint format version 5: the observer before blocks.
+type QsStateV5 = (
+    u64,
+    QsParams,
+    QsObserveConfig,
+    f64,
+    System,
+    u64,
+    QsObserverV5,
 );
 
 impl QsState {
@@ -192,8 +207,10 @@ impl QsState {
     }
 
     /// Parses checkpoint bytes of [`VERSION`], or of version 4 (its per-step
-    /// records, which `steps.csv` holds, are dropped); `origin` names the file in
-    /// errors.
+    /// records, which `steps.csv` holds, are dropped) or 5 (versions 4 and 5:
+    /// the P(Δ_y) histogram without blocks, which the run then keeps unblocked,
+    /// [`crate::observe::BlockedHistogram::unblocked`]); `origin` names the file
+    /// in errors.
     pub fn from_bytes(bytes: &[u8], origin: &Path) -> crate::Result<Self> {
         let corrupt = |e: postcard::Error| Error::Parse {
             file: origin.to_path_buf(),
@@ -202,21 +219,25 @@ impl QsState {
             reason: format!("corrupt body: {e}"),
         };
         let (version, body) =
-            checkpoint::unseal_versions(bytes, &MAGIC, &[4, VERSION], "QS", origin)?;
-        if version == 4 {
-            let (fingerprint, params, observe, transient, system, step, _records, observer): QsStateV4 =
-                postcard::from_bytes(body).map_err(corrupt)?;
-            return Ok(Self {
-                fingerprint,
-                params,
-                observe,
-                transient,
-                system,
-                step,
-                observer,
-            });
-        }
-        postcard::from_bytes(body).map_err(corrupt)
+            checkpoint::unseal_versions(bytes, &MAGIC, &[4, 5, VERSION], "QS", origin)?;
+        let (fingerprint, params, observe, transient, system, step, observer) = match version {
+            4 => {
+                let (f, p, o, t, s, k, _records, obs): QsStateV4 =
+                    postcard::from_bytes(body).map_err(corrupt)?;
+                (f, p, o, t, s, k, obs)
+            }
+            5 => postcard::from_bytes::<QsStateV5>(body).map_err(corrupt)?,
+            _ => return postcard::from_bytes(body).map_err(corrupt),
+        };
+        Ok(Self {
+            fingerprint,
+            params,
+            observe,
+            transient,
+            system,
+            step,
+            observer: observer.into(),
+        })
     }
 }
 
@@ -329,10 +350,7 @@ fn record(streams: &mut Streams, st: &QsState, r: &StepRecord) -> anyhow::Result
 fn write_state(a: &QsArgs, st: &QsState, streams: &mut Streams) -> anyhow::Result<()> {
     let dir = &a.output;
     streams.sync()?;
-    write_atomic(
-        &dir.join("p_delta_y.csv"),
-        st.observer.histogram().to_csv().as_bytes(),
-    )?;
+    st.observer.blocked_histogram().write_files(dir)?;
     let title = format!(
         "LAMMPS data file (jamflow {} qs: {} steps of gamma0 = {} from {})",
         env!("CARGO_PKG_VERSION"),
@@ -564,18 +582,37 @@ mod tests {
             st.system.clone(),
             st.step,
             records,
-            st.observer.clone(),
+            st.observer.to_v5(),
         );
         let bytes = checkpoint::seal(&MAGIC, 4, &postcard::to_stdvec(&v4).unwrap());
         let origin = Path::new("checkpoint.bin");
         let read = QsState::from_bytes(&bytes, origin).unwrap();
-        assert_eq!(read, st);
+        // The same state, its histogram without blocks (the same total).
+        let want = QsState {
+            observer: QsObserver::from(st.observer.to_v5()),
+            ..st.clone()
+        };
+        assert_eq!(read, want);
+        assert_eq!(read.observer.histogram(), st.observer.histogram());
+        assert!(read.observer.blocked_histogram().blocks().is_empty());
         // Written back as the current version, bit for bit that of the state.
-        assert_eq!(read.to_bytes().unwrap(), st.to_bytes().unwrap());
+        assert_eq!(read.to_bytes().unwrap(), want.to_bytes().unwrap());
         assert_eq!(
             QsState::from_bytes(&st.to_bytes().unwrap(), origin).unwrap(),
             st
         );
+        // Version 5 (no records, the observer before blocks) likewise.
+        let v5: QsStateV5 = (
+            st.fingerprint,
+            st.params,
+            st.observe.clone(),
+            st.transient,
+            st.system.clone(),
+            st.step,
+            st.observer.to_v5(),
+        );
+        let b5 = checkpoint::seal(&MAGIC, 5, &postcard::to_stdvec(&v5).unwrap());
+        assert_eq!(QsState::from_bytes(&b5, origin).unwrap(), want);
         // A damaged version-4 file is refused like any other.
         let mut bad = bytes.clone();
         bad[40] ^= 1;

@@ -35,7 +35,7 @@ use super::{StepRecord, StepResult};
 use crate::geometry::Vec2;
 use crate::minimize::Stop;
 use crate::observe::{
-    blocking_curve, BlockAverage, BlockLevel, Estimate, Histogram, HistogramSpec,
+    blocking_curve, BlockAverage, BlockLevel, BlockedHistogram, Estimate, Histogram, HistogramSpec,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -135,6 +135,34 @@ pub struct QsObserver {
     pub config: QsObserveConfig,
     n: usize,
     area: f64,
+    hist: BlockedHistogram,
+    delta_y2: BlockAverage,
+    delta2: BlockAverage,
+    pow: Vec<BlockAverage>,
+    pow_y: Vec<BlockAverage>,
+    lf: BlockAverage,
+    lf_contacts: BlockAverage,
+    lf_pairs: BlockAverage,
+    z_affine: BlockAverage,
+    z: BlockAverage,
+    energy: BlockAverage,
+    evaluations: u64,
+    iterations: u64,
+    steps: u64,
+    observed: u64,
+    jammed: u64,
+    stops: BTreeMap<String, u64>,
+    max_energy: f64,
+}
+
+/// A [`QsObserver`] of QS checkpoint format versions 4 and 5, before the
+/// histogram was kept in blocks: the same fields in the same order, with the
+/// total histogram (`cli::qs` reads such checkpoints).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QsObserverV5 {
+    pub config: QsObserveConfig,
+    n: usize,
+    area: f64,
     hist: Histogram,
     delta_y2: BlockAverage,
     delta2: BlockAverage,
@@ -155,6 +183,67 @@ pub struct QsObserver {
     max_energy: f64,
 }
 
+#[cfg(test)]
+impl QsObserver {
+    /// This observer as a version-5 checkpoint held it (the total histogram):
+    /// for the tests of reading old checkpoints.
+    pub fn to_v5(&self) -> QsObserverV5 {
+        QsObserverV5 {
+            config: self.config.clone(),
+            n: self.n,
+            area: self.area,
+            hist: self.hist.total(),
+            delta_y2: self.delta_y2.clone(),
+            delta2: self.delta2.clone(),
+            pow: self.pow.clone(),
+            pow_y: self.pow_y.clone(),
+            lf: self.lf.clone(),
+            lf_contacts: self.lf_contacts.clone(),
+            lf_pairs: self.lf_pairs.clone(),
+            z_affine: self.z_affine.clone(),
+            z: self.z.clone(),
+            energy: self.energy.clone(),
+            evaluations: self.evaluations,
+            iterations: self.iterations,
+            steps: self.steps,
+            observed: self.observed,
+            jammed: self.jammed,
+            stops: self.stops.clone(),
+            max_energy: self.max_energy,
+        }
+    }
+}
+
+impl From<QsObserverV5> for QsObserver {
+    /// The same observer with an unblocked histogram (no jackknife blocks for
+    /// the steps before the checkpoint, so none for the run).
+    fn from(o: QsObserverV5) -> Self {
+        Self {
+            config: o.config,
+            n: o.n,
+            area: o.area,
+            hist: BlockedHistogram::unblocked(o.hist),
+            delta_y2: o.delta_y2,
+            delta2: o.delta2,
+            pow: o.pow,
+            pow_y: o.pow_y,
+            lf: o.lf,
+            lf_contacts: o.lf_contacts,
+            lf_pairs: o.lf_pairs,
+            z_affine: o.z_affine,
+            z: o.z,
+            energy: o.energy,
+            evaluations: o.evaluations,
+            iterations: o.iterations,
+            steps: o.steps,
+            observed: o.observed,
+            jammed: o.jammed,
+            stops: o.stops,
+            max_energy: o.max_energy,
+        }
+    }
+}
+
 impl QsObserver {
     /// An observer for `n` particles in area `area`.
     pub fn new(config: QsObserveConfig, n: usize, area: f64) -> crate::Result<Self> {
@@ -170,7 +259,7 @@ impl QsObserver {
         }
         let k = config.nus.len();
         Ok(Self {
-            hist: Histogram::new(config.histogram)?,
+            hist: BlockedHistogram::new(config.histogram)?,
             config,
             n,
             area,
@@ -212,6 +301,7 @@ impl QsObserver {
         for d in &r.delta {
             self.hist.add(d.y);
         }
+        self.hist.end_sample();
         for (k, &nu) in self.config.nus.iter().enumerate() {
             let (mut s, mut sy) = (0.0, 0.0);
             for d in &r.delta {
@@ -232,7 +322,13 @@ impl QsObserver {
     }
 
     /// The histogram of `Δ_y`.
-    pub fn histogram(&self) -> &Histogram {
+    pub fn histogram(&self) -> Histogram {
+        self.hist.total()
+    }
+
+    /// The histogram of `Δ_y` in blocks of consecutive samples (for the
+    /// jackknife error of a statistic of P(Δ_y); `p_delta_y_blocks.csv`).
+    pub fn blocked_histogram(&self) -> &BlockedHistogram {
         &self.hist
     }
 
@@ -313,7 +409,10 @@ impl QsObserver {
             force_evaluations: self.evaluations,
             force_evaluations_per_step: self.evaluations as f64 / self.steps.max(1) as f64,
             iterations: self.iterations,
-            histogram_outliers: self.hist.under + self.hist.over,
+            histogram_outliers: {
+                let t = self.hist.total();
+                t.under + t.over
+            },
         }
     }
 }

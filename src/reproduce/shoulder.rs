@@ -17,6 +17,11 @@
 //!   half-width of the set of `x₀` whose slope is within one standard error of
 //!   it (a broad, shallow extremum gives a large error bar: the data then do not
 //!   locate a shoulder). `None` with fewer than 6 bins or no grid point.
+//! - Jackknife over blocks of consecutive samples ([`jackknife`],
+//!   `p_delta_y_blocks.csv`): with `B` closed blocks, `θ_b` is the shoulder of
+//!   the total histogram without block `b`, and the error
+//!   `√((B−1)/B Σ_b (θ_b − θ̄)²)`: the spread of the estimate between stretches
+//!   of the run, which the width above (one trajectory's histogram) does not see.
 //! - History: the first estimator took the extremum of a finite-difference second
 //!   derivative of `ln P` bin by bin; it picked single noisy bins and jumped between
 //!   4.25 and 8.75 when the data changed in the last digits.
@@ -53,6 +58,29 @@ pub fn shoulder(h: &[(f64, f64, f64)]) -> Option<Est> {
         value: best,
         err: 0.5 * (hi - lo).max(STEP),
     })
+}
+
+/// The jackknife error of [`shoulder`] over `blocks` (module doc): each block is
+/// its counts, aligned with the rows of `h` (which include every block).
+/// Returns the error and the number of blocks; `None` with fewer than 2 blocks
+/// or when a leave-one-out histogram has no shoulder.
+pub fn jackknife(h: &[(f64, f64, f64)], blocks: &[Vec<f64>]) -> Option<(f64, usize)> {
+    let b = blocks.len();
+    if b < 2 || blocks.iter().any(|c| c.len() != h.len()) {
+        return None;
+    }
+    let mut theta = Vec::with_capacity(b);
+    for block in blocks {
+        let without: Vec<(f64, f64, f64)> = h
+            .iter()
+            .zip(block)
+            .map(|(&(x, _, c), &cb)| (x, f64::NAN, c - cb))
+            .collect();
+        theta.push(shoulder(&without)?.value);
+    }
+    let mean = theta.iter().sum::<f64>() / b as f64;
+    let ss: f64 = theta.iter().map(|t| (t - mean).powi(2)).sum();
+    Some((((b - 1) as f64 / b as f64 * ss).sqrt(), b))
 }
 
 /// Weighted least-squares slope of `y` on `x` over `|x − x₀| ≤ HALF`, and its
@@ -152,6 +180,38 @@ mod tests {
     fn a_plain_exponential_gives_a_wide_error_bar() {
         let s = shoulder(&hist(|x| 1e6 * (-0.5 * x).exp())).unwrap();
         assert!(s.err > 2.0, "{s:?}");
+    }
+
+    #[test]
+    fn jackknife_sees_blocks_that_disagree_and_not_blocks_that_agree() {
+        // Eight blocks of one shape: every leave-one-out shoulder is the same.
+        let shape = |x: f64| drop(x, 3.0, 6.0, 0.3, 1.0);
+        let same: Vec<Vec<f64>> = (0..8)
+            .map(|_| hist(|x| shape(x) / 8.0).iter().map(|r| r.2).collect())
+            .collect();
+        let total: Vec<(f64, f64, f64)> = hist(|x| (shape(x) / 8.0).round() * 8.0);
+        let (err, b) = jackknife(&total, &same).unwrap();
+        assert_eq!(b, 8);
+        assert!(err < 1e-12, "{err}");
+        // Blocks whose drops sit at 3–6 and 5–8 alternately: a spread.
+        let other = |x: f64| drop(x, 5.0, 8.0, 0.3, 1.0);
+        let mixed: Vec<Vec<f64>> = (0..8)
+            .map(|k| {
+                let f = if k % 2 == 0 { shape } else { other };
+                hist(|x| f(x) / 8.0).iter().map(|r| r.2).collect()
+            })
+            .collect();
+        let total: Vec<(f64, f64, f64)> = (0..800)
+            .map(|k| {
+                let c: f64 = mixed.iter().map(|m| m[k]).sum();
+                ((k as f64 - 400.0 + 0.5) * 0.1, c, c)
+            })
+            .collect();
+        let (err, _) = jackknife(&total, &mixed).unwrap();
+        assert!(err > 0.1, "{err}");
+        // Too few blocks, or misaligned ones: no error claimed.
+        assert_eq!(jackknife(&total, &mixed[..1]), None);
+        assert_eq!(jackknife(&total[1..], &mixed), None);
     }
 
     #[test]

@@ -51,6 +51,11 @@ impl Study<'_> {
     pub fn histogram(&self, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
         histogram(self.dir, self.plan, kind)
     }
+
+    /// The block counts of a finished job's P(Δ_y) ([`blocks`]).
+    pub fn blocks(&self, kind: &Kind) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
+        blocks(self.dir, self.plan, kind)
+    }
 }
 
 /// A JSON file, with its path in the error.
@@ -236,4 +241,66 @@ pub fn available(phis: &[f64], ys: &[Option<Est>]) -> (Vec<f64>, Vec<Est>) {
         .zip(ys)
         .filter_map(|(&p, e)| e.map(|e| (p, e)))
         .unzip()
+}
+
+/// The closed blocks of a finished job's P(Δ_y) (`p_delta_y_blocks.csv`,
+/// [`crate::observe::BlockedHistogram::to_blocks_csv`]), each as its counts in
+/// the rows of `p_delta_y.csv` (whose bin centres must match, to 1e−9); `None`
+/// when the job has not finished or has no blocks file (a job run before blocks
+/// existed). A damaged file is an error naming its line and field.
+fn blocks(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
+    let Some(h) = histogram(dir, plan, kind)? else {
+        return Ok(None);
+    };
+    let path = job_dir(dir, &job_of(plan, kind)?).join("p_delta_y_blocks.csv");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#'));
+    let width = lines
+        .next()
+        .map_or(0, |(_, l)| l.split(',').count())
+        .saturating_sub(1);
+    let mut out = vec![Vec::with_capacity(h.len()); width];
+    let mut rows = 0;
+    for (k, l) in lines {
+        let bad = |what: &str| anyhow!("{}:{}: {what}", path.display(), k + 1);
+        let f: Vec<&str> = l.split(',').collect();
+        let x: f64 = f[0]
+            .trim()
+            .parse()
+            .map_err(|_| bad(&format!("field `delta_y`: `{}` is not a number", f[0])))?;
+        match h.get(rows) {
+            Some(r) if (r.0 - x).abs() <= 1e-9 * r.0.abs().max(1.0) => {}
+            _ => return Err(bad("bin centre differs from p_delta_y.csv's")),
+        }
+        if f.len() != width + 1 {
+            return Err(bad(&format!(
+                "{} fields, the header has {}",
+                f.len(),
+                width + 1
+            )));
+        }
+        for (b, t) in f[1..].iter().enumerate() {
+            let c: u64 = t
+                .trim()
+                .parse()
+                .map_err(|_| bad(&format!("field `count_{}`: `{t}` is not a count", b + 1)))?;
+            out[b].push(c as f64);
+        }
+        rows += 1;
+    }
+    if rows != h.len() {
+        return Err(anyhow!(
+            "{}: {rows} rows, p_delta_y.csv has {}",
+            path.display(),
+            h.len()
+        ));
+    }
+    Ok(Some(out))
 }

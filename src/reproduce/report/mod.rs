@@ -19,8 +19,9 @@
 //!   value where a job has none); α from η/ζ, β from `√⟨Δ_y²⟩`; φ_c fixed at
 //!   [`PHI_C`], or free. Fig. 1 draws both fits.
 //! - Shoulder of P(Δ_y): where `ln P(|Δ_y|)` falls fastest, on slopes smoothed by
-//!   local regression, with the width of that extremum as its error
-//!   ([`super::shoulder`], the one definition).
+//!   local regression; its error is the width of that extremum and the
+//!   jackknife over the job's blocks of consecutive samples added in quadrature
+//!   ([`super::shoulder`], the one definition; `p_delta_y_blocks.csv`).
 //! - Z: the MD run's mean over the steady state; QS: after the minimisation (0
 //!   below jamming by construction) and after the affine move.
 //! - Collapse: `σ_MD/(η_QS(ν) γ̇^ν) = η_MD/η_QS(ν)` at the flow curves' φ and

@@ -10,9 +10,9 @@
 
 use super::jobs::Study;
 use super::table::row;
-use super::Row;
+use super::{Est, Row};
 use crate::plot::{Figure, Series, Style};
-use crate::reproduce::shoulder::shoulder;
+use crate::reproduce::shoulder::{jackknife, shoulder};
 use crate::reproduce::{Kind, Model};
 
 /// Histogram points with positive density (for a log axis).
@@ -104,31 +104,55 @@ pub fn fig3(st: &Study) -> anyhow::Result<Vec<(f64, Figure)>> {
     Ok(figs)
 }
 
-/// The shoulder rows: QS, then MD ν = 1 at the first flow rate.
+/// The shoulder rows: QS, then MD ν = 1 at the first flow rate. The error is
+/// the width of the extremum and the jackknife over the job's blocks
+/// ([`crate::reproduce::shoulder::jackknife`]) added in quadrature, both named
+/// in the row (the width alone when the job has no blocks).
 pub fn shoulder_rows(st: &Study, rows: &mut Vec<Row>) -> anyhow::Result<()> {
     let plan = st.plan;
     let fphi = plan.flow_phi;
-    let qs_h = st.histogram(&Kind::Qs { phi: fphi })?;
-    rows.push(row(
-        &format!("shoulder of P(Δ_y), QS, φ = {fphi}"),
-        qs_h.as_ref().and_then(|h| shoulder(h)),
-        "≈ 4",
-        Some(4.0),
-    ));
-    let md_h = st.histogram(&Kind::Md {
+    let md = Kind::Md {
         phi: fphi,
         model: Model::Drag(1.0),
         zeta: plan.zeta,
         rate: plan.flow_rates[0],
-    })?;
-    rows.push(row(
-        &format!(
-            "shoulder of P(Δ_y), MD ν = 1, γ̇ = {:e}, φ = {fphi}",
-            plan.flow_rates[0]
-        ),
-        md_h.as_ref().and_then(|h| shoulder(h)),
-        "≈ 4",
-        Some(4.0),
-    ));
+    };
+    for (what, kind) in [
+        ("QS".to_string(), Kind::Qs { phi: fphi }),
+        (format!("MD ν = 1, γ̇ = {:e}", plan.flow_rates[0]), md),
+    ] {
+        let h = st.histogram(&kind)?;
+        let blocks = st.blocks(&kind)?;
+        let s = h.as_ref().and_then(|h| shoulder(h));
+        let jk = h
+            .as_ref()
+            .zip(blocks.as_ref())
+            .and_then(|(h, b)| jackknife(h, b));
+        let (est, how) = match (s, jk) {
+            (Some(s), Some((j, b))) => (
+                Some(Est {
+                    value: s.value,
+                    err: s.err.hypot(j),
+                }),
+                format!(
+                    "error: extremum width {:.2} ⊕ jackknife over {b} blocks {j:.2}",
+                    s.err
+                ),
+            ),
+            (s, _) if blocks.is_none() => (s, "error: extremum width; no blocks file".into()),
+            (s, _) => (
+                s,
+                "error: extremum width; jackknife n/a: fewer than 2 blocks, or a histogram \
+                 without one block has no shoulder"
+                    .into(),
+            ),
+        };
+        rows.push(row(
+            &format!("shoulder of P(Δ_y), {what}, φ = {fphi} ({how})"),
+            est,
+            "≈ 4",
+            Some(4.0),
+        ));
+    }
     Ok(())
 }

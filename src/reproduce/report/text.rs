@@ -144,8 +144,12 @@ pub fn definitions(plan: &Plan) -> String {
          its per-step series (MD: per sample for the per-particle observables); ratios add the relative errors of \
          both factors in quadrature; a mean of k ratios over φ has the error \
          √(Σ err²)/k of a mean of independent terms. Shoulder of P(Δ_y): where ln P(|Δ_y|) falls fastest, on slopes \
-         smoothed by local regression, with the width of that extremum as its error \
-         (`reproduce/shoulder.rs`).\n"
+         smoothed by local regression; its error is the width of that extremum and the \
+         jackknife over the job's 8–15 blocks of consecutive samples \
+         (`p_delta_y_blocks.csv`: the shoulder of the histogram without each block in \
+         turn) added in quadrature, both given in the row; the width alone measures \
+         how sharply one histogram locates a shoulder, the jackknife how much it moves \
+         between stretches of the run (`reproduce/shoulder.rs`).\n"
     );
     d
 }

@@ -48,6 +48,9 @@
 //! - Viscosity `η = ⟨σ⟩/γ̇^ν` (`ν` of the drag; 1 for LF), `η_err = σ_err/|γ̇|^ν`;
 //!   for `γ̇ < 0`, `γ̇^ν ≡ −|γ̇|^ν`.
 
+mod histogram;
+pub use histogram::{BlockedHistogram, Histogram, HistogramSpec, HISTOGRAM_BLOCKS};
+
 use crate::dynamics::{Dissipation, Md};
 use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
@@ -234,110 +237,6 @@ impl BlockAverage {
     }
 }
 
-/// Fixed linear binning of `[lo, hi)` into `bins` bins.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HistogramSpec {
-    pub lo: f64,
-    pub hi: f64,
-    pub bins: usize,
-}
-
-impl Default for HistogramSpec {
-    /// `[−50, 50)` in 1000 bins of width 0.1.
-    fn default() -> Self {
-        Self {
-            lo: -50.0,
-            hi: 50.0,
-            bins: 1000,
-        }
-    }
-}
-
-/// A histogram with under- and overflow counts.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Histogram {
-    pub spec: HistogramSpec,
-    pub counts: Vec<u64>,
-    pub under: u64,
-    pub over: u64,
-}
-
-impl Histogram {
-    /// An empty histogram (spec validated: finite, `lo < hi`, `bins ≥ 1`).
-    pub fn new(spec: HistogramSpec) -> crate::Result<Self> {
-        if !(spec.lo.is_finite() && spec.hi.is_finite() && spec.lo < spec.hi) || spec.bins == 0 {
-            return Err(crate::Error::param(
-                "histogram",
-                format!("[{}, {}) in {} bins", spec.lo, spec.hi, spec.bins),
-                "needs finite lo < hi and at least one bin",
-            ));
-        }
-        Ok(Self {
-            spec,
-            counts: vec![0; spec.bins],
-            under: 0,
-            over: 0,
-        })
-    }
-
-    /// Bin width.
-    pub fn width(&self) -> f64 {
-        (self.spec.hi - self.spec.lo) / self.spec.bins as f64
-    }
-
-    /// Adds one value.
-    #[inline]
-    pub fn add(&mut self, x: f64) {
-        let s = self.spec;
-        if x.is_nan() || x < s.lo {
-            self.under += 1;
-        } else if x >= s.hi {
-            self.over += 1;
-        } else {
-            let k = (((x - s.lo) / (s.hi - s.lo)) * s.bins as f64) as usize;
-            self.counts[k.min(s.bins - 1)] += 1;
-        }
-    }
-
-    /// Total count including outliers.
-    pub fn total(&self) -> u64 {
-        self.counts.iter().sum::<u64>() + self.under + self.over
-    }
-
-    /// The P(Δ_y) file format shared by every jamflow run (`p_delta_y.csv`):
-    /// `delta_y_lo,delta_y_hi,delta_y,count,density` per bin (`delta_y` is the
-    /// centre, density `count/(total·width)` with `total` including outliers),
-    /// then `# underflow U overflow O total T`.
-    pub fn to_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let w = self.width();
-        let mut s = String::from("delta_y_lo,delta_y_hi,delta_y,count,density\n");
-        for (k, (x, c, p)) in self.rows().into_iter().enumerate() {
-            let lo = self.spec.lo + k as f64 * w;
-            let _ = writeln!(s, "{lo:?},{:?},{x:?},{c},{p:?}", lo + w);
-        }
-        let _ = writeln!(
-            s,
-            "# underflow {} overflow {} total {}",
-            self.under,
-            self.over,
-            self.total()
-        );
-        s
-    }
-
-    /// `(bin centre, count, density)` rows; density `count/(total·width)`.
-    pub fn rows(&self) -> Vec<(f64, u64, f64)> {
-        let w = self.width();
-        let t = self.total().max(1) as f64;
-        self.counts
-            .iter()
-            .enumerate()
-            .map(|(k, &c)| (self.spec.lo + (k as f64 + 0.5) * w, c, c as f64 / (t * w)))
-            .collect()
-    }
-}
-
 /// What to observe.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObserveConfig {
@@ -417,7 +316,7 @@ pub struct Observer {
     delta_y2: BlockAverage,
     delta_pow: BlockAverage,
     delta2: BlockAverage,
-    hist: Histogram,
+    hist: BlockedHistogram,
 }
 
 impl Observer {
@@ -456,7 +355,7 @@ impl Observer {
             delta_y2: BlockAverage::new(),
             delta_pow: BlockAverage::new(),
             delta2: BlockAverage::new(),
-            hist: Histogram::new(config.histogram)?,
+            hist: BlockedHistogram::new(config.histogram)?,
         })
     }
 
@@ -466,7 +365,13 @@ impl Observer {
     }
 
     /// The histogram of `Δ_y`.
-    pub fn histogram(&self) -> &Histogram {
+    pub fn histogram(&self) -> Histogram {
+        self.hist.total()
+    }
+
+    /// The histogram of `Δ_y` in blocks of consecutive samples (for the
+    /// jackknife error of a statistic of P(Δ_y); `p_delta_y_blocks.csv`).
+    pub fn blocked_histogram(&self) -> &BlockedHistogram {
         &self.hist
     }
 
@@ -537,6 +442,7 @@ impl Observer {
                 }
             }
             flush(&d2s[..k], &mut fs[..k], &mut spow);
+            self.hist.end_sample();
             let n = s.n as f64;
             self.delta_y2.push(sy2 / n);
             self.delta_pow.push(spow / n);
@@ -621,7 +527,10 @@ impl Observer {
             delta_y2: (&self.delta_y2).into(),
             delta_pow: (&self.delta_pow).into(),
             delta2: (&self.delta2).into(),
-            histogram_outliers: self.hist.under + self.hist.over,
+            histogram_outliers: {
+                let t = self.hist.total();
+                t.under + t.over
+            },
             list_builds: facts.list_builds,
             ledger: facts.ledger.clone(),
         }
