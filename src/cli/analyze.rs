@@ -7,8 +7,9 @@
 //! Outputs in `DIR` (created if missing), each written atomically, and only after
 //! every frame was read: `summary.json` (the keys of `jamflow md` / `jamflow qs`
 //! summaries where they coincide, plus `analyze`: files, frames, rate source,
-//! validity bounds) and `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`], the
-//! format of jamflow's own runs). A malformed or truncated dump is an error naming
+//! validity bounds), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`], the
+//! format of jamflow's own runs) and `p_delta_y_blocks.csv` (the same histogram
+//! in blocks of consecutive frames, [`crate::observe::BlockedHistogram`]). A malformed or truncated dump is an error naming
 //! the file, line and frame, with a non-zero exit status and nothing written.
 //! Options the mode would ignore (`--lf-gap` in MD; `--rate`, `--dt`, `--lf` in
 //! QS), `--lf` together with `--nu`, and an MD viscosity scale `|γ̇|^ν` that is

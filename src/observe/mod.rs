@@ -44,7 +44,9 @@
 //! - `P(Δ_y)`: fixed linear bins, by default 1000 bins of width 0.1 on
 //!   `[−50, 50)`, with under- and overflow counts (a NaN counts as underflow); the
 //!   density is `count/(total·width)` with `total` including the outliers. Not
-//!   defined at `γ̇ = 0` (nothing is histogrammed).
+//!   defined at `γ̇ = 0` (nothing is histogrammed). Kept in blocks of
+//!   consecutive samples ([`BlockedHistogram`], one sample per observed step)
+//!   for jackknife errors of statistics of P(Δ_y).
 //! - Viscosity `η = ⟨σ⟩/γ̇^ν` (`ν` of the drag; 1 for LF), `η_err = σ_err/|γ̇|^ν`;
 //!   for `γ̇ < 0`, `γ̇^ν ≡ −|γ̇|^ν`.
 
