@@ -119,6 +119,22 @@ pub struct DumpReader<R> {
     buf: Vec<u8>,
 }
 
+/// The columns of a frame's `ITEM: ATOMS` line (indices into a row).
+struct Columns {
+    count: usize,
+    /// The line of `ITEM: ATOMS`.
+    line: usize,
+    id: usize,
+    x: usize,
+    y: usize,
+    /// `xu yu` rather than `x y`.
+    unwrapped: bool,
+    ty: Option<usize>,
+    vx: Option<usize>,
+    vy: Option<usize>,
+    radius: Option<usize>,
+}
+
 impl<R: BufRead> DumpReader<R> {
     /// A reader over `input`; `file` names it in errors.
     pub fn new(input: R, file: impl Into<PathBuf>) -> Self {
@@ -210,6 +226,61 @@ impl<R: BufRead> DumpReader<R> {
                 Some(l) => break l.to_string(),
             }
         };
+        let (time, timestep) = self.time_and_timestep(&first)?;
+        let l = self.expect_line("ITEM: NUMBER OF ATOMS")?;
+        if l != "ITEM: NUMBER OF ATOMS" {
+            return Err(self.err("ITEM: NUMBER OF ATOMS", format!("found `{l}`")));
+        }
+        let l = self.expect_line("number of atoms")?;
+        let count_line = self.line;
+        let n = l
+            .parse::<usize>()
+            .map_err(|_| self.err("number of atoms", format!("`{l}` is not a count")))?;
+        let (side, tilt, origin) = self.bounds()?;
+        let cols = self.columns()?;
+        // Capacity from the header only up to a bound: a corrupt count must be an
+        // error at the end of the file, not an allocation failure.
+        let cap = n.min(MAX_PREALLOC);
+        let first_row = self.line + 1;
+        let mut f = Frame {
+            timestep,
+            time,
+            side,
+            tilt,
+            origin,
+            id: Vec::with_capacity(cap),
+            kind: Vec::with_capacity(cap),
+            has_type: cols.ty.is_some(),
+            atoms_line: cols.line,
+            pos: Vec::with_capacity(cap),
+            unwrapped: cols.unwrapped,
+            vel: (cols.vx.is_some() && cols.vy.is_some()).then(|| Vec::with_capacity(cap)),
+            radius: cols.radius.map(|_| Vec::with_capacity(cap)),
+        };
+        for row in 0..n {
+            self.atom_row(&mut f, &cols, row, n, count_line)?;
+        }
+        // Every id is in 1..=n and there are n rows: each appears once unless one
+        // repeats (the row `k` is on line `first_row + k`).
+        let mut seen = vec![0usize; n];
+        for (k, &id) in f.id.iter().enumerate() {
+            let slot = &mut seen[id as usize - 1];
+            if *slot != 0 {
+                let first = first_row + *slot - 1;
+                return Err(self.err_at(
+                    first_row + k,
+                    "id",
+                    format!("atom id {id} appears twice (first on line {first}): the ids must be 1..={n}, each once"),
+                ));
+            }
+            *slot = k + 1;
+        }
+        Ok(Some(f))
+    }
+
+    /// The frame's `ITEM: TIME` (optional, before `ITEM: TIMESTEP`; `first` is
+    /// the frame's first line) and its timestep.
+    fn time_and_timestep(&mut self, first: &str) -> Result<(Option<f64>, u64)> {
         let time = if first == "ITEM: TIME" {
             let l = self.expect_line("time")?;
             let t = l
@@ -237,22 +308,20 @@ impl<R: BufRead> DumpReader<R> {
         let timestep = l
             .parse::<u64>()
             .map_err(|_| self.err("timestep", format!("`{l}` is not a step number")))?;
-        let l = self.expect_line("ITEM: NUMBER OF ATOMS")?;
-        if l != "ITEM: NUMBER OF ATOMS" {
-            return Err(self.err("ITEM: NUMBER OF ATOMS", format!("found `{l}`")));
-        }
-        let l = self.expect_line("number of atoms")?;
-        let count_line = self.line;
-        let n = l
-            .parse::<usize>()
-            .map_err(|_| self.err("number of atoms", format!("`{l}` is not a count")))?;
+        Ok((time, timestep))
+    }
+
+    /// `ITEM: BOX BOUNDS` and its three lines: the square box's side, its tilt
+    /// `xy` and its lower corner, with LAMMPS's bounding-box convention undone
+    /// (`xlo = xlo_bound − min(0, xy)`, `xhi = xhi_bound − max(0, xy)`); `xz`,
+    /// `yz` must be 0 and the strain `xy/L` finite ([`ShearBox::new`]).
+    fn bounds(&mut self) -> Result<(f64, f64, Vec2)> {
         let l = self.expect_line("ITEM: BOX BOUNDS")?;
         let triclinic = self.box_header(&l)?;
         let want = if triclinic { 3 } else { 2 };
         let lx = self.expect_line("x bounds")?;
         let bx = self.numbers(&lx, "x bounds", want)?;
         let tilt = if triclinic { bx[2] } else { 0.0 };
-        // Undo the bounding-box convention: xlo = xlo_bound − min(0, xy), xhi = xhi_bound − max(0, xy).
         let xlo = bx[0] - tilt.min(0.0);
         let xhi = bx[1] - tilt.max(0.0);
         let side = xhi - xlo;
@@ -286,14 +355,20 @@ impl<R: BufRead> DumpReader<R> {
                 format!("tilt yz = {} must be 0 (a 2D box)", bz[2]),
             ));
         }
+        Ok((side, tilt, Vec2::new(xlo, by[0])))
+    }
+
+    /// `ITEM: ATOMS` and its columns: distinct names, `id`, and `x y` or
+    /// `xu yu` (unwrapped, preferred when both are there); `type`, `vx vy` and
+    /// `radius` optional.
+    fn columns(&mut self) -> Result<Columns> {
         let l = self.expect_line("ITEM: ATOMS")?;
-        let cols: Vec<String> = match l.strip_prefix("ITEM: ATOMS") {
+        let names: Vec<String> = match l.strip_prefix("ITEM: ATOMS") {
             Some(c) => c.split_whitespace().map(str::to_string).collect(),
             None => return Err(self.err("ITEM: ATOMS", format!("found `{l}`"))),
         };
-        let cols_line = self.line;
-        for (k, c) in cols.iter().enumerate() {
-            if let Some(j) = cols[..k].iter().position(|x| x == c) {
+        for (k, c) in names.iter().enumerate() {
+            if let Some(j) = names[..k].iter().position(|x| x == c) {
                 return Err(self.err(
                     "ITEM: ATOMS",
                     format!(
@@ -304,102 +379,91 @@ impl<R: BufRead> DumpReader<R> {
                 ));
             }
         }
-        let col = |name: &str| cols.iter().position(|c| c == name);
-        let (ix, iy, unwrapped) = match (col("x"), col("y"), col("xu"), col("yu")) {
+        let col = |name: &str| names.iter().position(|c| c == name);
+        let (x, y, unwrapped) = match (col("x"), col("y"), col("xu"), col("yu")) {
             (_, _, Some(a), Some(b)) => (a, b, true),
             (Some(a), Some(b), _, _) => (a, b, false),
             _ => return Err(self.err("ITEM: ATOMS", "needs columns `x y` or `xu yu`")),
         };
-        let id_col = col("id").ok_or_else(|| self.err("ITEM: ATOMS", "needs an `id` column"))?;
-        let (ty, vx, vy, rad) = (col("type"), col("vx"), col("vy"), col("radius"));
-        // Capacity from the header only up to a bound: a corrupt count must be an
-        // error at the end of the file, not an allocation failure.
-        let cap = n.min(MAX_PREALLOC);
-        let first_row = self.line + 1;
-        let mut f = Frame {
-            timestep,
-            time,
-            side,
-            tilt,
-            origin: Vec2::new(xlo, by[0]),
-            id: Vec::with_capacity(cap),
-            kind: Vec::with_capacity(cap),
-            has_type: ty.is_some(),
-            atoms_line: cols_line,
-            pos: Vec::with_capacity(cap),
+        let id = col("id").ok_or_else(|| self.err("ITEM: ATOMS", "needs an `id` column"))?;
+        Ok(Columns {
+            count: names.len(),
+            line: self.line,
+            id,
+            x,
+            y,
             unwrapped,
-            vel: (vx.is_some() && vy.is_some()).then(|| Vec::with_capacity(cap)),
-            radius: rad.map(|_| Vec::with_capacity(cap)),
+            ty: col("type"),
+            vx: col("vx"),
+            vy: col("vy"),
+            radius: col("radius"),
+        })
+    }
+
+    /// Reads atom row `row` (0-based) of `n` into `f`: as many fields as
+    /// `cols` names, an id in 1..=n, finite numbers. `count_line` is the line
+    /// of the atom count (named when rows run out).
+    fn atom_row(
+        &mut self,
+        f: &mut Frame,
+        cols: &Columns,
+        row: usize,
+        n: usize,
+        count_line: usize,
+    ) -> Result<()> {
+        let l = self.expect_line("atom row")?;
+        if l.starts_with("ITEM:") {
+            return Err(self.err(
+                "atom row",
+                format!("found `{l}` where atom row {} of {n} was expected: fewer rows than NUMBER OF ATOMS (line {count_line}) says", row + 1),
+            ));
+        }
+        let t: Vec<&str> = l.split_whitespace().collect();
+        if t.len() != cols.count {
+            return Err(self.err(
+                "atom row",
+                format!(
+                    "expected {} columns (as named by ITEM: ATOMS on line {}), got {}",
+                    cols.count,
+                    cols.line,
+                    t.len()
+                ),
+            ));
+        }
+        let num = |k: usize, name: &str| -> Result<f64> {
+            let x = t[k]
+                .parse::<f64>()
+                .map_err(|_| self.err(name, format!("`{}` is not a number", t[k])))?;
+            if x.is_finite() {
+                Ok(x)
+            } else {
+                Err(self.err(name, format!("`{}` is not finite", t[k])))
+            }
         };
-        for row in 0..n {
-            let l = self.expect_line("atom row")?;
-            if l.starts_with("ITEM:") {
-                return Err(self.err(
-                    "atom row",
-                    format!("found `{l}` where atom row {} of {n} was expected: fewer rows than NUMBER OF ATOMS (line {count_line}) says", row + 1),
-                ));
-            }
-            let t: Vec<&str> = l.split_whitespace().collect();
-            if t.len() != cols.len() {
-                return Err(self.err(
-                    "atom row",
-                    format!(
-                        "expected {} columns (as named by ITEM: ATOMS on line {cols_line}), got {}",
-                        cols.len(),
-                        t.len()
-                    ),
-                ));
-            }
-            let num = |k: usize, name: &str| -> Result<f64> {
-                let x = t[k]
-                    .parse::<f64>()
-                    .map_err(|_| self.err(name, format!("`{}` is not a number", t[k])))?;
-                if x.is_finite() {
-                    Ok(x)
-                } else {
-                    Err(self.err(name, format!("`{}` is not finite", t[k])))
-                }
-            };
-            let id = t[id_col]
-                .parse::<u64>()
-                .map_err(|_| self.err("id", format!("`{}` is not an id", t[id_col])))?;
-            if id == 0 || id > n as u64 {
-                return Err(self.err(
-                    "id",
-                    format!("atom id {id} is outside 1..={n} (NUMBER OF ATOMS): the ids must be 1..=N, each once"),
-                ));
-            }
-            f.id.push(id);
-            f.kind.push(match ty {
-                Some(k) => t[k]
-                    .parse::<u32>()
-                    .map_err(|_| self.err("type", format!("`{}` is not a type", t[k])))?,
-                None => 0,
-            });
-            f.pos.push(Vec2::new(num(ix, "x")?, num(iy, "y")?));
-            if let (Some(v), Some(a), Some(b)) = (f.vel.as_mut(), vx, vy) {
-                v.push(Vec2::new(num(a, "vx")?, num(b, "vy")?));
-            }
-            if let (Some(r), Some(k)) = (f.radius.as_mut(), rad) {
-                r.push(num(k, "radius")?);
-            }
+        let id = t[cols.id]
+            .parse::<u64>()
+            .map_err(|_| self.err("id", format!("`{}` is not an id", t[cols.id])))?;
+        if id == 0 || id > n as u64 {
+            return Err(self.err(
+                "id",
+                format!("atom id {id} is outside 1..={n} (NUMBER OF ATOMS): the ids must be 1..=N, each once"),
+            ));
         }
-        // Every id is in 1..=n and there are n rows: each appears once unless one
-        // repeats (the row `k` is on line `first_row + k`).
-        let mut seen = vec![0usize; n];
-        for (k, &id) in f.id.iter().enumerate() {
-            let slot = &mut seen[id as usize - 1];
-            if *slot != 0 {
-                let first = first_row + *slot - 1;
-                return Err(self.err_at(
-                    first_row + k,
-                    "id",
-                    format!("atom id {id} appears twice (first on line {first}): the ids must be 1..={n}, each once"),
-                ));
-            }
-            *slot = k + 1;
+        f.id.push(id);
+        f.kind.push(match cols.ty {
+            Some(k) => t[k]
+                .parse::<u32>()
+                .map_err(|_| self.err("type", format!("`{}` is not a type", t[k])))?,
+            None => 0,
+        });
+        f.pos.push(Vec2::new(num(cols.x, "x")?, num(cols.y, "y")?));
+        if let (Some(v), Some(a), Some(b)) = (f.vel.as_mut(), cols.vx, cols.vy) {
+            v.push(Vec2::new(num(a, "vx")?, num(b, "vy")?));
         }
-        Ok(Some(f))
+        if let (Some(r), Some(k)) = (f.radius.as_mut(), cols.radius) {
+            r.push(num(k, "radius")?);
+        }
+        Ok(())
     }
 
     /// Checks an `ITEM: BOX BOUNDS` line: `[xy xz yz] BX BY BZ`, with `x` and `y`
