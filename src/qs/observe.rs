@@ -157,7 +157,9 @@ pub struct QsObserver {
 
 /// A [`QsObserver`] of QS checkpoint format versions 4 and 5, before the
 /// histogram was kept in blocks: the same fields in the same order, with the
-/// total histogram (`cli::qs` reads such checkpoints).
+/// total histogram (`cli::qs` reads such checkpoints). A frozen copy of that
+/// layout, not a generic over the histogram type: a field added to
+/// [`QsObserver`] later must not change what versions 4 and 5 decode as.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct QsObserverV5 {
     pub config: QsObserveConfig,

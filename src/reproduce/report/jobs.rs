@@ -58,11 +58,14 @@ impl Study<'_> {
     }
 }
 
+/// A text file, with its path in the error.
+fn read_text(path: &Path) -> anyhow::Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+}
+
 /// A JSON file, with its path in the error.
 pub fn read_json(path: &Path) -> anyhow::Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    serde_json::from_str(&read_text(path)?).with_context(|| format!("parsing {}", path.display()))
 }
 
 /// `v[key]` as an estimate: either `{mean, err}` or a number with `key_err` beside it.
@@ -185,8 +188,7 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<
         return Ok(None);
     }
     let path = jd.join("p_delta_y.csv");
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text(&path)?;
     let mut lines = text
         .lines()
         .enumerate()
@@ -256,8 +258,7 @@ fn blocks(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<Vec
     if !path.exists() {
         return Ok(None);
     }
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text(&path)?;
     let mut lines = text
         .lines()
         .enumerate()
