@@ -611,7 +611,7 @@ pub fn check_dump(data: &[u8]) {
             }
             Ok(a) => {
                 serde_json::to_string(&a.summary).expect("the summary serialises");
-                for (x, _, density) in a.histogram.rows() {
+                for (x, _, density) in a.histogram().rows() {
                     assert!(x.is_finite() && density.is_finite() && density >= 0.0);
                 }
             }

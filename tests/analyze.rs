@@ -458,7 +458,7 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
     assert_eq!(lib.summary, a);
     o.rate = Some(RATE);
     let given = analyze(std::slice::from_ref(&dump), &o, None, &mut |_| {}).unwrap();
-    assert_eq!(given.histogram, lib.histogram);
+    assert_eq!(given.histogram(), lib.histogram());
     close(
         "<Δ_y²> with --rate",
         est(&given.summary, "delta_y2").0,
@@ -493,7 +493,7 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
         std::fs::write(&p, s).unwrap();
         let pr = if st.radius { None } else { Some(&parts) };
         let b = analyze(&[p], &md_options(), pr, &mut |_| {}).unwrap();
-        assert_eq!(b.histogram, lib.histogram, "{st:?}: P(Δ_y)");
+        assert_eq!(b.histogram(), lib.histogram(), "{st:?}: P(Δ_y)");
         for k in [
             "delta_y2",
             "delta_pow",
@@ -558,7 +558,7 @@ fn md_dumps_agree_with_jamflow_md_and_its_observer() {
     for k in ["z", "eta", "shear_stress_el", "e_pot"] {
         assert!(b.summary.get(k).is_none(), "{k} needs radii");
     }
-    assert_eq!(b.histogram, lib.histogram);
+    assert_eq!(b.histogram(), lib.histogram());
 }
 
 /// Mean of `f` over `samples`.

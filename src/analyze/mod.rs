@@ -420,11 +420,17 @@ pub struct Analysis {
     /// The summary document (keys of `jamflow md`/`jamflow qs` where they coincide,
     /// plus `analyze`: the [`Provenance`]).
     pub summary: serde_json::Value,
-    /// `P(Δ_y)`.
-    pub histogram: Histogram,
-    /// `P(Δ_y)` in blocks of consecutive frames (`p_delta_y_blocks.csv`).
+    /// `P(Δ_y)` in blocks of consecutive frames (`p_delta_y_blocks.csv`);
+    /// the whole histogram is [`Analysis::histogram`].
     pub blocked: BlockedHistogram,
     pub provenance: Provenance,
+}
+
+impl Analysis {
+    /// `P(Δ_y)` (`p_delta_y.csv`).
+    pub fn histogram(&self) -> Histogram {
+        self.blocked.total()
+    }
 }
 
 /// The result: `doc` (a summary object) with the provenance added under `analyze`.
@@ -439,7 +445,6 @@ fn analysis(
         .insert("analyze".into(), prov_doc);
     Ok(Analysis {
         summary: doc,
-        histogram: blocked.total(),
         blocked: blocked.clone(),
         provenance: prov,
     })

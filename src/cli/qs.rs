@@ -601,16 +601,9 @@ mod tests {
             QsState::from_bytes(&st.to_bytes().unwrap(), origin).unwrap(),
             st
         );
-        // Version 5 (no records, the observer before blocks) likewise.
-        let v5: QsStateV5 = (
-            st.fingerprint,
-            st.params,
-            st.observe.clone(),
-            st.transient,
-            st.system.clone(),
-            st.step,
-            st.observer.to_v5(),
-        );
+        // Version 5 (version 4 without the records) likewise.
+        let (f, p, o, t, sys, k, _records, obs) = v4;
+        let v5: QsStateV5 = (f, p, o, t, sys, k, obs);
         let b5 = checkpoint::seal(&MAGIC, 5, &postcard::to_stdvec(&v5).unwrap());
         assert_eq!(QsState::from_bytes(&b5, origin).unwrap(), want);
         // A damaged version-4 file is refused like any other.
