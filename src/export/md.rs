@@ -16,26 +16,63 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
     e.validate()?;
     let pairs = type_pairs(sys)?;
     let p = &e.params;
-    let (rate, dt) = (p.rate, p.dt);
-    let (model, eta_n) = match p.dissipation {
-        Dissipation::None => ("no dissipation (plain NVE)".to_string(), 0.0),
-        Dissipation::Drag { zeta, nu } => {
-            (format!("drag, zeta = {}, nu = {}", num(zeta), num(nu)), 0.0)
-        }
-        Dissipation::Lf { zeta } => (format!("LF pair damping, zeta = {}", num(zeta)), zeta),
-    };
-    let l = sys.cell.side();
     let mut s = String::new();
     let w = &mut s;
+    header(w, sys, e, source);
+    notes_forces_and_integrator(w);
+    notes_neighbours_and_output(w, e);
+    settings(w, sys);
+    pair_block(w, &pairs, pair_damping(p.dissipation));
+    super::deck_neighbor(w, p.skin);
+    integrator_and_deformation(w, p.dt, p.rate);
+    dissipation_fixes(w, p.rate, p.dissipation);
+    super::deck_enforce2d(w, "twod");
+    pressure_and_thermo(w, e.thermo_every, p.rate);
+    dump_block(w, e.dump_every);
+    let _ = writeln!(w, "run             {}", e.steps);
+    Ok(s)
+}
+
+/// One line naming the dissipation model for the header: drag with its ζ and ν,
+/// LF pair damping with its ζ, or plain NVE.
+fn model_summary(d: Dissipation) -> String {
+    match d {
+        Dissipation::None => "no dissipation (plain NVE)".to_string(),
+        Dissipation::Drag { zeta, nu } => format!("drag, zeta = {}, nu = {}", num(zeta), num(nu)),
+        Dissipation::Lf { zeta } => format!("LF pair damping, zeta = {}", num(zeta)),
+    }
+}
+
+/// The granular pair's normal damping `η_n`: ζ for LF (the pair damping *is* the
+/// dissipation), 0 for drag (applied by `fix addforce` instead) and plain NVE.
+fn pair_damping(d: Dissipation) -> f64 {
+    match d {
+        Dissipation::Lf { zeta } => zeta,
+        Dissipation::None | Dissipation::Drag { .. } => 0.0,
+    }
+}
+
+/// The header: what the deck is and the system ([`super::deck_header`]), then the
+/// model, shear rate, time step and run length.
+fn header(w: &mut String, sys: &System, e: &MdExport, source: &str) {
+    let p = &e.params;
     super::deck_header(w, "sheared MD of harmonic soft disks", sys, source);
     let _ = writeln!(
         w,
-        "# model: {model}; shear rate {}; dt {}; {} steps",
-        num(rate),
-        num(dt),
+        "# model: {}; shear rate {}; dt {}; {} steps",
+        model_summary(p.dissipation),
+        num(p.rate),
+        num(p.dt),
         e.steps
     );
     let _ = writeln!(w, "#");
+}
+
+/// The deck's comments on the pair force (granular hooke, exact; no energy), the
+/// integrator with `fix deform … remap v flip yes`, and the drag: the mapping of
+/// [`pair_block`], [`integrator_and_deformation`] and [`drag_fix`] for the reader
+/// of the deck.
+fn notes_forces_and_integrator(w: &mut String) {
     let _ = writeln!(
         w,
         "# Pair force, exact: pair granular hooke, F_n = k_n (sigma_IJ - r), k_n = 2/sigma_IJ^2,"
@@ -65,10 +102,18 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
         "# Drag (fix addforce, atom-style variables at x(t+dt), v(t+dt/2)):"
     );
     let _ = writeln!(w, "#   F = -zeta c |c|^(nu-1), c = v - rate (y - ylo) x.");
+}
+
+/// The deck's comments on the neighbour list (skin, checked every step), the
+/// thermo and dump output and how to read it (σ = −pxy; wrapped only at
+/// rebuilds, so compare peculiar velocities), and how to run the deck: the
+/// mapping of [`super::deck_neighbor`], [`pressure_and_thermo`] and
+/// [`dump_block`] for the reader of the deck. Ends the header with a blank line.
+fn notes_neighbours_and_output(w: &mut String, e: &MdExport) {
     let _ = writeln!(
         w,
         "# Neighbour list: skin {}, considered every step, rebuilt when an atom moved more",
-        num(p.skin)
+        num(e.params.skin)
     );
     let _ = writeln!(w, "#   than skin/2 (check yes): no pair is ever missed.");
     let _ = writeln!(
@@ -90,30 +135,40 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
         w,
         "#   (unwrapped, velocity unshifted): the peculiar velocity v - rate*y x is continuous."
     );
-    let _ = writeln!(
-        w,
-        "# Run: lmp -in in.jamflow   (or mpirun -np 4 lmp -in in.jamflow)"
-    );
+    super::deck_run_hint(w);
     let _ = writeln!(
         w,
         "#   optional: -var data FILE (default config.data), -var out PREFIX (default traj)"
     );
     let _ = writeln!(w);
-    let _ = writeln!(w, "variable        data index config.data");
-    let _ = writeln!(w, "variable        out index traj");
-    let _ = writeln!(w, "units           lj");
-    let _ = writeln!(w, "dimension       2");
-    let _ = writeln!(w, "boundary        p p p");
-    let _ = writeln!(w, "atom_style      sphere");
-    let _ = writeln!(w, "comm_modify     vel yes");
-    if sys.cell.tilt().abs() > 0.5 * l {
+}
+
+/// The settings block ([`super::deck_settings`]) with the deck variables `data`
+/// and `out`, and before `read_data`: `comm_modify vel yes` (ghost atoms carry
+/// velocities: `pair granular` refuses to run without them, and the LF damping
+/// of a pair across the boundary uses them, with the `γ̇L` shift of `remap v`),
+/// and `box tilt large` only for a tilt beyond `L/2`.
+fn settings(w: &mut String, sys: &System) {
+    let mut before_read_data = vec!["comm_modify     vel yes"];
+    if sys.cell.tilt().abs() > 0.5 * sys.cell.side() {
         // Never reached for jamflow-written files (folded tilt), kept for safety.
-        let _ = writeln!(w, "box             tilt large");
+        before_read_data.push("box             tilt large");
     }
-    let _ = writeln!(w, "read_data       ${{data}}");
-    let _ = writeln!(w);
+    super::deck_settings(
+        w,
+        &[("data", "config.data"), ("out", "traj")],
+        &before_read_data,
+    );
+}
+
+/// The conservative force, exact: `pair_style granular` with
+/// `hooke k_n η_n`, `k_n = 2/σ_IJ²` for every type pair `(I, J, σ_IJ)` of
+/// `pairs` (the 1–2 pair set explicitly), so `F_n = (2/σ)(1 − r/σ)` without
+/// tabulation; `η_n` ([`pair_damping`]) with `damping velocity` is the LF
+/// damping `−η_n (v_ij·n̂) n̂`; no tangential force.
+fn pair_block(w: &mut String, pairs: &[(u32, u32, f64)], eta_n: f64) {
     let _ = writeln!(w, "pair_style      granular");
-    for &(i, j, sigma) in &pairs {
+    for &(i, j, sigma) in pairs {
         let kn = 2.0 / (sigma * sigma);
         let _ = writeln!(
             w,
@@ -122,8 +177,14 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
             num(eta_n)
         );
     }
-    let _ = writeln!(w, "neighbor        {} bin", num(p.skin));
-    let _ = writeln!(w, "neigh_modify    every 1 delay 0 check yes");
+}
+
+/// The time step and the integrator, velocity Verlet (`fix nve`, the engine's
+/// order), then the shear: `fix deform 1 xy erate γ̇ remap v flip yes units box`
+/// advances the tilt by `γ̇L·dt` at the end of every step, flips it when
+/// `|xy| > L/2` and shifts `v_x` by `∓γ̇L` for atoms wrapped across `y`; no
+/// deform at `γ̇ = 0`.
+fn integrator_and_deformation(w: &mut String, dt: f64, rate: f64) {
     let _ = writeln!(w, "timestep        {}", num(dt));
     let _ = writeln!(w);
     let _ = writeln!(w, "fix             integrate all nve");
@@ -134,31 +195,64 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
             num(rate)
         );
     }
-    if let Dissipation::Drag { zeta, nu } = p.dissipation {
-        let mz = num(-zeta);
-        let _ = writeln!(w, "variable        cx atom vx-{}*(y-ylo)", paren(rate));
-        if nu == 1.0 {
-            let _ = writeln!(w, "variable        fx atom {mz}*v_cx");
-            let _ = writeln!(w, "variable        fy atom {mz}*vy");
-        } else {
-            let half_exp = 0.5 * (nu - 1.0);
-            let _ = writeln!(w, "variable        c2 atom v_cx*v_cx+vy*vy");
-            // |c|^(ν−1) = (c²)^((ν−1)/2), 0 at c = 0 without evaluating 0^negative:
-            // (c² + [c² = 0])^h · [c² > 0] (adding 0 and multiplying by 1 are exact;
-            // LAMMPS 29 Sep 2021 has no `ternary()`).
-            let _ = writeln!(
-                w,
-                "variable        p atom (v_c2+(v_c2==0.0))^({})*(v_c2>0.0)",
-                num(half_exp)
-            );
-            let _ = writeln!(w, "variable        fx atom v_cx*({mz}*v_p)");
-            let _ = writeln!(w, "variable        fy atom vy*({mz}*v_p)");
-        }
-        let _ = writeln!(w, "fix             drag all addforce v_fx v_fy 0.0");
+}
+
+/// The dissipation's own fixes: the drag of any ν through [`drag_fix`]; none
+/// for LF (its damping is `η_n` of the pair, [`pair_damping`]) and none for
+/// plain NVE.
+fn dissipation_fixes(w: &mut String, rate: f64, d: Dissipation) {
+    match d {
+        Dissipation::Drag { zeta, nu } => drag_fix(w, rate, zeta, nu),
+        Dissipation::Lf { .. } | Dissipation::None => {}
     }
-    let _ = writeln!(w, "fix             twod all enforce2d");
-    let _ = writeln!(w);
-    let k = e.thermo_every;
+}
+
+/// The drag `F = −ζ c |c|^(ν−1)` on the peculiar velocity
+/// `c = v − γ̇ (y − y_lo) x̂`: atom-style variables `cx`, `fx`, `fy` (evaluated
+/// in `post_force`, at `x(t+dt)`, `v(t+dt/2)`, the engine's order) applied by
+/// `fix addforce v_fx v_fy 0`; ν = 1 by [`linear_drag`], any other ν by
+/// [`power_law_drag`].
+fn drag_fix(w: &mut String, rate: f64, zeta: f64, nu: f64) {
+    let mz = num(-zeta);
+    let _ = writeln!(w, "variable        cx atom vx-{}*(y-ylo)", paren(rate));
+    if nu == 1.0 {
+        linear_drag(w, &mz);
+    } else {
+        power_law_drag(w, &mz, nu);
+    }
+    let _ = writeln!(w, "fix             drag all addforce v_fx v_fy 0.0");
+}
+
+/// ν = 1 without `pow`: `fx = −ζ c_x`, `fy = −ζ c_y` (`mz` is `−ζ` as written).
+fn linear_drag(w: &mut String, mz: &str) {
+    let _ = writeln!(w, "variable        fx atom {mz}*v_cx");
+    let _ = writeln!(w, "variable        fy atom {mz}*vy");
+}
+
+/// ν ≠ 1: `p = |c|^(ν−1)` and `fx = c_x·(−ζ p)`, in the operation order of
+/// [`crate::dynamics`], so both codes round alike given equal inputs (`mz` is
+/// `−ζ` as written).
+fn power_law_drag(w: &mut String, mz: &str, nu: f64) {
+    let half_exp = 0.5 * (nu - 1.0);
+    let _ = writeln!(w, "variable        c2 atom v_cx*v_cx+vy*vy");
+    // |c|^(ν−1) = (c²)^((ν−1)/2), 0 at c = 0 without evaluating 0^negative:
+    // (c² + [c² = 0])^h · [c² > 0] (adding 0 and multiplying by 1 are exact;
+    // LAMMPS 29 Sep 2021 has no `ternary()`).
+    let _ = writeln!(
+        w,
+        "variable        p atom (v_c2+(v_c2==0.0))^({})*(v_c2>0.0)",
+        num(half_exp)
+    );
+    let _ = writeln!(w, "variable        fx atom v_cx*({mz}*v_p)");
+    let _ = writeln!(w, "variable        fy atom vy*({mz}*v_p)");
+}
+
+/// The stress output every `k` steps: the virial pressure `c_pv` (exact; the LF
+/// damping enters it), the total pressure `c_pt` with the kinetic part of the
+/// peculiar velocities (`temp/deform` when sheared, plain `temp` at `γ̇ = 0`),
+/// and `f_avg`, their means over the preceding `k` steps (`fix ave/time 1 k k`);
+/// thermo unnormalised at `%.17g`.
+fn pressure_and_thermo(w: &mut String, k: u64, rate: f64) {
     let _ = writeln!(w, "compute         pv all pressure NULL virial");
     if rate != 0.0 {
         let _ = writeln!(w, "compute         tpec all temp/deform");
@@ -176,18 +270,23 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
     );
     let _ = writeln!(w, "thermo_modify   norm no format float %.17g");
     let _ = writeln!(w, "thermo          {k}");
+}
+
+/// The trajectory: `id type x y vx vy` (lab frame) every `dump_every` steps to
+/// `${out}.dump`, sorted by id, `%.17g`, with `ITEM: TIME` in every frame
+/// (`jamflow analyze` takes the time step from it). Ends the output block with a
+/// blank line.
+fn dump_block(w: &mut String, dump_every: u64) {
     let _ = writeln!(
         w,
         "dump            traj all custom {} ${{out}}.dump id type x y vx vy",
-        e.dump_every
+        dump_every
     );
     let _ = writeln!(
         w,
         "dump_modify     traj sort id format float %.17g time yes"
     );
     let _ = writeln!(w);
-    let _ = writeln!(w, "run             {}", e.steps);
-    Ok(s)
 }
 
 /// A number inside a variable formula, parenthesised when negative.

@@ -418,7 +418,6 @@ pub fn write_bundle(
     Ok(written)
 }
 
-/// A float for a deck: shortest round-trip form (what LAMMPS parses back exactly).
 /// The first lines of every exported deck: what it is, where the configuration
 /// came from, and the system (N, L, strain, tilt, φ).
 pub(crate) fn deck_header(w: &mut String, what: &str, sys: &System, source: &str) {
@@ -440,6 +439,58 @@ pub(crate) fn deck_header(w: &mut String, what: &str, sys: &System, source: &str
     );
 }
 
+/// The `# Run:` line of every deck's header: serial and MPI command lines.
+pub(crate) fn deck_run_hint(w: &mut String) {
+    use std::fmt::Write as _;
+    let _ = writeln!(
+        w,
+        "# Run: lmp -in {DECK_FILE}   (or mpirun -np 4 lmp -in {DECK_FILE})"
+    );
+}
+
+/// The settings block of every deck (module docs, "Common to every deck"): the
+/// deck variables `(name, default)` of `variables` as `index` variables (so
+/// `-var NAME VALUE` on the command line overrides them), `units lj`,
+/// `dimension 2`, `boundary p p p`, `atom_style sphere`, then the deck's own
+/// commands that must precede the box (`before_read_data`, one line each), and
+/// `read_data ${data}`: the triclinic box, radii, masses (through the density
+/// column) and velocities of the data file jamflow writes. Ends with a blank line.
+pub(crate) fn deck_settings(w: &mut String, variables: &[(&str, &str)], before_read_data: &[&str]) {
+    use std::fmt::Write as _;
+    for (name, default) in variables {
+        let _ = writeln!(w, "variable        {name} index {default}");
+    }
+    let _ = writeln!(w, "units           lj");
+    let _ = writeln!(w, "dimension       2");
+    let _ = writeln!(w, "boundary        p p p");
+    let _ = writeln!(w, "atom_style      sphere");
+    for line in before_read_data {
+        let _ = writeln!(w, "{line}");
+    }
+    let _ = writeln!(w, "read_data       ${{data}}");
+    let _ = writeln!(w);
+}
+
+/// The neighbour list of every deck: skin `skin` (`neighbor skin bin`) and a
+/// rebuild considered every step, done as soon as an atom moved more than half
+/// the skin (`neigh_modify every 1 delay 0 check yes`), so no pair is ever
+/// missed and the forces do not depend on the list.
+pub(crate) fn deck_neighbor(w: &mut String, skin: f64) {
+    use std::fmt::Write as _;
+    let _ = writeln!(w, "neighbor        {} bin", num(skin));
+    let _ = writeln!(w, "neigh_modify    every 1 delay 0 check yes");
+}
+
+/// `fix ID all enforce2d`, the last force fix of every deck (it zeroes the z
+/// components after every other fix has added its force), ending the block of
+/// forces with a blank line.
+pub(crate) fn deck_enforce2d(w: &mut String, id: &str) {
+    use std::fmt::Write as _;
+    let _ = writeln!(w, "fix             {id} all enforce2d");
+    let _ = writeln!(w);
+}
+
+/// A float for a deck: shortest round-trip form (what LAMMPS parses back exactly).
 pub(crate) fn num(x: f64) -> String {
     crate::io::exact(x)
 }

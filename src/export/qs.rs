@@ -19,25 +19,47 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     e.validate()?;
     let pairs = type_pairs(sys)?;
     e.table.validate_rows(pairs.len())?;
+    pairs_outside_table(sys, e.table.rlo_frac)?;
+    let dxy = e.gamma0 * sys.cell.side();
+    let mut s = String::new();
+    let w = &mut s;
+    header(w, sys, e, source, dxy);
+    notes_protocol(w);
+    notes_table_and_output(w, e, &pairs);
+    settings(w);
+    pair_block(w, &pairs, e.table.n);
+    super::deck_neighbor(w, 0.3);
+    super::deck_enforce2d(w, "e2d");
+    minimizer_and_thermo(w, e);
+    strain_loop(w, e, dxy);
+    Ok(s)
+}
+
+/// Refuses a configuration with a pair closer than the table's inner end
+/// `rlo_frac·σ` (LAMMPS would stop there with "Pair distance < table inner
+/// cutoff"), naming the closest `r/σ`.
+fn pairs_outside_table(sys: &System, rlo_frac: f64) -> Result<()> {
     let mut closest = f64::INFINITY;
     for_each_image_pair(sys, 0.0, |i, j, d| {
         let sigma = sys.radius[i] + sys.radius[j];
         closest = closest.min(d.norm() / sigma);
     });
-    if closest <= e.table.rlo_frac {
+    if closest <= rlo_frac {
         return Err(Error::param(
             "table rlo_frac",
-            e.table.rlo_frac,
+            rlo_frac,
             format!(
                 "a pair of the configuration is at r = {closest:.4}σ, inside the table's inner end (LAMMPS stops there); lower rlo_frac"
             ),
         ));
     }
-    let l = sys.cell.side();
-    let dxy = e.gamma0 * l;
-    let n = e.table.n;
-    let mut s = String::new();
-    let w = &mut s;
+    Ok(())
+}
+
+/// The header: what the deck is and the system ([`super::deck_header`]), then the
+/// number of steps, the strain step γ0 with its tilt increment `dxy = γ0·L`, the
+/// minimiser and its line search.
+fn header(w: &mut String, sys: &System, e: &QsExport, source: &str, dxy: f64) {
     super::deck_header(w, "quasistatic shear of harmonic soft disks", sys, source);
     let _ = writeln!(
         w,
@@ -48,6 +70,13 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
         e.line.keyword()
     );
     let _ = writeln!(w, "#");
+}
+
+/// The deck's comments on one QS step (affine `change_box … remap`, `run 0`,
+/// `minimize`) and on the tilt flip (without remap, image flags kept, so compare
+/// pre and post dumps of one step only): the mapping of [`strain_loop`] for the
+/// reader of the deck.
+fn notes_protocol(w: &mut String) {
     let _ = writeln!(
         w,
         "# Each step: change_box ... remap (affine: x += gamma0 (y - ylo)), run 0, minimize."
@@ -69,6 +98,15 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
         "#   with a non-zero y image jumps by a lattice vector (change_box keeps image flags):"
     );
     let _ = writeln!(w, "#   compare pre and post dumps of the same step only.");
+}
+
+/// The deck's comments on the pair table (nodes in `r²`, unsplined, and the
+/// interpolation bounds over the type pairs `pairs`), the `QSPRE`/`QSPOST`
+/// output and the dumps, and how to run the deck: the mapping of [`pair_block`]
+/// and [`strain_loop`]'s output for the reader of the deck. Ends the header with
+/// a blank line.
+fn notes_table_and_output(w: &mut String, e: &QsExport, pairs: &[(u32, u32, f64)]) {
+    let n = e.table.n;
     let _ = writeln!(
         w,
         "# Pair: pair_style table linear {n}, nodes equally spaced in r^2 from {} sigma to",
@@ -81,8 +119,8 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     let _ = writeln!(
         w,
         "#   F/r are linear in r^2: per pair 0 <= E_table - E <= {:.2e}, |dF| <= {:.2e}",
-        max_bound(&pairs, |sg| e.table.energy_bound(sg)),
-        max_bound(&pairs, |sg| e.table.force_bound(sg))
+        max_bound(pairs, |sg| e.table.energy_bound(sg)),
+        max_bound(pairs, |sg| e.table.force_bound(sg))
     );
     let _ = writeln!(w, "#   (see README.md).");
     let _ = writeln!(
@@ -93,26 +131,38 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
         w,
         "#   (not per atom), %.17g; dumps ${{out}}.pre.s and ${{out}}.post.s: id xu yu."
     );
-    let _ = writeln!(
+    super::deck_run_hint(w);
+    let _ = writeln!(w);
+}
+
+/// The settings block ([`super::deck_settings`]) with the deck variables `data`,
+/// `table` and `out`, and before `read_data`: `atom_modify map array` and
+/// `box tilt large`, which the intermediate box between an affine step and its
+/// flip needs.
+fn settings(w: &mut String) {
+    super::deck_settings(
         w,
-        "# Run: lmp -in in.jamflow   (or mpirun -np 4 lmp -in in.jamflow)"
+        &[
+            ("data", "config.data"),
+            ("table", "harmonic.table"),
+            ("out", "qs"),
+        ],
+        &[
+            "atom_modify     map array",
+            // Needed: between the affine step and the flip the tilt exceeds L/2 for one
+            // command (LAMMPS then warns "Triclinic box skew is large" instead of stopping).
+            "box             tilt large",
+        ],
     );
-    let _ = writeln!(w);
-    let _ = writeln!(w, "variable        data index config.data");
-    let _ = writeln!(w, "variable        table index harmonic.table");
-    let _ = writeln!(w, "variable        out index qs");
-    let _ = writeln!(w, "units           lj");
-    let _ = writeln!(w, "dimension       2");
-    let _ = writeln!(w, "boundary        p p p");
-    let _ = writeln!(w, "atom_style      sphere");
-    let _ = writeln!(w, "atom_modify     map array");
-    // Needed: between the affine step and the flip the tilt exceeds L/2 for one
-    // command (LAMMPS then warns "Triclinic box skew is large" instead of stopping).
-    let _ = writeln!(w, "box             tilt large");
-    let _ = writeln!(w, "read_data       ${{data}}");
-    let _ = writeln!(w);
+}
+
+/// The pair, tabulated (energies and forces approximate, bound in [`table`]):
+/// `pair_style table linear n` and, for every type pair `(I, J, σ_IJ)` of
+/// `pairs`, its section [`table::section_name`] of the `${table}` file with the
+/// cutoff σ_IJ, the table's outer end.
+fn pair_block(w: &mut String, pairs: &[(u32, u32, f64)], n: usize) {
     let _ = writeln!(w, "pair_style      table linear {n}");
-    for &(i, j, sigma) in &pairs {
+    for &(i, j, sigma) in pairs {
         let _ = writeln!(
             w,
             "pair_coeff      {i} {j} ${{table}} {} {}",
@@ -120,10 +170,13 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
             num(sigma)
         );
     }
-    let _ = writeln!(w, "neighbor        0.3 bin");
-    let _ = writeln!(w, "neigh_modify    every 1 delay 0 check yes");
-    let _ = writeln!(w, "fix             e2d all enforce2d");
-    let _ = writeln!(w);
+}
+
+/// The minimiser, `min_style cg` with `min_modify line … dmax …`, and the
+/// energy output: thermo only every 10⁶ steps (the deck prints its own lines)
+/// and `etot`, the total energy `c_thermo_pe` unnormalised, which the
+/// `QSPRE`/`QSPOST` lines print. Ends with a blank line.
+fn minimizer_and_thermo(w: &mut String, e: &QsExport) {
     let _ = writeln!(w, "min_style       cg");
     let _ = writeln!(
         w,
@@ -139,8 +192,26 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     );
     let _ = writeln!(w, "variable        etot equal c_thermo_pe");
     let _ = writeln!(w);
+}
+
+/// The QS loop over `e.steps` steps (`variable s loop`, `label`, `next`,
+/// `jump SELF`), each an [`affine_step`] followed by [`relax_and_record`].
+fn strain_loop(w: &mut String, e: &QsExport, dxy: f64) {
     let _ = writeln!(w, "variable        s loop {}", e.steps);
     let _ = writeln!(w, "label           qsloop");
+    affine_step(w, dxy);
+    relax_and_record(w, e);
+    let _ = writeln!(w, "next            s");
+    let _ = writeln!(w, "jump            SELF qsloop");
+}
+
+/// The strain step: `change_box all xy delta dxy remap units box` with `dxy` as an
+/// exact literal (shortest round-trip form; not `${dxy}`, which LAMMPS prints
+/// with `%.15g`), then
+/// the flip `change_box all xy delta ∓L units box` (no remap: a change of
+/// lattice basis, atoms only re-imaged) when the step took `|xy|` above `L/2`
+/// in the direction of the shear.
+fn affine_step(w: &mut String, dxy: f64) {
     let d = num(dxy);
     let _ = writeln!(w, "  change_box    all xy delta {d} remap units box");
     if dxy > 0.0 {
@@ -154,6 +225,13 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
             "  if \"$(xy) < $(-0.5*lx)\" then \"change_box all xy delta $(lx) units box\""
         );
     }
+}
+
+/// After the affine step: `run 0 post no` (energy of the strained state),
+/// `QSPRE s E` and the dump `${out}.pre.s`; then `minimize etol ftol maxiter
+/// maxeval`, `QSPOST s E fnorm` and the dump `${out}.post.s` (`id xu yu`,
+/// sorted by id, `%.17g`).
+fn relax_and_record(w: &mut String, e: &QsExport) {
     let _ = writeln!(w, "  run           0 post no");
     let _ = writeln!(w, "  print         \"QSPRE ${{s}} $(v_etot:%.17g)\"");
     let _ = writeln!(
@@ -173,9 +251,6 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
         "  print         \"QSPOST ${{s}} $(v_etot:%.17g) $(fnorm:%.17g)\""
     );
     let _ = writeln!(w, "  write_dump    all custom ${{out}}.post.${{s}} id xu yu modify sort id format float %.17g");
-    let _ = writeln!(w, "next            s");
-    let _ = writeln!(w, "jump            SELF qsloop");
-    Ok(s)
 }
 
 /// Largest of a per-σ bound over the type pairs.
