@@ -5,9 +5,11 @@
 //!   ([`Plan`]). Every job is one `jamflow md` or `jamflow qs` run, described by
 //!   its exact command-line arguments ([`Job::args`]), so any point of any figure
 //!   can be rerun by hand. Starting configurations are `jamflow init` states, one
-//!   per φ, seeded by `--seed`.
+//!   per φ, seeded by `--seed`; the shoulder jobs' replicas
+//!   ([`Plan::shoulder_jobs`]) start from independent ones ([`replica_seed`]).
 //! - Layout of the output directory: `study.json` (preset and seed; a rerun with
-//!   others is refused), `configs/phi_<φ>.data`, `jobs/<name>/` (the job's own
+//!   others is refused), `configs/phi_<φ>.data` (replica `k`:
+//!   `configs/phi_<φ>_r<k>.data`), `jobs/<name>/` (replica `k`: `<name>_r<k>`; the job's own
 //!   outputs, `summary.json` last), then the figures, `table.md`, `table.csv`
 //!   and `report.md` ([`report`]).
 //! - A job whose `summary.json` exists is finished and skipped when the study is
@@ -58,10 +60,11 @@ pub enum Preset {
     Tiny,
     /// The default: every figure and the table in ≲ 15 minutes on 2 cores.
     Quick,
-    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 14 CPU-hours
-    /// (≈ 7–8 h with 2 workers; the longest job, the MD ν = 1 plateau check at
-    /// γ̇ = 3·10⁻⁷, ≈ 1.2 h), estimated from costs measured on a 2.6 GHz core
-    /// and printed when the study starts. Checkpointed: a rerun continues.
+    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 17.5
+    /// CPU-hours (≈ 9 h with 2 workers; the longest job, the MD ν = 1 plateau
+    /// check at γ̇ = 3·10⁻⁷, ≈ 1.2 h), estimated from costs measured on a
+    /// 2.6 GHz core and printed when the study starts. Checkpointed: a rerun
+    /// continues.
     //  (The estimate is `Job::cost`; this text is also `--help`, so no link.)
     Full,
 }
@@ -131,6 +134,10 @@ pub struct Job {
     pub name: String,
     /// What it runs.
     pub kind: Kind,
+    /// Its starting configuration: 0 is the study's configuration at the job's φ,
+    /// `k ≥ 1` an independent one ([`replica_seed`]), for the replicas of the
+    /// shoulder jobs ([`Plan::shoulder_jobs`]).
+    pub replica: u32,
 }
 
 /// Rate and run length of the η(φ) jobs of one dissipation family (Fig. 1 and
@@ -180,6 +187,16 @@ pub struct Plan {
     /// starts from the unsheared quenched state, like MD, whose start-up
     /// transient is discarded too.
     pub qs_transient: f64,
+    /// Independent runs (the figures' run included) of the MD shoulder job
+    /// ([`Plan::shoulder_jobs`]), each from its own starting configuration: the
+    /// spread of the shoulder between them measures its error between
+    /// realisations directly, which one trajectory's error (extremum width ⊕
+    /// block jackknife) only estimates (quick preset: standard deviation 0.52
+    /// over 8 MD runs against one run's ± 0.65).
+    pub replicas_md: u32,
+    /// The same for the QS shoulder job (quick preset: 0.63 over 4 runs against
+    /// one run's ± 1.25).
+    pub replicas_qs: u32,
 }
 
 impl Plan {
@@ -209,6 +226,8 @@ impl Plan {
                     qs_gamma0: 5e-4,
                     // 20 of the 60 steps, as the quick preset's 0.2 of 0.6.
                     qs_transient: 0.01,
+                    replicas_md: 2,
+                    replicas_qs: 2,
                 }
             }
             Preset::Quick => Self {
@@ -239,6 +258,9 @@ impl Plan {
                 qs_steps: 12_000,
                 qs_gamma0: 5e-5,
                 qs_transient: 0.2,
+                // An MD replica costs ≈ 1 CPU-second, a QS one ≈ 1.5 minutes.
+                replicas_md: 8,
+                replicas_qs: 4,
             },
             Preset::Full => {
                 let paper = Regime {
@@ -263,6 +285,9 @@ impl Plan {
                     qs_gamma0: 5e-5,
                     // Strain 5, the first 1 discarded (as the MD runs).
                     qs_transient: 1.0,
+                    // ≈ 0.4 CPU-hours per MD replica, ≈ 1.2 per QS one.
+                    replicas_md: 4,
+                    replicas_qs: 3,
                 }
             }
         }
@@ -287,11 +312,30 @@ impl Plan {
         self.regime(model).rate
     }
 
-    /// Every job of the study, without duplicates, in a fixed order.
+    /// The shoulder jobs of the table (P(Δ_y) at `flow_phi`: QS, and MD ν = 1 at
+    /// ζ and the first flow rate), each with its number of independent runs
+    /// (replicas `0..count`, replica 0 being the figures' job).
+    pub fn shoulder_jobs(&self) -> [(Kind, u32); 2] {
+        [
+            (Kind::Qs { phi: self.flow_phi }, self.replicas_qs),
+            (
+                Kind::Md {
+                    phi: self.flow_phi,
+                    model: Model::Drag(1.0),
+                    zeta: self.zeta,
+                    rate: self.flow_rates[0],
+                },
+                self.replicas_md,
+            ),
+        ]
+    }
+
+    /// Every job of the study, without duplicates, in a fixed order: the
+    /// figures' jobs (replica 0), then the shoulder jobs' other replicas.
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs: Vec<Job> = Vec::new();
-        let mut add = |kind: Kind| {
-            let name = match &kind {
+        let mut add_replica = |kind: Kind, replica: u32| {
+            let mut name = match &kind {
                 Kind::Md {
                     phi,
                     model,
@@ -308,10 +352,18 @@ impl Plan {
                 }
                 Kind::Qs { phi } => format!("qs_phi{phi:.4}"),
             };
+            if replica > 0 {
+                name.push_str(&format!("_r{replica}"));
+            }
             if !jobs.iter().any(|j| j.name == name) {
-                jobs.push(Job { name, kind });
+                jobs.push(Job {
+                    name,
+                    kind,
+                    replica,
+                });
             }
         };
+        let mut add = |kind: Kind| add_replica(kind, 0);
         let zeta = self.zeta;
         // Fig. 1: η(φ), MD ν = 1 and LF, QS.
         for &phi in &self.phis {
@@ -369,27 +421,46 @@ impl Plan {
             }
             add(Kind::Qs { phi });
         }
+        for (kind, count) in self.shoulder_jobs() {
+            for replica in 1..count {
+                add_replica(kind.clone(), replica);
+            }
+        }
         jobs
     }
 
-    /// Every φ that needs a starting configuration.
-    pub fn config_phis(&self) -> Vec<f64> {
-        let mut v: Vec<f64> = self
+    /// Every starting configuration the jobs need, as `(φ, replica)`.
+    pub fn configs(&self) -> Vec<(f64, u32)> {
+        let mut v: Vec<(f64, u32)> = self
             .jobs()
             .iter()
             .map(|j| match j.kind {
-                Kind::Md { phi, .. } | Kind::Qs { phi } => phi,
+                Kind::Md { phi, .. } | Kind::Qs { phi } => (phi, j.replica),
             })
             .collect();
-        v.sort_by(f64::total_cmp);
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         v.dedup();
         v
     }
 }
 
-/// Path of the starting configuration at `phi`.
-pub fn config_path(dir: &Path, phi: f64) -> PathBuf {
-    dir.join("configs").join(format!("phi_{phi:.4}.data"))
+/// Path of the starting configuration at `phi` (`replica` 0: the study's; `k ≥ 1`:
+/// the independent one of [`replica_seed`]).
+pub fn config_path(dir: &Path, phi: f64, replica: u32) -> PathBuf {
+    let name = match replica {
+        0 => format!("phi_{phi:.4}.data"),
+        k => format!("phi_{phi:.4}_r{k}.data"),
+    };
+    dir.join("configs").join(name)
+}
+
+/// The `jamflow init` seed of replica `k` in a study of seed `seed`: `seed`
+/// itself for `k = 0`, else `seed + k·0x9E3779B97F4A7C15` (mod 2⁶⁴; the odd
+/// constant ⌊2⁶⁴/golden ratio⌋ keeps the replicas' seeds distinct from each
+/// other and from the small seeds of other studies). The seed only seeds the
+/// generator (`ChaCha8Rng`), so any two seeds give independent configurations.
+pub fn replica_seed(seed: u64, k: u32) -> u64 {
+    seed.wrapping_add(u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
 /// Path of a job's directory.
@@ -412,7 +483,7 @@ impl Job {
                 let steps = (reg.strain / (rate * plan.dt)).ceil() as u64;
                 let mut a = vec![
                     "md".to_string(),
-                    config_path(dir, *phi).display().to_string(),
+                    config_path(dir, *phi, self.replica).display().to_string(),
                     format!("--rate={rate:e}"),
                     format!("--zeta={zeta:e}"),
                     format!("--dt={}", plan.dt),
@@ -430,7 +501,7 @@ impl Job {
             }
             Kind::Qs { phi } => vec![
                 "qs".to_string(),
-                config_path(dir, *phi).display().to_string(),
+                config_path(dir, *phi, self.replica).display().to_string(),
                 format!("--steps={}", plan.qs_steps),
                 format!("--gamma0={:e}", plan.qs_gamma0),
                 format!("--zeta={:e}", plan.zeta),
@@ -517,12 +588,19 @@ pub fn run_job(
     Ok(())
 }
 
-/// Creates the starting configuration at `phi` unless it exists.
-pub fn make_config(dir: &Path, plan: &Plan, phi: f64, seed: u64) -> anyhow::Result<()> {
-    let path = config_path(dir, phi);
+/// Creates the starting configuration `(phi, replica)` of a study of seed
+/// `seed` unless it exists.
+pub fn make_config(
+    dir: &Path,
+    plan: &Plan,
+    (phi, replica): (f64, u32),
+    seed: u64,
+) -> anyhow::Result<()> {
+    let path = config_path(dir, phi, replica);
     if path.exists() {
         return Ok(());
     }
+    let seed = replica_seed(seed, replica);
     let mut sys = System::bidisperse(plan.n, phi, seed)?;
     let out = quench(&mut sys, &Fire::default())
         .with_context(|| format!("quenching the φ = {phi} configuration"))?;
@@ -640,9 +718,9 @@ pub fn run_study(
     study.set_prefix(format!("{} jobs", all.len()));
     let t0 = std::time::Instant::now();
     pool.install(|| -> anyhow::Result<()> {
-        plan.config_phis()
+        plan.configs()
             .par_iter()
-            .try_for_each(|&phi| make_config(dir, &plan, phi, seed))?;
+            .try_for_each(|&c| make_config(dir, &plan, c, seed))?;
         Ok(())
     })?;
     // Longest jobs first, each worker pulling the next one from a single queue,
@@ -707,19 +785,24 @@ mod tests {
         let costs: Vec<u64> = order.iter().map(|&k| jobs[k].cost(&plan)).collect();
         assert!(costs.windows(2).all(|w| w[0] >= w[1]), "{costs:?}");
         // The longest jobs of the quick preset: the QS runs at φ ≥ 0.82 (12000
-        // steps, φ = 0.836 first), then the LF plateau check.
-        let names: Vec<&str> = order[..4].iter().map(|&k| jobs[k].name.as_str()).collect();
+        // steps, φ = 0.836 and its replicas first, in plan order), then the LF
+        // plateau check.
+        let names: Vec<&str> = order[..7].iter().map(|&k| jobs[k].name.as_str()).collect();
         assert_eq!(
             names,
             [
                 "qs_phi0.8360",
+                "qs_phi0.8360_r1",
+                "qs_phi0.8360_r2",
+                "qs_phi0.8360_r3",
                 "qs_phi0.8300",
                 "qs_phi0.8200",
                 "md_lf_phi0.8300_zeta0.1_rate1e-6"
             ]
         );
         let minutes = plan.estimated_cpu_hours() * 60.0;
-        assert!((7.0..7.6).contains(&minutes), "{minutes}");
+        eprintln!("quick preset: {minutes:.2} CPU-minutes");
+        assert!((12.5..13.3).contains(&minutes), "{minutes}");
     }
 
     #[test]

@@ -30,31 +30,48 @@ impl Study<'_> {
         zeta: f64,
         rate: f64,
     ) -> anyhow::Result<Option<Value>> {
-        summary(
-            self.dir,
-            self.plan,
-            &Kind::Md {
-                phi,
-                model,
-                zeta,
-                rate,
-            },
-        )
+        let kind = Kind::Md {
+            phi,
+            model,
+            zeta,
+            rate,
+        };
+        summary(self.dir, self.plan, &job_of(self.plan, &kind, 0)?)
     }
 
     /// The checked summary of the QS job at `phi`.
     pub fn qs(&self, phi: f64) -> anyhow::Result<Option<Value>> {
-        summary(self.dir, self.plan, &Kind::Qs { phi })
+        summary(
+            self.dir,
+            self.plan,
+            &job_of(self.plan, &Kind::Qs { phi }, 0)?,
+        )
     }
 
     /// P(Δ_y) of a finished job ([`histogram`]).
     pub fn histogram(&self, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
-        histogram(self.dir, self.plan, kind)
+        self.replica_histogram(kind, 0)
+    }
+
+    /// P(Δ_y) of replica `replica` of a finished job ([`histogram`]).
+    pub fn replica_histogram(
+        &self,
+        kind: &Kind,
+        replica: u32,
+    ) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
+        let job = job_of(self.plan, kind, replica)?;
+        if summary(self.dir, self.plan, &job)?.is_none() {
+            return Ok(None);
+        }
+        histogram(self.dir, &job).map(Some)
     }
 
     /// The block counts of a finished job's P(Δ_y) ([`blocks`]).
     pub fn blocks(&self, kind: &Kind) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
-        blocks(self.dir, self.plan, kind)
+        let Some(h) = self.histogram(kind)? else {
+            return Ok(None);
+        };
+        blocks(self.dir, &job_of(self.plan, kind, 0)?, &h)
     }
 }
 
@@ -83,19 +100,19 @@ pub fn est(v: &Value, key: &str) -> Option<Est> {
     Some(Est { value: m, err: e })
 }
 
-/// The job of `kind` in `plan`.
-fn job_of(plan: &Plan, kind: &Kind) -> anyhow::Result<Job> {
+/// Replica `replica` of the job of `kind` in `plan`.
+fn job_of(plan: &Plan, kind: &Kind, replica: u32) -> anyhow::Result<Job> {
     plan.jobs()
         .into_iter()
-        .find(|j| &j.kind == kind)
-        .ok_or_else(|| anyhow!("no job {kind:?} in the plan"))
+        .find(|j| &j.kind == kind && j.replica == replica)
+        .ok_or_else(|| anyhow!("no job {kind:?} (replica {replica}) in the plan"))
 }
 
 /// The checked `summary.json` of a job, `None` when the job has not finished
 /// (no summary yet).
-fn summary(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Value>> {
-    let job = job_of(plan, kind)?;
-    let jd = job_dir(dir, &job);
+fn summary(dir: &Path, plan: &Plan, job: &Job) -> anyhow::Result<Option<Value>> {
+    let kind = &job.kind;
+    let jd = job_dir(dir, job);
     let path = jd.join("summary.json");
     if !path.exists() {
         return Ok(None);
@@ -179,15 +196,10 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// P(Δ_y) of a finished job as `(Δ_y centre, density, count)`; `None` when the
-/// job has not finished (an interrupted job's histogram is partial).
-fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<(f64, f64, f64)>>> {
-    let job = job_of(plan, kind)?;
-    let jd = job_dir(dir, &job);
-    if !jd.join("summary.json").exists() {
-        return Ok(None);
-    }
-    let path = jd.join("p_delta_y.csv");
+/// P(Δ_y) of a finished job (its caller checks that it has finished: an
+/// interrupted job's histogram is partial) as `(Δ_y centre, density, count)`.
+fn histogram(dir: &Path, job: &Job) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let path = job_dir(dir, job).join("p_delta_y.csv");
     let text = read_text(&path)?;
     let mut lines = text
         .lines()
@@ -223,7 +235,7 @@ fn histogram(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<
             get(c_count, "count")?,
         ));
     }
-    Ok(Some(out))
+    Ok(out)
 }
 
 /// `f` of a finished job's summary (an error when the summary lacks it), `None`
@@ -245,16 +257,13 @@ pub fn available(phis: &[f64], ys: &[Option<Est>]) -> (Vec<f64>, Vec<Est>) {
         .unzip()
 }
 
-/// The closed blocks of a finished job's P(Δ_y) (`p_delta_y_blocks.csv`,
+/// The closed blocks of a finished job's P(Δ_y) `h` (`p_delta_y_blocks.csv`,
 /// [`crate::observe::BlockedHistogram::to_blocks_csv`]), each as its counts in
 /// the rows of `p_delta_y.csv` (whose bin centres must match, to 1e−9); `None`
-/// when the job has not finished or has no blocks file (a job run before blocks
-/// existed). A damaged file is an error naming its line and field.
-fn blocks(dir: &Path, plan: &Plan, kind: &Kind) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
-    let Some(h) = histogram(dir, plan, kind)? else {
-        return Ok(None);
-    };
-    let path = job_dir(dir, &job_of(plan, kind)?).join("p_delta_y_blocks.csv");
+/// when the job has no blocks file (a job run before blocks existed). A damaged
+/// file is an error naming its line and field.
+fn blocks(dir: &Path, job: &Job, h: &[(f64, f64, f64)]) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
+    let path = job_dir(dir, job).join("p_delta_y_blocks.csv");
     if !path.exists() {
         return Ok(None);
     }
