@@ -139,162 +139,371 @@ impl Cg {
         out
     }
 
+    /// One minimisation under `crit` (module doc): the criteria at the start
+    /// point, then iterations `k = 1, 2, …` of the limits, the line search along
+    /// `h_{k−1}` to `x_k`, the stop checks at `x_k` and the PR+ update to `h_k`.
     #[inline(always)]
     fn run_once<O: Objective>(&self, obj: &mut O, x: &mut Vec<f64>, crit: &Criteria) -> Outcome {
         let n = x.len();
         let mut f = vec![0.0; n];
-        let mut buf = Buffers::new(n);
-        let mut mem = Memory::default();
         let mut counts = Counts::default();
-        let mut e = obj.evaluate(x, &mut f);
+        let e = obj.evaluate(x, &mut f);
         counts.evaluations += 1;
-        let mut iterations = 0u64;
-        let outcome = |stop, e: f64, f: &[f64], it, c: &Counts| Outcome {
-            stop,
-            iterations: it,
-            evaluations: c.evaluations,
-            energy: e,
-            max_force: max_pair_norm(f),
-            force_norm: dot2(f, f).sqrt(),
-            curvatures: c.curvatures,
-        };
-        // `ff = F·F` doubles as the finiteness test: a NaN or ±∞ component makes it
-        // non-finite.
-        // `norm` is `crit.norm_with(f, ff)`, computed once per point.
-        let converged = |obj: &O, e: f64, ff: f64, norm: f64| -> Option<Stop> {
-            if !(e.is_finite() && ff.is_finite()) {
-                Some(Stop::Diverged)
-            } else if crit.zero_energy && obj.target_energy(e) == 0.0 {
-                Some(Stop::ZeroEnergy)
-            } else if norm < crit.ftol {
-                Some(Stop::ForceTolerance)
-            } else {
-                None
-            }
-        };
-        let mut ff = dot4(&f, &f);
+        let ff = dot4(&f, &f);
         let norm = crit.norm_with(&f, ff);
-        if let Some(stop) = converged(obj, e, ff, norm) {
+        if let Some(stop) = stop_at_point(obj, crit, e, ff, norm) {
             return outcome(stop, obj.target_energy(e), &f, 0, &counts);
         }
-        let mut h = f.clone();
-        let mut g = f.clone();
-        let mut gg = ff;
-        let (mut g0, mut hmax) = (-ff, max_abs(&h));
+        let mut run = Run::new(x, f, e, ff, norm, counts);
+        loop {
+            if let Some(stop) = limit_reached(crit, run.iterations, run.counts.evaluations) {
+                return run.finish(obj, stop);
+            }
+            run.iterations += 1;
+            let e_prev = run.e;
+            let end = run.search(&self.line, obj, x, crit);
+            let norm = run.measure(crit);
+            let stop = match end {
+                End::Failed => Some(run.stop_after_failure(obj, x, crit, norm)),
+                End::Moved => run.stop_after_move(obj, x, crit, e_prev, norm),
+            };
+            if let Some(stop) = stop {
+                return run.finish(obj, stop);
+            }
+            run.dir.update(&run.f, run.ff, run.iterations, n as u64);
+        }
+    }
+}
+
+/// The state of one [`Cg::run_once`] past its start point: the current point's
+/// force and energy, the search direction, the rounding-floor watch, the line
+/// search's memory and buffers, and the counters. The point `x` itself stays
+/// with the caller (the line search swaps it with its trial buffer).
+struct Run {
+    /// `F_k` at the current point `x_k`.
+    f: Vec<f64>,
+    /// `E(x_k)`, the objective's value (the surrogate's while it has one).
+    e: f64,
+    /// `F_k·F_k` ([`dot4`]); a NaN or ±∞ component of `F_k` makes it non-finite.
+    ff: f64,
+    /// The direction of the next line search.
+    dir: Direction,
+    /// The stall detector of the rounding-floor rule ([`crate::minimize`]).
+    watch: FloorWatch,
+    /// The line search's initial-step memory.
+    mem: Memory,
+    /// The line search's trial buffers.
+    buf: Buffers,
+    /// Evaluations and curvatures so far.
+    counts: Counts,
+    /// Iterations (line searches) begun.
+    iterations: u64,
+}
+
+impl Run {
+    /// The run at its start point `x_0` (force `f`, energy `e`, `ff = F_0·F_0`,
+    /// `norm = ‖F_0‖`), which met no criterion: `h_0 = F_0`
+    /// ([`Direction::steepest_descent`]), and `‖F_0‖` is the floor watch's first
+    /// entry.
+    #[inline(always)]
+    fn new(x: &[f64], f: Vec<f64>, e: f64, ff: f64, norm: f64, counts: Counts) -> Self {
+        let dir = Direction::steepest_descent(&f, ff);
         let mut watch = FloorWatch::new();
         watch.stalled(norm, x);
-        loop {
-            if iterations >= crit.max_iterations {
-                return outcome(
-                    Stop::MaxIterations,
-                    obj.target_energy(e),
-                    &f,
-                    iterations,
-                    &counts,
-                );
-            }
-            if counts.evaluations >= crit.max_evaluations {
-                return outcome(
-                    Stop::MaxEvaluations,
-                    obj.target_energy(e),
-                    &f,
-                    iterations,
-                    &counts,
-                );
-            }
-            iterations += 1;
-            let e_prev = e;
-            let budget = crit.max_evaluations - counts.evaluations;
-            let mut end = self.line.search(
-                obj,
-                x,
-                &mut f,
-                &mut e,
-                &h,
-                g0,
-                hmax,
-                crit.zero_energy,
-                &mut mem,
-                &mut buf,
-                &mut counts,
-                budget,
-            );
-            if end == End::Failed && h != f {
-                // Retry along steepest descent.
-                h.copy_from_slice(&f);
-                let fh = dot4(&f, &f);
-                let budget = crit.max_evaluations.saturating_sub(counts.evaluations);
-                end = self.line.search(
-                    obj,
-                    x,
-                    &mut f,
-                    &mut e,
-                    &h,
-                    -fh,
-                    max_abs(&h),
-                    crit.zero_energy,
-                    &mut mem,
-                    &mut buf,
-                    &mut counts,
-                    budget,
-                );
-            }
-            ff = dot4(&f, &f);
-            let norm = crit.norm_with(&f, ff);
-            if end == End::Failed {
-                let stop = if counts.evaluations >= crit.max_evaluations {
-                    Stop::MaxEvaluations
-                } else if let Some(s) = converged(obj, e, ff, norm) {
-                    s
-                } else if watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations) {
-                    Stop::RoundingFloor
-                } else {
-                    Stop::LineSearchFailed
-                };
-                return outcome(stop, obj.target_energy(e), &f, iterations, &counts);
-            }
-            if let Some(stop) = converged(obj, e, ff, norm) {
-                return outcome(stop, obj.target_energy(e), &f, iterations, &counts);
-            }
-            if watch.stalled(norm, x)
-                && watch.settle(obj, crit, x, &mut f, &mut e, &mut counts.evaluations)
-            {
-                return outcome(
-                    Stop::RoundingFloor,
-                    obj.target_energy(e),
-                    &f,
-                    iterations,
-                    &counts,
-                );
-            }
-            if crit.etol > 0.0
-                && (e - e_prev).abs() < crit.etol * 0.5 * (e.abs() + e_prev.abs() + EPS_ENERGY)
-            {
-                return outcome(
-                    Stop::EnergyTolerance,
-                    obj.target_energy(e),
-                    &f,
-                    iterations,
-                    &counts,
-                );
-            }
-            // Polak–Ribière+ with restarts; one fused pass builds h_k = F_k + β h_{k−1}
-            // and measures F_k·h_k and max |h_k|.
-            let fg = dot4(&f, &g);
-            let mut beta = ((ff - fg) / gg).max(0.0);
-            if iterations.is_multiple_of(n as u64) {
-                beta = 0.0;
-            }
-            gg = ff;
-            let (mut fh, mut hm) = new_direction(&mut h, &mut g, &f, beta);
-            if fh <= 0.0 {
-                h.copy_from_slice(&g);
-                fh = ff;
-                hm = max_abs(&h);
-            }
-            g0 = -fh;
-            hmax = hm;
+        Self {
+            buf: Buffers::new(x.len()),
+            mem: Memory::default(),
+            f,
+            e,
+            ff,
+            dir,
+            watch,
+            counts,
+            iterations: 0,
         }
+    }
+
+    /// The [`Outcome`] for `stop` at the current point: the target energy
+    /// ([`Objective::target_energy`]) and the norms of the force last seen.
+    #[inline(always)]
+    fn finish<O: Objective>(&self, obj: &O, stop: Stop) -> Outcome {
+        outcome(
+            stop,
+            obj.target_energy(self.e),
+            &self.f,
+            self.iterations,
+            &self.counts,
+        )
+    }
+
+    /// Sets `ff = F·F` ([`dot4`]) at the current point and returns `‖F‖` in
+    /// `crit`'s norm ([`Criteria::norm_with`]: `√ff` for the 2-norm), computed
+    /// once per point.
+    #[inline(always)]
+    fn measure(&mut self, crit: &Criteria) -> f64 {
+        self.ff = dot4(&self.f, &self.f);
+        crit.norm_with(&self.f, self.ff)
+    }
+
+    /// The line search of an iteration along `h_{k−1}` from `x_{k−1}`
+    /// ([`LineSearch`]) within the evaluations left; if it fails along a
+    /// conjugate direction (`h ≠ F`), one retry along steepest descent
+    /// ([`Direction::reset_to_force`]: `h = F`, `g(0) = −F·F`) within what is
+    /// left then (LAMMPS gives up at once). On [`End::Moved`] `x`, `f`, `e` are
+    /// those of `x_k`; on [`End::Failed`] still those of `x_{k−1}` (after any
+    /// trial the search re-evaluates there, so the objective's state is
+    /// `x_{k−1}`'s).
+    #[inline(always)]
+    fn search<O: Objective>(
+        &mut self,
+        line: &LineSearch,
+        obj: &mut O,
+        x: &mut Vec<f64>,
+        crit: &Criteria,
+    ) -> End {
+        let budget = crit.max_evaluations - self.counts.evaluations;
+        let end = self.search_along(line, obj, x, crit.zero_energy, budget);
+        if end == End::Failed && self.dir.h != self.f {
+            self.dir.reset_to_force(&self.f);
+            let budget = crit.max_evaluations.saturating_sub(self.counts.evaluations);
+            return self.search_along(line, obj, x, crit.zero_energy, budget);
+        }
+        end
+    }
+
+    /// One [`LineSearch::search`] along `h` of [`Run::dir`] (slope `g(0)`,
+    /// `max_k |h_k|` from it) with at most `budget` evaluations.
+    #[inline(always)]
+    fn search_along<O: Objective>(
+        &mut self,
+        line: &LineSearch,
+        obj: &mut O,
+        x: &mut Vec<f64>,
+        zero_energy: bool,
+        budget: u64,
+    ) -> End {
+        line.search(
+            obj,
+            x,
+            &mut self.f,
+            &mut self.e,
+            &self.dir.h,
+            self.dir.g0,
+            self.dir.hmax,
+            zero_energy,
+            &mut self.mem,
+            &mut self.buf,
+            &mut self.counts,
+            budget,
+        )
+    }
+
+    /// The stop after a failed search (along both directions; the run is still
+    /// at `x_{k−1}`, `norm = ‖F‖` there), in this order: [`Stop::MaxEvaluations`]
+    /// when the budget is used up; criteria 1–3 ([`stop_at_point`]) if met;
+    /// [`Stop::RoundingFloor`] when the floor watch finds the run's smallest
+    /// `‖F‖` within 10× the measured rounding noise ([`FloorWatch::settle`],
+    /// which then moves `x`, `f`, `e` to that point); otherwise
+    /// [`Stop::LineSearchFailed`].
+    #[inline(always)]
+    fn stop_after_failure<O: Objective>(
+        &mut self,
+        obj: &mut O,
+        x: &mut [f64],
+        crit: &Criteria,
+        norm: f64,
+    ) -> Stop {
+        if self.counts.evaluations >= crit.max_evaluations {
+            Stop::MaxEvaluations
+        } else if let Some(s) = stop_at_point(obj, crit, self.e, self.ff, norm) {
+            s
+        } else if self.watch.settle(
+            obj,
+            crit,
+            x,
+            &mut self.f,
+            &mut self.e,
+            &mut self.counts.evaluations,
+        ) {
+            Stop::RoundingFloor
+        } else {
+            Stop::LineSearchFailed
+        }
+    }
+
+    /// The stop, if any, after a search moved to `x_k` (`norm = ‖F_k‖`,
+    /// `e_prev = E_{k−1}`), in this order: criteria 1–3 ([`stop_at_point`]);
+    /// [`Stop::RoundingFloor`] at a stall (no new minimum of `‖F‖` for the
+    /// watch's patience, [`FloorWatch::stalled`]) within the rounding noise
+    /// ([`FloorWatch::settle`]); criterion 4 ([`energy_tolerance_met`]).
+    #[inline(always)]
+    fn stop_after_move<O: Objective>(
+        &mut self,
+        obj: &mut O,
+        x: &mut [f64],
+        crit: &Criteria,
+        e_prev: f64,
+        norm: f64,
+    ) -> Option<Stop> {
+        if let Some(stop) = stop_at_point(obj, crit, self.e, self.ff, norm) {
+            return Some(stop);
+        }
+        if self.watch.stalled(norm, x)
+            && self.watch.settle(
+                obj,
+                crit,
+                x,
+                &mut self.f,
+                &mut self.e,
+                &mut self.counts.evaluations,
+            )
+        {
+            return Some(Stop::RoundingFloor);
+        }
+        if energy_tolerance_met(crit, self.e, e_prev) {
+            return Some(Stop::EnergyTolerance);
+        }
+        None
+    }
+}
+
+/// The search direction and what the line search and the PR+ update need of
+/// it.
+struct Direction {
+    /// `h`, the direction of the next line search.
+    h: Vec<f64>,
+    /// `F_{k−1}`, the force at the point where `h` was built.
+    g: Vec<f64>,
+    /// `F_{k−1}·F_{k−1}`.
+    gg: f64,
+    /// The slope `g(0) = −F·h` along `h` at its point.
+    g0: f64,
+    /// `max_k |h_k|` (the line search's step cap).
+    hmax: f64,
+}
+
+impl Direction {
+    /// `h_0 = F_0` at the start point (force `f`, `ff = F_0·F_0`): `F_{k−1} = F_0`,
+    /// `g(0) = −ff`, `max_k |h_k| = max_k |F_k|`.
+    #[inline(always)]
+    fn steepest_descent(f: &[f64], ff: f64) -> Self {
+        let h = f.to_vec();
+        let hmax = max_abs(&h);
+        Self {
+            g: f.to_vec(),
+            h,
+            gg: ff,
+            g0: -ff,
+            hmax,
+        }
+    }
+
+    /// Resets `h` to steepest descent at the force `f` (the retry of a failed
+    /// search): `h = F`, `g(0) = −F·F` ([`dot4`]), `max_k |h_k| = max_k |F_k|`;
+    /// `F_{k−1}` and its square are kept.
+    #[inline(always)]
+    fn reset_to_force(&mut self, f: &[f64]) {
+        self.h.copy_from_slice(f);
+        let fh = dot4(f, f);
+        self.g0 = -fh;
+        self.hmax = max_abs(&self.h);
+    }
+
+    /// The Polak–Ribière+ update after iteration `k` reached `x_k` (force
+    /// `f = F_k`, `ff = F_k·F_k`, restart period `n = dim x`): `β_k`
+    /// ([`pr_plus_beta`], `F_k·F_{k−1}` by [`dot4`]), then in one fused pass
+    /// ([`new_direction`]) `F_{k−1} ← F_k`, `h_k = F_k + β_k h_{k−1}`, `F_k·h_k`
+    /// and `max_k |h_k|`; reset to `h_k = F_k` (`F_k·h_k = ff`) when
+    /// `F_k·h_k ≤ 0`, not a descent direction. Leaves `g(0) = −F_k·h_k`.
+    #[inline(always)]
+    fn update(&mut self, f: &[f64], ff: f64, k: u64, n: u64) {
+        let fg = dot4(f, &self.g);
+        let beta = pr_plus_beta(ff, fg, self.gg, k, n);
+        self.gg = ff;
+        let (mut fh, mut hm) = new_direction(&mut self.h, &mut self.g, f, beta);
+        if fh <= 0.0 {
+            self.h.copy_from_slice(&self.g);
+            fh = ff;
+            hm = max_abs(&self.h);
+        }
+        self.g0 = -fh;
+        self.hmax = hm;
+    }
+}
+
+/// The PR+ coefficient with the restart rule (module doc), from
+/// `ff = F_k·F_k`, `fg = F_k·F_{k−1}`, `gg = F_{k−1}·F_{k−1}`:
+/// `β_k = max(0, (ff − fg) / gg)` (a NaN quotient gives 0, as `f64::max`
+/// does), and `β_k = 0` when `k mod n = 0`.
+#[inline(always)]
+fn pr_plus_beta(ff: f64, fg: f64, gg: f64, k: u64, n: u64) -> f64 {
+    let beta = ((ff - fg) / gg).max(0.0);
+    if k.is_multiple_of(n) {
+        0.0
+    } else {
+        beta
+    }
+}
+
+/// Criteria 1–3 of [`crate::minimize`] at a point of objective value `e`, with
+/// `ff = F·F` and `norm = ‖F‖` in `crit`'s norm, in this order:
+/// [`Stop::Diverged`] when `e` or `ff` is not finite (a NaN or ±∞ force
+/// component makes `ff` non-finite); [`Stop::ZeroEnergy`] when the target
+/// energy ([`Objective::target_energy`]) is exactly 0 and the criterion is on;
+/// [`Stop::ForceTolerance`] when `norm < ftol`.
+#[inline(always)]
+fn stop_at_point<O: Objective>(
+    obj: &O,
+    crit: &Criteria,
+    e: f64,
+    ff: f64,
+    norm: f64,
+) -> Option<Stop> {
+    if !(e.is_finite() && ff.is_finite()) {
+        Some(Stop::Diverged)
+    } else if crit.zero_energy && obj.target_energy(e) == 0.0 {
+        Some(Stop::ZeroEnergy)
+    } else if norm < crit.ftol {
+        Some(Stop::ForceTolerance)
+    } else {
+        None
+    }
+}
+
+/// The limits, checked before every iteration: [`Stop::MaxIterations`] when
+/// `iterations ≥ max_iterations`, else [`Stop::MaxEvaluations`] when
+/// `evaluations ≥ max_evaluations` (the iteration limit is tested first).
+#[inline(always)]
+fn limit_reached(crit: &Criteria, iterations: u64, evaluations: u64) -> Option<Stop> {
+    if iterations >= crit.max_iterations {
+        Some(Stop::MaxIterations)
+    } else if evaluations >= crit.max_evaluations {
+        Some(Stop::MaxEvaluations)
+    } else {
+        None
+    }
+}
+
+/// Criterion 4, LAMMPS's energy tolerance between successive iterations:
+/// `|E_k − E_{k−1}| < etol · ½(|E_k| + |E_{k−1}| + EPS_ENERGY)`, with
+/// `e = E_k`, `e_prev = E_{k−1}`; `etol = 0` disables it.
+#[inline(always)]
+fn energy_tolerance_met(crit: &Criteria, e: f64, e_prev: f64) -> bool {
+    crit.etol > 0.0 && (e - e_prev).abs() < crit.etol * 0.5 * (e.abs() + e_prev.abs() + EPS_ENERGY)
+}
+
+/// The [`Outcome`] of a run that stopped on `stop` with target energy `energy`
+/// and last force `f` (its `max_i |F_i|` and `‖F‖₂`).
+#[inline(always)]
+fn outcome(stop: Stop, energy: f64, f: &[f64], iterations: u64, counts: &Counts) -> Outcome {
+    Outcome {
+        stop,
+        iterations,
+        evaluations: counts.evaluations,
+        energy,
+        max_force: max_pair_norm(f),
+        force_norm: dot2(f, f).sqrt(),
+        curvatures: counts.curvatures,
     }
 }
 
@@ -333,6 +542,157 @@ mod tests {
         assert!(
             (x[0] - 1.0).abs() < 1e-14 && (x[1] - 1.0).abs() < 1e-14,
             "{x:?}"
+        );
+    }
+
+    #[test]
+    fn pr_plus_beta_is_the_clamped_quotient_with_restarts() {
+        // (ff − fg)/gg = (4 − 1)/2.
+        assert_eq!(pr_plus_beta(4.0, 1.0, 2.0, 1, 4), 1.5);
+        // A negative quotient is clamped to 0 (PR+).
+        assert_eq!(pr_plus_beta(1.0, 3.0, 2.0, 1, 4), 0.0);
+        // Restart every n iterations: k mod n = 0.
+        assert_eq!(pr_plus_beta(4.0, 1.0, 2.0, 8, 4), 0.0);
+        assert_eq!(pr_plus_beta(4.0, 1.0, 2.0, 9, 4), 1.5);
+        // 0/0 is NaN, and max(NaN, 0) = 0.
+        assert_eq!(pr_plus_beta(1.0, 1.0, 0.0, 1, 4), 0.0);
+    }
+
+    #[test]
+    fn direction_update_takes_the_pr_plus_step_or_resets_to_the_force() {
+        let f = [1.0, 0.0];
+        // F_{k−1} = (−1, 0): β = (1 − (−1))/1 = 2.
+        let old = |h: [f64; 2]| Direction {
+            h: h.to_vec(),
+            g: vec![-1.0, 0.0],
+            gg: 1.0,
+            g0: f64::NAN,
+            hmax: f64::NAN,
+        };
+        // h_k = F + 2 h_{k−1} = (1, 2): a descent direction, kept.
+        let mut d = old([0.0, 1.0]);
+        d.update(&f, 1.0, 1, 2);
+        assert_eq!((d.h.as_slice(), d.g.as_slice()), (&[1.0, 2.0][..], &f[..]));
+        assert_eq!((d.gg, d.g0, d.hmax), (1.0, -1.0, 2.0));
+        // h_k = F + 2 (−5, 0) = (−9, 0): F·h ≤ 0, reset to h_k = F.
+        let mut d = old([-5.0, 0.0]);
+        d.update(&f, 1.0, 1, 2);
+        assert_eq!(d.h, f);
+        assert_eq!((d.g0, d.hmax), (-1.0, 1.0));
+        // k = n: restart, β = 0.
+        let mut d = old([0.0, 1.0]);
+        d.update(&f, 1.0, 2, 2);
+        assert_eq!(d.h, f);
+        // Start and the steepest-descent retry: h = F, g(0) = −F·F.
+        let d = Direction::steepest_descent(&[3.0, -4.0], 25.0);
+        assert_eq!(
+            (d.h, d.g, d.gg, d.g0, d.hmax),
+            (vec![3.0, -4.0], vec![3.0, -4.0], 25.0, -25.0, 4.0)
+        );
+        let mut d = old([0.0, 1.0]);
+        d.reset_to_force(&[3.0, -4.0]);
+        assert_eq!(
+            (d.h, d.g, d.gg, d.g0, d.hmax),
+            (vec![3.0, -4.0], vec![-1.0, 0.0], 1.0, -25.0, 4.0)
+        );
+    }
+
+    #[test]
+    fn stop_checks_come_in_the_documented_order() {
+        let mut crit = Cg::default().criteria;
+        crit.ftol = 1e-3;
+        let quad = Quad;
+        // Criteria 1–3: divergence first, then E = 0, then the force tolerance.
+        let at = |crit: &Criteria, e, ff, norm| stop_at_point(&quad, crit, e, ff, norm);
+        assert_eq!(at(&crit, f64::NAN, 0.0, 0.0), Some(Stop::Diverged));
+        assert_eq!(at(&crit, 0.0, f64::INFINITY, 0.0), Some(Stop::Diverged));
+        assert_eq!(at(&crit, 0.0, 0.0, 0.0), Some(Stop::ZeroEnergy));
+        assert_eq!(at(&crit, 1.0, 0.0, 0.0), Some(Stop::ForceTolerance));
+        assert_eq!(at(&crit, 1.0, 1.0, 1e-3), None, "strict: ‖F‖ < ftol");
+        crit.zero_energy = false;
+        assert_eq!(at(&crit, 0.0, 0.0, 0.0), Some(Stop::ForceTolerance));
+        // The limits: iterations before evaluations.
+        crit.max_iterations = 5;
+        crit.max_evaluations = 10;
+        assert_eq!(limit_reached(&crit, 5, 10), Some(Stop::MaxIterations));
+        assert_eq!(limit_reached(&crit, 4, 10), Some(Stop::MaxEvaluations));
+        assert_eq!(limit_reached(&crit, 4, 9), None);
+        // Criterion 4: |ΔE| < etol · ½(|E_k| + |E_{k−1}| + 10⁻⁸), off at etol = 0.
+        crit.etol = 1e-8;
+        assert!(energy_tolerance_met(&crit, 1.0, 1.0 + 1e-9));
+        assert!(!energy_tolerance_met(&crit, 1.0, 1.0 + 1e-7));
+        assert!(energy_tolerance_met(&crit, 0.0, 0.0));
+        crit.etol = 0.0;
+        assert!(!energy_tolerance_met(&crit, 1.0, 1.0));
+    }
+
+    #[test]
+    fn a_failed_conjugate_search_is_retried_along_the_force() {
+        let crit = Cg::default().criteria;
+        let mut x = vec![-2.0, 4.0];
+        let mut f = vec![0.0; 2];
+        let e = Quad.evaluate(&x, &mut f);
+        let ff = dot4(&f, &f);
+        let mut run = Run::new(
+            &x,
+            f.clone(),
+            e,
+            ff,
+            crit.norm_with(&f, ff),
+            Counts::default(),
+        );
+        // Not a descent direction: the search fails without an evaluation.
+        run.dir.h = vec![1.0, 0.0];
+        run.dir.g0 = 1.0;
+        let end = run.search(&LineSearch::default(), &mut Quad, &mut x, &crit);
+        assert_eq!(end, End::Moved);
+        assert_eq!((run.dir.h.as_slice(), run.dir.g0), (f.as_slice(), -ff));
+        assert_eq!(run.counts.evaluations, 1, "the retry's capped Newton step");
+        assert!(run.e < e, "{} ≥ {e}", run.e);
+    }
+
+    #[test]
+    fn runs_end_on_the_line_search_the_iteration_limit_and_etol() {
+        // A force with nothing below it: every move from the start raises E.
+        let start = [1.0, -2.0];
+        let mut uphill = |x: &[f64], f: &mut [f64]| {
+            f.copy_from_slice(x);
+            if x == start {
+                1.0
+            } else {
+                2.0
+            }
+        };
+        let mut x = start.to_vec();
+        let out = Cg::default()
+            .minimize_objective(&mut uphill, &mut x)
+            .unwrap();
+        assert_eq!(
+            (out.stop, out.iterations),
+            (Stop::LineSearchFailed, 1),
+            "{out:?}"
+        );
+        assert_eq!(x, [1.0, -2.0], "back at the start");
+
+        let mut cg = Cg::default();
+        cg.criteria.ftol = 0.0;
+        cg.criteria.max_iterations = 1;
+        let out = cg.minimize_objective(&mut Quad, &mut [-2.0, 4.0]).unwrap();
+        assert_eq!(
+            (out.stop, out.iterations),
+            (Stop::MaxIterations, 1),
+            "{out:?}"
+        );
+
+        // E ≥ 1: |ΔE| < 1.9 · ½(E_0 + E_1) holds for any decrease to E_1 > 0.026 E_0.
+        let mut cg = Cg::default();
+        cg.criteria.ftol = 0.0;
+        cg.criteria.etol = 1.9;
+        let out = cg.minimize_objective(&mut Quad, &mut [-2.0, 4.0]).unwrap();
+        assert_eq!(
+            (out.stop, out.iterations),
+            (Stop::EnergyTolerance, 1),
+            "{out:?}"
         );
     }
 
