@@ -150,6 +150,19 @@ pub fn check_nu(nu: f64) -> Result<()> {
     }
 }
 
+/// The friction coefficient ζ of either dissipation model: finite and ≥ 0.
+fn check_zeta(zeta: f64) -> Result<()> {
+    crate::error::finite("zeta", zeta)?;
+    if zeta < 0.0 {
+        return Err(Error::param(
+            "zeta",
+            zeta,
+            "the friction coefficient must be ≥ 0",
+        ));
+    }
+    Ok(())
+}
+
 /// Largest `ζ dt` (excluded) of ν = 1 drag: the update `c ← (1 − ζ dt) c` is
 /// unstable beyond (derivation at [`MdParams::warnings`]; `m = 1`).
 pub const DRAG_ZETA_DT_MAX: f64 = 2.0;
@@ -215,15 +228,8 @@ impl MdParams {
         match self.dissipation {
             Dissipation::None => {}
             Dissipation::Drag { zeta, nu } => {
-                fin("zeta", zeta)?;
+                check_zeta(zeta)?;
                 check_nu(nu)?;
-                if zeta < 0.0 {
-                    return Err(Error::param(
-                        "zeta",
-                        zeta,
-                        "the friction coefficient must be ≥ 0",
-                    ));
-                }
                 let b = zeta * self.dt;
                 if nu == 1.0 && b >= DRAG_ZETA_DT_MAX {
                     return Err(Error::param(
@@ -241,14 +247,7 @@ impl MdParams {
                 }
             }
             Dissipation::Lf { zeta } => {
-                fin("zeta", zeta)?;
-                if zeta < 0.0 {
-                    return Err(Error::param(
-                        "zeta",
-                        zeta,
-                        "the friction coefficient must be ≥ 0",
-                    ));
-                }
+                check_zeta(zeta)?;
                 let b = zeta * self.dt;
                 if b >= LF_ZETA_DT_MAX {
                     return Err(Error::param(

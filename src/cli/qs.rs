@@ -572,7 +572,7 @@ mod tests {
     }
 
     #[test]
-    fn a_version_4_checkpoint_is_read_without_its_records() {
+    fn version_4_and_5_checkpoints_are_read_without_their_records_and_blocks() {
         let (st, records) = run(3);
         let v4: QsStateV4 = (
             st.fingerprint,
