@@ -674,26 +674,17 @@ mod tests {
         );
         assert_eq!(x, [1.0, -2.0], "back at the start");
 
-        let mut cg = Cg::default();
-        cg.criteria.ftol = 0.0;
-        cg.criteria.max_iterations = 1;
-        let out = cg.minimize_objective(&mut Quad, &mut [-2.0, 4.0]).unwrap();
-        assert_eq!(
-            (out.stop, out.iterations),
-            (Stop::MaxIterations, 1),
-            "{out:?}"
-        );
-
+        // The quadratic from (−2, 4) with no force tolerance, under `set`.
+        let quad_run = |set: fn(&mut Criteria)| {
+            let mut cg = Cg::default();
+            cg.criteria.ftol = 0.0;
+            set(&mut cg.criteria);
+            let out = cg.minimize_objective(&mut Quad, &mut [-2.0, 4.0]).unwrap();
+            (out.stop, out.iterations)
+        };
+        assert_eq!(quad_run(|c| c.max_iterations = 1), (Stop::MaxIterations, 1));
         // E ≥ 1: |ΔE| < 1.9 · ½(E_0 + E_1) holds for any decrease to E_1 > 0.026 E_0.
-        let mut cg = Cg::default();
-        cg.criteria.ftol = 0.0;
-        cg.criteria.etol = 1.9;
-        let out = cg.minimize_objective(&mut Quad, &mut [-2.0, 4.0]).unwrap();
-        assert_eq!(
-            (out.stop, out.iterations),
-            (Stop::EnergyTolerance, 1),
-            "{out:?}"
-        );
+        assert_eq!(quad_run(|c| c.etol = 1.9), (Stop::EnergyTolerance, 1));
     }
 
     #[test]
