@@ -368,6 +368,11 @@ pub fn type_pairs(sys: &System) -> Result<Vec<(u32, u32, f64)>> {
     Ok(out)
 }
 
+/// Largest of a per-σ bound over the type pairs ([`type_pairs`]: `(type i, type j, σ_ij)`).
+pub(super) fn max_bound(pairs: &[(u32, u32, f64)], f: impl Fn(f64) -> f64) -> f64 {
+    pairs.iter().map(|p| f(p.2)).fold(0.0, f64::max)
+}
+
 /// The files of a bundle: deck, data, README and (QS) table, as `(name, text)`.
 pub fn bundle_files(
     sys: &System,

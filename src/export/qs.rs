@@ -28,7 +28,7 @@ pub fn qs_deck(sys: &System, e: &QsExport, source: &str) -> Result<String> {
     notes_table_and_output(w, e, &pairs);
     settings(w);
     pair_block(w, &pairs, e.table.n);
-    super::deck_neighbor(w, 0.3);
+    super::deck_neighbor(w, crate::quench::DEFAULT_SKIN);
     super::deck_enforce2d(w, "e2d");
     minimizer_and_thermo(w, e);
     strain_loop(w, e, dxy);
@@ -119,8 +119,8 @@ fn notes_table_and_output(w: &mut String, e: &QsExport, pairs: &[(u32, u32, f64)
     let _ = writeln!(
         w,
         "#   F/r are linear in r^2: per pair 0 <= E_table - E <= {:.2e}, |dF| <= {:.2e}",
-        max_bound(pairs, |sg| e.table.energy_bound(sg)),
-        max_bound(pairs, |sg| e.table.force_bound(sg))
+        super::max_bound(pairs, |sg| e.table.energy_bound(sg)),
+        super::max_bound(pairs, |sg| e.table.force_bound(sg))
     );
     let _ = writeln!(w, "#   (see README.md).");
     let _ = writeln!(
@@ -251,11 +251,6 @@ fn relax_and_record(w: &mut String, e: &QsExport) {
         "  print         \"QSPOST ${{s}} $(v_etot:%.17g) $(fnorm:%.17g)\""
     );
     let _ = writeln!(w, "  write_dump    all custom ${{out}}.post.${{s}} id xu yu modify sort id format float %.17g");
-}
-
-/// Largest of a per-σ bound over the type pairs.
-pub(super) fn max_bound(pairs: &[(u32, u32, f64)], f: impl Fn(f64) -> f64) -> f64 {
-    pairs.iter().map(|p| f(p.2)).fold(0.0, f64::max)
 }
 
 #[cfg(test)]

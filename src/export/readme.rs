@@ -1,7 +1,7 @@
 //! The README of an exported bundle: how to run it, what it computes, what is
 //! exact and what is approximate.
 
-use super::qs::max_bound;
+use super::max_bound;
 use super::{num, type_pairs, Export, DATA_FILE, DECK_FILE, TABLE_FILE};
 use crate::dynamics::Dissipation;
 use crate::error::Result;
