@@ -285,7 +285,7 @@ impl Plan {
                     qs_gamma0: 5e-5,
                     // Strain 5, the first 1 discarded (as the MD runs).
                     qs_transient: 1.0,
-                    // ≈ 0.4 CPU-hours per MD replica, ≈ 1.2 per QS one.
+                    // ≈ 0.35 CPU-hours per MD replica, ≈ 1.0 per QS one (`Job::cost`).
                     replicas_md: 4,
                     replicas_qs: 3,
                 }
