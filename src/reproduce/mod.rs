@@ -187,12 +187,18 @@ pub struct Plan {
     /// starts from the unsheared quenched state, like MD, whose start-up
     /// transient is discarded too.
     pub qs_transient: f64,
-    /// Independent runs (the figures' run included) of the MD shoulder job
-    /// ([`Plan::shoulder_jobs`]), each from its own starting configuration: the
-    /// spread of the shoulder between them measures its error between
+    /// γ̇ of the MD shoulder jobs (ν = 1, ζ, at `flow_phi`;
+    /// [`Plan::shoulder_jobs`]): the paper compares MD's P(Δ_y) with QS's "in
+    /// the limit of vanishing γ̇", so the quick preset, whose flow curves start at
+    /// 10⁻⁴, adds smaller rates.
+    pub shoulder_rates: Vec<f64>,
+    /// Independent runs (the figures' run, if any, included) of each MD shoulder
+    /// job ([`Plan::shoulder_jobs`]), each from its own starting configuration:
+    /// the spread of the shoulder between them measures its error between
     /// realisations directly, which one trajectory's error (extremum width ⊕
-    /// block jackknife) only estimates (quick preset: standard deviation 0.52
-    /// over 8 MD runs against one run's ± 0.65).
+    /// block jackknife) only estimates (quick preset: standard deviation 0.29
+    /// over 4 runs at γ̇ = 10⁻⁴ against one run's ± 0.65, 1.03 at 3·10⁻⁶
+    /// against ± 0.85).
     pub replicas_md: u32,
     /// The same for the QS shoulder job (quick preset: 0.63 over 4 runs against
     /// one run's ± 1.25).
@@ -226,6 +232,7 @@ impl Plan {
                     qs_gamma0: 5e-4,
                     // 20 of the 60 steps, as the quick preset's 0.2 of 0.6.
                     qs_transient: 0.01,
+                    shoulder_rates: vec![1e-2],
                     replicas_md: 2,
                     replicas_qs: 2,
                 }
@@ -258,8 +265,10 @@ impl Plan {
                 qs_steps: 12_000,
                 qs_gamma0: 5e-5,
                 qs_transient: 0.2,
-                // An MD replica costs ≈ 1 CPU-second, a QS one ≈ 1.5 minutes.
-                replicas_md: 8,
+                // An MD replica costs ≈ 1, 13 and 42 CPU-seconds at the three
+                // rates, a QS one ≈ 1.5 minutes.
+                shoulder_rates: vec![1e-4, 1e-5, 3e-6],
+                replicas_md: 4,
                 replicas_qs: 4,
             },
             Preset::Full => {
@@ -286,6 +295,7 @@ impl Plan {
                     // Strain 5, the first 1 discarded (as the MD runs).
                     qs_transient: 1.0,
                     // ≈ 0.35 CPU-hours per MD replica, ≈ 1.0 per QS one (`Job::cost`).
+                    shoulder_rates: vec![1e-6],
                     replicas_md: 4,
                     replicas_qs: 3,
                 }
@@ -312,26 +322,28 @@ impl Plan {
         self.regime(model).rate
     }
 
-    /// The shoulder jobs of the table (P(Δ_y) at `flow_phi`: QS, and MD ν = 1 at
-    /// ζ and the first flow rate), each with its number of independent runs
-    /// (replicas `0..count`, replica 0 being the figures' job).
-    pub fn shoulder_jobs(&self) -> [(Kind, u32); 2] {
-        [
-            (Kind::Qs { phi: self.flow_phi }, self.replicas_qs),
-            (
-                Kind::Md {
-                    phi: self.flow_phi,
-                    model: Model::Drag(1.0),
-                    zeta: self.zeta,
-                    rate: self.flow_rates[0],
-                },
-                self.replicas_md,
-            ),
-        ]
+    /// The shoulder jobs of the table (P(Δ_y) at `flow_phi`: QS, then MD ν = 1
+    /// at ζ and each of `shoulder_rates`), each with its number of independent
+    /// runs (replicas `0..count`; replica 0 is the figures' job where there is
+    /// one, as for QS and the flow curves' rates).
+    pub fn shoulder_jobs(&self) -> Vec<(Kind, u32)> {
+        let md = self.shoulder_rates.iter().map(|&rate| {
+            let kind = Kind::Md {
+                phi: self.flow_phi,
+                model: Model::Drag(1.0),
+                zeta: self.zeta,
+                rate,
+            };
+            (kind, self.replicas_md)
+        });
+        std::iter::once((Kind::Qs { phi: self.flow_phi }, self.replicas_qs))
+            .chain(md)
+            .collect()
     }
 
     /// Every job of the study, without duplicates, in a fixed order: the
-    /// figures' jobs (replica 0), then the shoulder jobs' other replicas.
+    /// figures' jobs (replica 0), then the shoulder jobs' replicas not among
+    /// them.
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs: Vec<Job> = Vec::new();
         let mut add_replica = |kind: Kind, replica: u32| {
@@ -422,7 +434,7 @@ impl Plan {
             add(Kind::Qs { phi });
         }
         for (kind, count) in self.shoulder_jobs() {
-            for replica in 1..count {
+            for replica in 0..count {
                 add_replica(kind.clone(), replica);
             }
         }
@@ -785,9 +797,9 @@ mod tests {
         let costs: Vec<u64> = order.iter().map(|&k| jobs[k].cost(&plan)).collect();
         assert!(costs.windows(2).all(|w| w[0] >= w[1]), "{costs:?}");
         // The longest jobs of the quick preset: the QS runs at φ ≥ 0.82 (12000
-        // steps, φ = 0.836 and its replicas first, in plan order), then the LF
-        // plateau check.
-        let names: Vec<&str> = order[..7].iter().map(|&k| jobs[k].name.as_str()).collect();
+        // steps, φ = 0.836 and its replicas first, in plan order), then the MD
+        // shoulder jobs at γ̇ = 3·10⁻⁶ (4 replicas), then the LF plateau check.
+        let names: Vec<&str> = order[..11].iter().map(|&k| jobs[k].name.as_str()).collect();
         assert_eq!(
             names,
             [
@@ -797,12 +809,16 @@ mod tests {
                 "qs_phi0.8360_r3",
                 "qs_phi0.8300",
                 "qs_phi0.8200",
+                "md_nu1_phi0.8360_zeta0.1_rate3e-6",
+                "md_nu1_phi0.8360_zeta0.1_rate3e-6_r1",
+                "md_nu1_phi0.8360_zeta0.1_rate3e-6_r2",
+                "md_nu1_phi0.8360_zeta0.1_rate3e-6_r3",
                 "md_lf_phi0.8300_zeta0.1_rate1e-6"
             ]
         );
         let minutes = plan.estimated_cpu_hours() * 60.0;
         eprintln!("quick preset: {minutes:.2} CPU-minutes");
-        assert!((12.5..13.3).contains(&minutes), "{minutes}");
+        assert!((16.2..17.0).contains(&minutes), "{minutes}");
     }
 
     #[test]

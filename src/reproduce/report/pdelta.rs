@@ -2,9 +2,9 @@
 //! `flow_phi`, ν = 1, for every flow rate at ζ and at the small ζ, with the QS
 //! histogram), Fig. 3 (P(Δ_y) per model — ν = 2/3, 1, 4/3, LF and QS — at each
 //! of the plan's `fig3_phis`), and the shoulder of P(Δ_y) at `flow_phi` for QS
-//! and for MD ν = 1 at the smallest flow rate ([`super::super::shoulder`], the
-//! one definition): of the figures' run, and the mean over the plan's
-//! independent replicas of those two jobs ([`replica_row`]).
+//! and for MD ν = 1 at each of the plan's `shoulder_rates`
+//! ([`super::super::shoulder`], the one definition): of one run, and the mean
+//! over the plan's independent replicas of each of those jobs ([`replica_row`]).
 //!
 //! Contract: histograms of finished jobs only, points with positive density
 //! only (log axes).
@@ -106,7 +106,7 @@ pub fn fig3(st: &Study) -> anyhow::Result<Vec<(f64, Figure)>> {
 }
 
 /// The shoulder rows, for each of [`crate::reproduce::Plan::shoulder_jobs`] (QS,
-/// then MD ν = 1 at the first flow rate): one run's shoulder, whose error is the
+/// then MD ν = 1 at each shoulder rate): one run's shoulder, whose error is the
 /// width of the extremum and the jackknife over the job's blocks
 /// ([`crate::reproduce::shoulder::jackknife`]) added in quadrature, both named in
 /// the row (the width alone when the job has no blocks); then [`replica_row`].
