@@ -298,6 +298,21 @@ impl Run {
         )
     }
 
+    /// [`FloorWatch::settle`] on the run's force, energy and evaluation count:
+    /// whether the run's smallest `‖F‖` lies within the rounding noise (then
+    /// `x`, `f`, `e` are moved to that point).
+    #[inline(always)]
+    fn settle<O: Objective>(&mut self, obj: &mut O, crit: &Criteria, x: &mut [f64]) -> bool {
+        self.watch.settle(
+            obj,
+            crit,
+            x,
+            &mut self.f,
+            &mut self.e,
+            &mut self.counts.evaluations,
+        )
+    }
+
     /// The stop after a failed search (along both directions; the run is still
     /// at `x_{k−1}`, `norm = ‖F‖` there), in this order: [`Stop::MaxEvaluations`]
     /// when the budget is used up; criteria 1–3 ([`stop_at_point`]) if met;
@@ -317,14 +332,7 @@ impl Run {
             Stop::MaxEvaluations
         } else if let Some(s) = stop_at_point(obj, crit, self.e, self.ff, norm) {
             s
-        } else if self.watch.settle(
-            obj,
-            crit,
-            x,
-            &mut self.f,
-            &mut self.e,
-            &mut self.counts.evaluations,
-        ) {
+        } else if self.settle(obj, crit, x) {
             Stop::RoundingFloor
         } else {
             Stop::LineSearchFailed
@@ -348,16 +356,7 @@ impl Run {
         if let Some(stop) = stop_at_point(obj, crit, self.e, self.ff, norm) {
             return Some(stop);
         }
-        if self.watch.stalled(norm, x)
-            && self.watch.settle(
-                obj,
-                crit,
-                x,
-                &mut self.f,
-                &mut self.e,
-                &mut self.counts.evaluations,
-            )
-        {
+        if self.watch.stalled(norm, x) && self.settle(obj, crit, x) {
             return Some(Stop::RoundingFloor);
         }
         if energy_tolerance_met(crit, self.e, e_prev) {
