@@ -149,7 +149,11 @@ pub fn definitions(plan: &Plan) -> String {
          (`p_delta_y_blocks.csv`: the shoulder of the histogram without each block in \
          turn) added in quadrature, both given in the row; the width alone measures \
          how sharply one histogram locates a shoulder, the jackknife how much it moves \
-         between stretches of the run (`reproduce/shoulder.rs`).\n"
+         between stretches of the run (`reproduce/shoulder.rs`). The rows \"mean of m \
+         independent runs\" repeat a shoulder job from independent starting \
+         configurations (`configs/phi_<φ>_r<k>.data`) and give the mean with the standard \
+         deviation of the runs divided by √m: the spread between realisations, which one \
+         run's error only estimates.\n"
     );
     d
 }
