@@ -863,4 +863,35 @@ mod tests {
             assert_eq!(t, want, "{preset:?}");
         }
     }
+
+    #[test]
+    fn every_shoulder_job_runs_each_replica_from_its_own_configuration() {
+        for preset in [Preset::Tiny, Preset::Quick, Preset::Full] {
+            let plan = Plan::new(preset);
+            let jobs = plan.jobs();
+            let dir = Path::new("/tmp/x");
+            for (kind, count) in plan.shoulder_jobs() {
+                let mut configs = Vec::new();
+                for k in 0..count {
+                    let j = jobs
+                        .iter()
+                        .find(|j| j.kind == kind && j.replica == k)
+                        .unwrap_or_else(|| panic!("{preset:?}: {kind:?} replica {k} missing"));
+                    let args = j.args(&plan, dir);
+                    let phi = match kind {
+                        Kind::Md { phi, .. } | Kind::Qs { phi } => phi,
+                    };
+                    let path = config_path(dir, phi, k).display().to_string();
+                    assert_eq!(args[1], path, "{}", j.name);
+                    assert!(plan.configs().contains(&(phi, k)), "{}", j.name);
+                    configs.push(replica_seed(7, k));
+                }
+                configs.sort_unstable();
+                configs.dedup();
+                assert_eq!(configs.len(), count as usize, "{preset:?}: seeds collide");
+            }
+            // Replica 0 is the study's own configuration.
+            assert_eq!(replica_seed(7, 0), 7);
+        }
+    }
 }
