@@ -66,12 +66,14 @@ impl Study<'_> {
         histogram(self.dir, &job).map(Some)
     }
 
-    /// The block counts of a finished job's P(Δ_y) ([`blocks`]).
-    pub fn blocks(&self, kind: &Kind) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
-        let Some(h) = self.histogram(kind)? else {
-            return Ok(None);
-        };
-        blocks(self.dir, &job_of(self.plan, kind, 0)?, &h)
+    /// The block counts of a finished job's P(Δ_y) `h` (as [`Study::histogram`]
+    /// read it; [`blocks`]).
+    pub fn blocks(
+        &self,
+        kind: &Kind,
+        h: &[(f64, f64, f64)],
+    ) -> anyhow::Result<Option<Vec<Vec<f64>>>> {
+        blocks(self.dir, &job_of(self.plan, kind, 0)?, h)
     }
 }
 

@@ -118,7 +118,10 @@ pub fn shoulder_rows(st: &Study, rows: &mut Vec<Row>) -> anyhow::Result<()> {
             Kind::Qs { .. } => "QS".to_string(),
         };
         let h = st.histogram(&kind)?;
-        let blocks = st.blocks(&kind)?;
+        let blocks = match &h {
+            Some(h) => st.blocks(&kind, h)?,
+            None => None,
+        };
         let s = h.as_ref().and_then(|h| shoulder(h));
         let jk = h
             .as_ref()
