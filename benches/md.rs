@@ -44,7 +44,7 @@ fn benches(c: &mut Criterion) {
                     nu: 2.0 / 3.0,
                 },
             ),
-            ("lf", Dissipation::Lf { zeta: 0.1 }),
+            ("lf", Dissipation::lf(0.1)),
         ] {
             let mut md = Md::new(sys.clone(), MdParams::new(0.05, RATE, diss)).expect("valid run");
             md.run(2000, |_| Ok(())).expect("stable warm-up");

@@ -35,8 +35,9 @@ use std::path::Path;
 /// Magic tag at the start of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"JAMFLOWC";
 /// Format version; bump on any change of the serialised types (3: checksum;
-/// 4: the P(Δ_y) histogram in blocks). Older versions are refused, naming both.
-pub const VERSION: u32 = 4;
+/// 4: the P(Δ_y) histogram in blocks; 5: the LF damping gap, in the parameters
+/// and the pair list). Older versions are refused, naming both.
+pub const VERSION: u32 = 5;
 
 /// A saved run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -262,7 +263,11 @@ mod tests {
                 zeta: 0.5,
                 nu: 2.0 / 3.0,
             },
-            Dissipation::Lf { zeta: 0.5 },
+            Dissipation::lf(0.5),
+            Dissipation::Lf {
+                zeta: 0.5,
+                gap: 0.1,
+            },
         ] {
             let n = 1500; // 2n steps reach strain 0.3 at γ̇ dt = 1e-4: many rebuilds, steady averages
             let (mut a, mut oa) = start(diss);

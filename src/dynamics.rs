@@ -18,7 +18,8 @@
 //!      (the tilt is not yet advanced);
 //!   5. dissipative forces with `x(t+dt)` and the half-step velocities `v(t+dt/2)`:
 //!      drag `F_i = −ζ c_i |c_i|^(ν−1)`, `c_i = v_i − γ̇ y_i x̂` (0 at `c = 0`), or LF
-//!      `f^d_ij(on i) = −ζ r̂_ij (r̂_ij · v_ij)` for every overlapping pair with the
+//!      `f^d_ij(on i) = −ζ r̂_ij (r̂_ij · v_ij)` for every pair with surface gap
+//!      `r − σ_ij` below the LF gap `a` (`a = 0`: the overlapping pairs) with the
 //!      boundary-corrected `v_ij = v_i − v_j − n_y γ̇L x̂`;
 //!   6. `v ← v + (dt/2) F(t+dt)`;
 //!   7. box strain `γ = γ_origin + γ̇ dt (step − step_origin)` (LAMMPS's
@@ -66,8 +67,18 @@ pub enum Dissipation {
     None,
     /// Drag against the streaming flow: `F_i = −ζ c_i |c_i|^(ν−1)`, `ν > 0`.
     Drag { zeta: f64, nu: f64 },
-    /// Pairwise normal damping of overlapping pairs: `f^d_ij = −ζ r̂ (r̂·v_ij)`.
-    Lf { zeta: f64 },
+    /// Pairwise normal damping `f^d_ij = −ζ r̂ (r̂·v_ij)` of every pair whose
+    /// surface gap `r − σ_ij` is below `gap`: `gap = 0` damps the overlapping
+    /// pairs only (contact damping, LAMMPS's granular `damping velocity`); a
+    /// `gap > 0` damps neighbours across a liquid film as well, the paper's
+    /// "lubrication-like force between neighbouring particles" (its Eq. 4).
+    Lf {
+        zeta: f64,
+        /// Largest surface gap of a damped pair (≥ 0; 0 in files written before
+        /// it existed).
+        #[serde(default)]
+        gap: f64,
+    },
 }
 
 impl Dissipation {
@@ -83,8 +94,22 @@ impl Dissipation {
     /// The friction coefficient ζ (0 for [`Dissipation::None`]).
     pub fn zeta(&self) -> f64 {
         match *self {
-            Dissipation::Drag { zeta, .. } | Dissipation::Lf { zeta } => zeta,
+            Dissipation::Drag { zeta, .. } | Dissipation::Lf { zeta, .. } => zeta,
             Dissipation::None => 0.0,
+        }
+    }
+
+    /// Contact damping: LF on the overlapping pairs only (`gap = 0`).
+    pub fn lf(zeta: f64) -> Self {
+        Dissipation::Lf { zeta, gap: 0.0 }
+    }
+
+    /// The largest surface gap of a pair the dissipation acts on, beyond
+    /// contact: the LF `gap`, 0 for every other model.
+    pub fn pair_gap(&self) -> f64 {
+        match *self {
+            Dissipation::Lf { gap, .. } => gap,
+            _ => 0.0,
         }
     }
 }
@@ -246,8 +271,16 @@ impl MdParams {
                     ));
                 }
             }
-            Dissipation::Lf { zeta } => {
+            Dissipation::Lf { zeta, gap } => {
                 check_zeta(zeta)?;
+                crate::error::finite("lf_gap", gap)?;
+                if gap < 0.0 {
+                    return Err(Error::param(
+                        "lf_gap",
+                        gap,
+                        "the largest damped surface gap must be ≥ 0 (0: contacts only)",
+                    ));
+                }
                 let b = zeta * self.dt;
                 if b >= LF_ZETA_DT_MAX {
                     return Err(Error::param(
@@ -365,14 +398,14 @@ impl MdParams {
                     ));
                 }
             }
-            Dissipation::Lf { zeta } => {
+            Dissipation::Lf { zeta, .. } => {
                 let b = zeta * dt;
                 let warn = 1.0 / LF_WARN_CONTACTS;
                 if b >= warn {
                     out.push(format!(
                         "ζ·dt = {b} ≥ 1/{LF_WARN_CONTACTS}: the explicit LF damping update is \
                          guaranteed stable only while ζ dt (Z_i + Z_j) < 2 for every contact \
-                         (Z_i: contacts of disk i), i.e. for fewer than 1/(ζ dt) = {:.3} \
+                         (Z_i: damped pairs of disk i, its neighbours within the LF gap included), i.e. for fewer than 1/(ζ dt) = {:.3} \
                          contacts per disk; use dt < {}",
                         1.0 / b,
                         warn / zeta
@@ -442,11 +475,11 @@ mod tests {
                 ..ok
             },
             MdParams {
-                dissipation: Dissipation::Lf { zeta: -0.1 },
+                dissipation: Dissipation::lf(-0.1),
                 ..ok
             },
             MdParams {
-                dissipation: Dissipation::Lf { zeta: f64::NAN },
+                dissipation: Dissipation::lf(f64::NAN),
                 ..ok
             },
             // ζ dt = 2 (ν = 1 drag) and ζ dt = 1 (LF): unstable updates.
@@ -458,7 +491,7 @@ mod tests {
                 ..ok
             },
             MdParams {
-                dissipation: Dissipation::Lf { zeta: 20.0 },
+                dissipation: Dissipation::lf(20.0),
                 ..ok
             },
         ];
@@ -499,7 +532,7 @@ mod tests {
                 );
             }
         }
-        assert!(warns(p(0.05, 1e-6, Dissipation::Lf { zeta: 0.1 })).is_empty());
+        assert!(warns(p(0.05, 1e-6, Dissipation::lf(0.1))).is_empty());
         // ν < 1: c₂ = (ζ dt/2)^(1/(1−ν)); ν = 1/2, ζ = 1: c₂ = 0.025² = 6.25e-4.
         let d = drag(1.0, 0.5);
         let c2 = d.drag_cycle_speed(0.05).unwrap();
@@ -515,13 +548,13 @@ mod tests {
         assert!(w.len() == 1 && w[0].contains("diverges"), "{w:?}");
         assert!(warns(p(0.05, 1e-3, drag(1.0, 2.0))).is_empty(), "c₂ = 40");
         // LF: refused at ζ dt = 1, warned from 1/6.
-        assert!(warns(p(0.05, 1e-3, Dissipation::Lf { zeta: 3.0 })).is_empty());
-        let w = warns(p(0.05, 1e-3, Dissipation::Lf { zeta: 4.0 }));
+        assert!(warns(p(0.05, 1e-3, Dissipation::lf(3.0))).is_empty());
+        let w = warns(p(0.05, 1e-3, Dissipation::lf(4.0)));
         assert!(
             w.len() == 1 && w[0].contains("fewer than 1/(ζ dt) = 5.000 contacts"),
             "{w:?}"
         );
-        let e = p(0.05, 1e-3, Dissipation::Lf { zeta: 20.0 })
+        let e = p(0.05, 1e-3, Dissipation::lf(20.0))
             .validate()
             .unwrap_err()
             .to_string();

@@ -339,7 +339,7 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
     let dissipation = match b.u8() % 3 {
         0 => Dissipation::None,
         1 => Dissipation::Drag { zeta: 0.5, nu: 1.0 },
-        _ => Dissipation::Lf { zeta: 0.5 },
+        _ => Dissipation::lf(0.5),
     };
     let mut params = MdParams::new(0.05, rate, dissipation);
     params.skin = 0.05 + 0.3 * b.unit();

@@ -605,7 +605,7 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     // instead of the run's v(t+dt/2)).
     let (mut sys, _) = read_data(&data).unwrap();
     set_streaming_velocities(&mut sys, RATE_LF, None);
-    let params = MdParams::new(0.05, RATE_LF, Dissipation::Lf { zeta: ZETA_LF });
+    let params = MdParams::new(0.05, RATE_LF, Dissipation::lf(ZETA_LF));
     let mut md = Md::new(sys, params).unwrap();
     let (mut text, mut run, mut at) = (String::new(), Vec::new(), Vec::new());
     loop {

@@ -3,7 +3,7 @@
 //! the tests print `SKIPPED: …`, or fail when `CI` is set).
 //!
 //! - `live_trajectory_case`: exports each trajectory case of golden/md/ (ν = 1,
-//!   2/3, 4/3 and LF) afresh (the deck must equal the stored one, comments
+//!   2/3, 4/3, LF and LF across gaps) afresh (the deck must equal the stored one, comments
 //!   aside), runs LAMMPS (≈ 0.5 s each),
 //!   requires the fresh dump and thermo to equal the stored ones to 1e−12 (tool
 //!   drift; in practice bit for bit), and compares jamflow with the fresh output
@@ -87,6 +87,11 @@ fn rerun_case(lmp: &Path, case: &str, tmp: &Path) -> (TrajCase, TrajCase) {
     ];
     match model {
         "lf" => args.push("--lf".into()),
+        m if m.starts_with("lf-gap=") => args.extend([
+            "--lf".into(),
+            "--lf-gap".into(),
+            m["lf-gap=".len()..].into(),
+        ]),
         m => args.extend(["--nu".into(), m.trim_start_matches("nu=").into()]),
     }
     for (flag, key) in [
@@ -171,8 +176,15 @@ fn live_trajectory_case() {
     let tmp = tempfile::tempdir().unwrap();
     let mut fails = Vec::new();
     // Every dissipation model's deck mapping: ν = 1 (`fix addforce` with a linear
-    // variable), ν = 2/3 and 4/3 (the `pow` variables), LF (granular damping).
-    for case in ["traj_nu1", "traj_nu0.667", "traj_nu1.333", "traj_lf"] {
+    // variable), ν = 2/3 and 4/3 (the `pow` variables), LF (granular damping),
+    // LF across gaps (pair python + granular damping on enlarged radii).
+    for case in [
+        "traj_nu1",
+        "traj_nu0.667",
+        "traj_nu1.333",
+        "traj_lf",
+        "traj_lfgap",
+    ] {
         let (stored, fresh) = rerun_case(&lmp, case, tmp.path());
         let d = drift(&stored, &fresh);
         println!("{case}: fresh LAMMPS vs stored: largest relative difference {d:.1e}");

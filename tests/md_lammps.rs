@@ -1,8 +1,10 @@
 //! MD trajectories against LAMMPS (golden/md/, made by `reference/md/regen_md.py`
 //! from decks exported by `jamflow export-lammps`; see reference/md/README.md).
 //!
-//! - `trajectories_match_lammps_within_the_chaos_bound`: four cases (drag
-//!   ν = 2/3, 1, 4/3 and LF; N = 128, φ = 0.82, ζ = 0.1, γ̇ = 0.01, dt = 0.05,
+//! - `trajectories_match_lammps_within_the_chaos_bound`: five cases (drag
+//!   ν = 2/3, 1, 4/3, LF in contacts and LF across gaps below 0.1, whose deck
+//!   overlays `pair python` for the harmonic force and granular damping on
+//!   radii enlarged by 0.05; N = 128, φ = 0.82, ζ = 0.1, γ̇ = 0.01, dt = 0.05,
 //!   2000 steps from strain 0.3 to 1.3: one tilt flip, dozens of boundary
 //!   crossings). jamflow's engine reruns every case from the stored initial state;
 //!   each LAMMPS dump frame (every 100 steps) is compared with jamflow's
@@ -31,7 +33,13 @@ mod md_ref;
 
 use md_ref::*;
 
-const TRAJ_CASES: &[&str] = &["traj_nu0.667", "traj_nu1", "traj_nu1.333", "traj_lf"];
+const TRAJ_CASES: &[&str] = &[
+    "traj_nu0.667",
+    "traj_nu1",
+    "traj_nu1.333",
+    "traj_lf",
+    "traj_lfgap",
+];
 
 fn golden(case: &str) -> std::path::PathBuf {
     common::repo_root().join("golden/md").join(case)

@@ -129,6 +129,64 @@ fn lf_nve_and_qs_bundles() {
         sys.vel.iter().all(|v| v.x == 0.0 && v.y == 0.0),
         "--init-velocity keep"
     );
+    assert!(
+        !lf.join("jamflow_harmonic.py").exists(),
+        "contact LF needs no pair python"
+    );
+
+    // LF across gaps below 0.1: enlarged granular radii, pair python for the
+    // harmonic force, and its module in the bundle (run by tests/live_md.rs).
+    let gap = tmp.path().join("lfgap");
+    let o = jamflow(&[
+        "export-lammps",
+        cfg.to_str().unwrap(),
+        "md",
+        "--rate",
+        "1e-3",
+        "--zeta",
+        "0.5",
+        "--lf",
+        "--lf-gap",
+        "0.1",
+        "--steps",
+        "10",
+        "-o",
+        gap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let deck = read(&gap.join("in.jamflow"));
+    for line in [
+        "set             type 1 diameter 1.1",
+        "set             type 2 diameter 1.5",
+        "set             group all mass 1.0",
+        "pair_style      hybrid/overlay python 1.4 granular",
+        "pair_coeff      * * python jamflow_harmonic.Harmonic 1.0 1.4",
+        "pair_coeff      1 2 granular hooke 0.0 0.5 tangential",
+    ] {
+        assert!(deck.contains(line), "missing `{line}` in\n{deck}");
+    }
+    assert!(read(&gap.join("jamflow_harmonic.py")).contains("class Harmonic"));
+    assert!(read(&gap.join("README.md")).contains("surface gap r − σ_ij < 0.1"));
+    // --lf-gap without --lf is a usage error.
+    let o = jamflow(&[
+        "export-lammps",
+        cfg.to_str().unwrap(),
+        "md",
+        "--rate",
+        "1e-3",
+        "--zeta",
+        "0.5",
+        "--nu",
+        "1",
+        "--lf-gap",
+        "0.1",
+        "--steps",
+        "10",
+        "-o",
+        tmp.path().join("bad").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--lf"));
 
     let nve = tmp.path().join("nve");
     let o = jamflow(&[

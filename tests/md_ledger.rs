@@ -117,14 +117,31 @@ fn ledger_drag_two_thirds_is_second_order() {
 
 #[test]
 fn ledger_lf_is_second_order() {
-    check_ledger(Dissipation::Lf { zeta: 0.1 }, 2e-3);
+    check_ledger(Dissipation::lf(0.1), 2e-3);
+}
+
+#[test]
+fn ledger_lf_across_gaps_is_second_order() {
+    // The damping switches on as a pair's gap falls below 0.1: a force that
+    // jumps, booked as applied, so the ledger stays closed to the same order.
+    check_ledger(
+        Dissipation::Lf {
+            zeta: 0.1,
+            gap: 0.1,
+        },
+        2e-3,
+    );
 }
 
 #[test]
 fn steady_state_stress_power_equals_dissipation() {
     for diss in [
         Dissipation::Drag { zeta: 1.0, nu: 1.0 },
-        Dissipation::Lf { zeta: 1.0 },
+        Dissipation::lf(1.0),
+        Dissipation::Lf {
+            zeta: 1.0,
+            gap: 0.1,
+        },
     ] {
         let mut sys = quenched(128, 0.82, 8);
         set_streaming_velocities(&mut sys, RATE, None);

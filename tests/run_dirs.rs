@@ -247,6 +247,18 @@ fn runs_whose_results_would_be_inf_or_nan_are_refused() {
         ],
         &["max_evaluations", "≥ 1"],
     );
+    // The LF damping gap: only with --lf, finite and ≥ 0.
+    fails_with(
+        &refs(&md(&cfg, &out, &["--lf-gap", "0.1"])),
+        &["--lf-gap", "needs --lf"],
+    );
+    let lf = |gap: &str| {
+        let mut a = md(&cfg, &out, &["--lf", "--lf-gap", gap]);
+        a.drain(NU - 1..=NU); // no --nu with --lf
+        a
+    };
+    fails_with(&refs(&lf("-0.1")), &["lf_gap", "-0.1", "≥ 0"]);
+    fails_with(&refs(&lf("inf")), &["lf_gap", "finite"]);
     assert!(!out.exists(), "a refused run writes nothing");
 }
 

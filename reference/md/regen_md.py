@@ -3,7 +3,8 @@
 
     python3 reference/md/regen_md.py [--only GROUP ...] [--jobs J] [--keep-work]
 
-GROUP is one of: traj (four trajectory cases), flipbug (the flip/remap-v case),
+GROUP is one of: traj (four trajectory cases), traj-lfgap (the trajectory case of LF
+damping across gaps below 0.1), flipbug (the flip/remap-v case),
 eta (the η(φ) and statistics runs at γ̇ = 3e-4), etalf (the LF η(φ) on its
 small-rate plateau, γ̇ = 3e-6, with a plateau check at 1e-6). Default: all. With
 --only the other groups' stored results are kept and the index is merged.
@@ -61,6 +62,10 @@ TRAJ = dict(n=128, phi=0.82, seed=7, rate=0.01, pre_strain=0.3, steps=2000, dump
             thermo_every=10)
 TRAJ_MODELS = [("traj_nu0.667", "nu=0.6666666666666666"), ("traj_nu1", "nu=1"),
                ("traj_nu1.333", "nu=1.3333333333333333"), ("traj_lf", "lf")]
+# LF damping across surface gaps below 0.1 (`--lf --lf-gap 0.1`, the paper's damping
+# between neighbouring particles): the same trajectory protocol; the deck overlays
+# pair python (exact harmonic force) and granular damping on radii enlarged by 0.05.
+TRAJ_LFGAP_MODELS = [("traj_lfgap", "lf-gap=0.1")]
 
 # Flip/remap-v: N = 64 at φ = 0.80, ν = 1, pre-sheared to strain 0.4995 at γ̇ = 0.01,
 # then moved rigidly in y so that the particle with the largest upward peculiar
@@ -135,6 +140,8 @@ def run(argv, log, cwd=REPO, shown_cwd="<repo>"):
 def model_args(model):
     if model == "lf":
         return ["--zeta", repr(ZETA), "--lf"]
+    if model.startswith("lf-gap="):
+        return ["--zeta", repr(ZETA), "--lf", "--lf-gap", model.split("=")[1]]
     return ["--zeta", repr(ZETA), "--nu", model.split("=")[1]]
 
 
@@ -311,7 +318,7 @@ def copy_thermo(deckdir, dest):
             fh.write(",".join([str(int(r[idx[0]]))] + [repr(r[i]) for i in idx[1:]]) + "\n")
 
 
-def regen_traj(tools, name, model):
+def regen_traj(tools, name, model, group="traj"):
     gdir = os.path.join(GOLDEN, name)
     fresh_dir(gdir)
     log = []
@@ -323,6 +330,11 @@ def regen_traj(tools, name, model):
                              TRAJ["thermo_every"], "keep", deck, log)
     shutil.copyfile(os.path.join(REPO, deck, "lammps.dump"), os.path.join(REPO, gdir, "lammps.dump"))
     shutil.copyfile(os.path.join(REPO, deck, "in.jamflow"), os.path.join(REPO, gdir, "in.jamflow"))
+    extra_files = {}
+    py = os.path.join(REPO, deck, "jamflow_harmonic.py")
+    if os.path.exists(py):  # the pair python module of an LF-gap deck
+        shutil.copyfile(py, os.path.join(REPO, gdir, "jamflow_harmonic.py"))
+        extra_files["jamflow_harmonic.py"] = sha256(os.path.join(gdir, "jamflow_harmonic.py"))
     copy_thermo(deck, os.path.join(gdir, "lammps_thermo.csv"))
     desc = (f"trajectory: N = {TRAJ['n']}, φ = {TRAJ['phi']}, {model}, ζ = {ZETA}, γ̇ = {TRAJ['rate']}, "
             f"dt = {DT}, {TRAJ['steps']} steps from a jamflow pre-shear to strain {TRAJ['pre_strain']}")
@@ -330,14 +342,14 @@ def regen_traj(tools, name, model):
         "lammps_seconds": round(seconds, 2),
         "lammps_warnings": lammps_warnings(os.path.join(REPO, deck, "log.lammps")),
         "sha256": {"input.data": sha256(data), "in.jamflow": sha256(os.path.join(gdir, "in.jamflow")),
-                   "lammps.dump": sha256(os.path.join(gdir, "lammps.dump")),
+                   "lammps.dump": sha256(os.path.join(gdir, "lammps.dump")), **extra_files,
                    "reference/md/regen_md.py": sha256(os.path.join("reference", "md", "regen_md.py"))},
         "outputs": {"lammps.dump": "LAMMPS dump every dump_every steps: id type x y vx vy (lab frame, %.17g)",
                     "lammps_thermo.csv": "LAMMPS thermo every thermo_every steps: tilt, virial pressure, total pxy",
                     "in.jamflow": "the exported deck LAMMPS ran"},
     })
     write_json(os.path.join(gdir, "provenance.json"), prov)
-    return {"name": name, "group": "traj", "model": model, "lammps_seconds": round(seconds, 2)}
+    return {"name": name, "group": group, "model": model, "lammps_seconds": round(seconds, 2)}
 
 
 def flipbug_input(src, dst, rate, log):
@@ -543,11 +555,11 @@ def regen_eta(tools, phi, rate, tag, model, inputs_done, spec=ETA, group="eta"):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", nargs="*", choices=["traj", "flipbug", "eta", "etalf"])
+    ap.add_argument("--only", nargs="*", choices=["traj", "traj-lfgap", "flipbug", "eta", "etalf"])
     ap.add_argument("--jobs", type=int, default=1, help="LAMMPS long runs at once")
     ap.add_argument("--keep-work", action="store_true", help="keep target/reference-md/")
     a = ap.parse_args(argv)
-    groups = set(a.only) if a.only else {"traj", "flipbug", "eta", "etalf"}
+    groups = set(a.only) if a.only else {"traj", "traj-lfgap", "flipbug", "eta", "etalf"}
 
     lmp = find_lmp()
     helptext = subprocess.run([lmp, "-h"], capture_output=True, text=True).stdout
@@ -570,6 +582,10 @@ def main(argv=None):
     if "traj" in groups:
         for name, model in TRAJ_MODELS:
             done.append(regen_traj(tools, name, model))
+            print(f"regen_md: {name} done", file=sys.stderr)
+    if "traj-lfgap" in groups:
+        for name, model in TRAJ_LFGAP_MODELS:
+            done.append(regen_traj(tools, name, model, "traj-lfgap"))
             print(f"regen_md: {name} done", file=sys.stderr)
     if "flipbug" in groups:
         done.append(regen_flipbug(tools))
@@ -600,7 +616,7 @@ def main(argv=None):
                                                                      "plateau_rates": ETA_PLATEAU},
         "etalf": {**ETALF, "phis": ETA_PHIS, "rate": ETALF_RATE, "plateau_rates": ETALF_PLATEAU}})
     if not a.keep_work:
-        for name, _ in TRAJ_MODELS:
+        for name, _ in TRAJ_MODELS + TRAJ_LFGAP_MODELS:
             shutil.rmtree(os.path.join(REPO, WORK, name), ignore_errors=True)
     print(f"regen_md: {len(cases)} cases, LAMMPS time {total:.0f} s", file=sys.stderr)
 

@@ -40,7 +40,10 @@ pub(super) fn analyze_md(
 ) -> Result<Analysis> {
     let zeta = opts.zeta;
     let model = if opts.lf {
-        Dissipation::Lf { zeta }
+        Dissipation::Lf {
+            zeta,
+            gap: opts.lf_pairs.gap(),
+        }
     } else {
         Dissipation::Drag {
             zeta,

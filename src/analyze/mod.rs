@@ -180,7 +180,8 @@ pub struct Options {
     /// Frames dropped at the start (MD: not averaged; QS: the first step used
     /// is between frames `K+1` and `K+2`).
     pub transient_frames: usize,
-    /// LF pair set (QS).
+    /// LF pair set (QS), or with `lf` the damping gap of the MD frames
+    /// ([`LfPairs::Gap`]; [`LfPairs::Overlap`]: contacts only).
     pub lf_pairs: LfPairs,
     /// Binning of `P(Δ_y)`.
     pub histogram: HistogramSpec,
@@ -207,7 +208,8 @@ impl Options {
 
     /// Checks the options on their own (before any file is read): finite values,
     /// one ν in MD (the default 1 with `lf`), and no option the mode would ignore
-    /// (`lf_pairs` other than [`LfPairs::Overlap`] in MD; `rate`, `dt`, `lf` in QS).
+    /// (`lf_pairs` other than [`LfPairs::Overlap`] in MD without `lf`; `rate`,
+    /// `dt`, `lf` in QS).
     pub fn validate(&self) -> Result<()> {
         if let Some(r) = self.rate {
             if !(r.is_finite() && r != 0.0) {
@@ -241,11 +243,11 @@ impl Options {
         }
         match self.mode {
             Mode::Md => {
-                if let LfPairs::Gap(h) = self.lf_pairs {
+                if let (LfPairs::Gap(h), false) = (self.lf_pairs, self.lf) {
                     return Err(Error::param(
                         "lf gap",
                         h,
-                        "--lf-gap is only for QS mode (the pair set of η_QS,LF); MD mode has no LF pair set",
+                        "--lf-gap in MD mode is the damping gap of the LF model and needs --lf (in QS mode it is the pair set of η_QS,LF)",
                     ));
                 }
                 if self.lf && self.nus != [1.0] {
@@ -717,7 +719,9 @@ mod tests {
         let mut o = Options::new(Mode::Md);
         o.lf_pairs = LfPairs::Gap(0.1);
         let e = o.validate().unwrap_err().to_string();
-        assert!(e.contains("--lf-gap is only for QS mode"), "{e}");
+        assert!(e.contains("needs --lf"), "{e}");
+        o.lf = true; // the damping gap of LF frames
+        o.validate().unwrap();
         let mut o = Options::new(Mode::Qs);
         o.lf_pairs = LfPairs::Gap(0.1);
         o.validate().unwrap();

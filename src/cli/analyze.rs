@@ -74,7 +74,8 @@ pub struct AnalyzeArgs {
     #[arg(long, default_value_t = 0)]
     pub transient_frames: usize,
     /// QS: LF pair set = pairs within this gap after the affine move (default:
-    /// overlapping pairs).
+    /// overlapping pairs). MD with --lf: the frames' LF damping gap, as
+    /// `jamflow md --lf --lf-gap H` (default 0: contacts only).
     #[arg(long)]
     pub lf_gap: Option<f64>,
     /// Output directory (created if missing).
@@ -281,7 +282,10 @@ mod tests {
         };
         let e = run(&parse(&["--mode", "md", "--lf-gap", "0.1"])).unwrap_err();
         let msg = format!("{e:#}");
-        assert!(msg.contains("--lf-gap is only for QS mode"), "{msg}");
+        assert!(
+            msg.contains("--lf-gap in MD mode is the damping gap"),
+            "{msg}"
+        );
         assert!(
             !msg.contains("x.dump"),
             "refused before any file is read: {msg}"

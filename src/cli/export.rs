@@ -55,6 +55,10 @@ pub struct MdExportArgs {
     /// Pairwise normal damping of contacts (LF) instead of drag.
     #[arg(long)]
     pub lf: bool,
+    /// LF: also damp the pairs whose surface gap r − σ_ij is below H ≥ 0 (the
+    /// paper's damping "between neighbouring particles"; default 0: contacts only).
+    #[arg(long, value_name = "H")]
+    pub lf_gap: Option<f64>,
     /// No dissipation (plain NVE when the rate is 0).
     #[arg(long)]
     pub nve: bool,
@@ -150,9 +154,15 @@ pub fn run(a: &ExportArgs) -> anyhow::Result<()> {
     let source = a.config.display().to_string();
     let (export, dir) = match &a.protocol {
         Protocol::Md(m) => {
+            if m.lf_gap.is_some() && !m.lf {
+                bail!("--lf-gap is the damping gap of the LF model: it needs --lf");
+            }
             let dissipation = match (m.nu, m.lf, m.nve, m.zeta) {
                 (Some(nu), false, false, Some(zeta)) => Dissipation::Drag { zeta, nu },
-                (None, true, false, Some(zeta)) => Dissipation::Lf { zeta },
+                (None, true, false, Some(zeta)) => Dissipation::Lf {
+                    zeta,
+                    gap: m.lf_gap.unwrap_or(0.0),
+                },
                 (None, false, true, None) => Dissipation::None,
                 (None, false, true, Some(_)) => bail!("--nve takes no --zeta"),
                 (_, _, _, None) => bail!("--nu and --lf need --zeta Z"),

@@ -242,6 +242,7 @@ mod tests {
                 zeta: 1.0,
                 nu: Some(1.0),
                 lf: false,
+                lf_gap: None,
                 dt: 0.05,
                 strain: 0.3,
                 transient: 0.1,

@@ -99,6 +99,10 @@ pub struct RunArgs {
     /// Pairwise normal damping of contacts (LF) instead of drag.
     #[arg(long)]
     pub lf: bool,
+    /// LF: also damp the pairs whose surface gap r − σ_ij is below H ≥ 0 (the
+    /// paper's damping "between neighbouring particles"; default 0: contacts only).
+    #[arg(long, value_name = "H")]
+    pub lf_gap: Option<f64>,
     /// Time step.
     #[arg(long, default_value_t = 0.05)]
     pub dt: f64,
@@ -138,12 +142,18 @@ impl RunArgs {
         rate: f64,
         init_velocity: InitVelocity,
     ) -> anyhow::Result<RunConfig> {
+        if self.lf_gap.is_some() && !self.lf {
+            bail!("--lf-gap is the damping gap of the LF model: it needs --lf");
+        }
         let dissipation = match (self.nu, self.lf) {
             (Some(nu), false) => Dissipation::Drag {
                 zeta: self.zeta,
                 nu,
             },
-            (None, true) => Dissipation::Lf { zeta: self.zeta },
+            (None, true) => Dissipation::Lf {
+                zeta: self.zeta,
+                gap: self.lf_gap.unwrap_or(0.0),
+            },
             _ => bail!("give exactly one of --nu NU and --lf"),
         };
         let mut params = MdParams::new(self.dt, rate, dissipation);
@@ -639,6 +649,7 @@ mod tests {
                 zeta: 1.0,
                 nu: Some(1.0),
                 lf: false,
+                lf_gap: None,
                 dt: 0.05,
                 strain: 0.6,
                 transient: 0.2,

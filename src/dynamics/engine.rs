@@ -172,7 +172,7 @@ impl Md {
             params,
             force: vec![Vec2::zeros(); n],
             id: (0..n as u32).collect(),
-            list: PairList::new(params.skin),
+            list: PairList::new(params.skin, params.dissipation.pair_gap()),
             step: 0,
             step_origin: 0,
             strain_origin: strain,
@@ -216,6 +216,7 @@ impl Md {
         st.params.validate()?;
         let n = st.sys.len();
         let ok = st.id.len() == n
+            && st.list.gap() == st.params.dissipation.pair_gap()
             && st.force.len() == n
             && st.list.is_consistent(n)
             && st.sys.vel.len() == n
@@ -337,7 +338,7 @@ impl Md {
         let p = st.params;
         let (pi, pj, sigma) = st.list.pairs();
         let (zeta, lf) = match p.dissipation {
-            Dissipation::Lf { zeta } => (zeta, true),
+            Dissipation::Lf { zeta, .. } => (zeta, true),
             _ => (0.0, false),
         };
         let inp = PairInput {
@@ -351,6 +352,7 @@ impl Md {
             pot: Harmonic::default(),
             rate: p.rate,
             zeta,
+            gap: p.dissipation.pair_gap(),
         };
         self.masks.resize(pi.len().div_ceil(4), 0);
         let masks = &mut self.masks;
@@ -458,7 +460,7 @@ impl Md {
         if needs_packing(&pair) {
             self.st
                 .list
-                .pack_contacts(&self.masks, pair.contacts as usize);
+                .pack_contacts(&self.masks, pair.live_pairs as usize);
         }
         // 7. Box.
         self.st.step = next;
@@ -592,7 +594,7 @@ impl Md {
 /// chunks per step). A function of the state alone (the kernel's counts agree
 /// on every path), so runs and restarts pack at the same steps.
 fn needs_packing(pair: &PairSums) -> bool {
-    let packed = pair.contacts.div_ceil(4);
+    let packed = pair.live_pairs.div_ceil(4);
     pair.live_chunks > packed + (packed / 32).max(8)
 }
 
@@ -775,7 +777,7 @@ mod tests {
     fn the_evaluated_pairs_hold_every_contact_at_every_step() {
         for (k, (rate, dis)) in [
             (2e-2, Dissipation::Drag { zeta: 1.0, nu: 1.0 }),
-            (-1e-2, Dissipation::Lf { zeta: 1.0 }),
+            (-1e-2, Dissipation::lf(1.0)),
             (1e-2, Dissipation::None),
         ]
         .into_iter()
@@ -811,7 +813,7 @@ mod tests {
             .join("golden/qs/n1024_phi0.836_seed1.data");
         let (mut sys, _) = crate::io::data::read_data(&path).unwrap();
         set_streaming_velocities(&mut sys, rate, None);
-        let params = MdParams::new(0.05, rate, Dissipation::Lf { zeta: 0.1 });
+        let params = MdParams::new(0.05, rate, Dissipation::lf(0.1));
         let mut md = Md::new(sys, params).unwrap();
         md.run(3000, |_| Ok(())).unwrap(); // past the start, into steady contact turnover
         let c = run_checking_contacts(&mut md, 2000, "slow LF", cell_list_sum);

@@ -8,13 +8,18 @@
 //!   one division and one square root per pair, independent of each other (they
 //!   overlap in the pipeline): `r = √r²`, `q = 1/(σ r²)`, `1/σ = r² q`,
 //!   `1/r = (σ r) q` (agrees with `evaluate` to a few ulps, not bit for bit).
-//! - LF (`LF = true`): `f^d_ij(on i) = −ζ r̂ (r̂·v_ij) = −ζ d (d·v_ij)/r²` with
+//! - LF (`LF = true`): for every pair with `r < σ_ij + a` (`a` = the damping
+//!   gap, [`PairInput::gap`]; `a = 0` damps the overlapping pairs),
+//!   `f^d_ij(on i) = −ζ r̂ (r̂·v_ij) = −ζ d (d·v_ij)/r²` with
 //!   `v_ij = v_i − v_j − n_y γ̇L x̂`, `n_y` the image index of the minimum image
 //!   ([`crate::ShearBox::relative_velocity`]'s rule). The dissipative pair force is
 //!   added to the forces *and* to the virial (as LAMMPS's granular pair style
 //!   does); it is also accumulated alone (the second half of each LF output row,
 //!   see [`pair_forces`]) and into `W^d_xy`, and
-//!   `Σ (r̂·v_ij)²` is returned (the formula value of Γ·A/ζ).
+//!   `Σ (r̂·v_ij)²` over the damped pairs is returned (the formula value of
+//!   Γ·A/ζ). The harmonic force, energy, contacts and largest overlap are those
+//!   of the overlapping pairs (`r < σ_ij`) whatever `a`. Without LF, `a` is
+//!   ignored: a pair interacts iff it overlaps.
 //! - Coincident centres (`r = 0`): `r̂ = +x̂` for the pair member with the smaller
 //!   id (the rule of [`crate::potential`], stated on ids so that it does not depend
 //!   on the slot order).
@@ -23,9 +28,9 @@
 //!   the AVX2 lanes below compute the same operations vectorised, tested bit for
 //!   bit against the scalar path).
 //! - Evaluation order (what makes the result reproducible bit for bit): pairs are
-//!   taken in chunks of four "lanes"; a chunk without any overlapping pair adds
-//!   nothing; otherwise every lane of it is evaluated branch-free with a 0/1
-//!   contact mask, each lane accumulates into its own partial sums, and the
+//!   taken in chunks of four "lanes"; a chunk without any interacting pair
+//!   (`r < σ + a` with LF, `r < σ` without) adds nothing; otherwise every lane
+//!   of it is evaluated branch-free with 0/1 contact and damping masks, each lane accumulates into its own partial sums, and the
 //!   forces are scattered in lane order. The partial sums are combined as
 //!   `(s₀ + s₁) + (s₂ + s₃)`. On x86-64 with AVX2 (detected at run time) the
 //!   chunks run as 4-wide vectors, two chunks side by side (their long
@@ -33,9 +38,10 @@
 //!   the same operations run lane by lane. Both paths use only correctly rounded
 //!   IEEE operations (no fused multiply–add) in the same order and give identical
 //!   bits (tested).
-//! - Contact masks: every chunk `c` writes its contact mask to `masks[c]` (bit `k`
-//!   set iff pair `4c + k` overlaps, `r² < σ²`; 0 for a chunk without contacts),
-//!   the same bytes on every path (tested). The engine packs the list by them
+//! - Interaction masks: every chunk `c` writes its mask to `masks[c]` (bit `k`
+//!   set iff pair `4c + k` interacts, `r² < (σ + a)²` with LF, `r² < σ²`
+//!   without; 0 for a chunk without), the same bytes on every path (tested), and
+//!   their number of set bits is [`PairSums::live_pairs`]. The engine packs the list by them
 //!   ([`crate::dynamics::verlet::PairList::pack_contacts`]).
 
 use crate::geometry::{min_image_in_box, ShearBox, Vec2};
@@ -58,6 +64,9 @@ pub(crate) struct PairSums {
     pub lf_sq: f64,
     /// Overlapping pairs.
     pub contacts: u64,
+    /// Interacting pairs (module doc: the set bits of the masks; `contacts`
+    /// unless LF damps across a gap).
+    pub live_pairs: u64,
     /// Chunks of four list pairs holding at least one overlapping pair (the
     /// chunks the kernel evaluates in full; the same on every path).
     pub live_chunks: u64,
@@ -78,6 +87,8 @@ pub(crate) struct PairInput<'a> {
     pub pot: Harmonic,
     pub rate: f64,
     pub zeta: f64,
+    /// LF: largest surface gap `r − σ` of a damped pair (≥ 0; ignored without LF).
+    pub gap: f64,
 }
 
 /// Constants of one pass.
@@ -91,6 +102,7 @@ struct Consts {
     eps: f64,
     two_eps: f64,
     zeta: f64,
+    gap: f64,
 }
 
 impl Consts {
@@ -104,6 +116,7 @@ impl Consts {
             eps: inp.pot.epsilon,
             two_eps: 2.0 * inp.pot.epsilon,
             zeta: inp.zeta,
+            gap: inp.gap,
         }
     }
 }
@@ -119,6 +132,7 @@ struct Acc {
     lfsq: [f64; 4],
     maxx: [f64; 4],
     contacts: u64,
+    live_pairs: u64,
     live_chunks: u64,
 }
 
@@ -135,6 +149,7 @@ impl Acc {
             wd_xy: red(&self.wdxy),
             lf_sq: red(&self.lfsq),
             contacts: self.contacts,
+            live_pairs: self.live_pairs,
             live_chunks: self.live_chunks,
             max_overlap: mx(mx(m[0], m[1]), mx(m[2], m[3])),
         }
@@ -178,13 +193,15 @@ fn chunk_scalar<const LF: bool>(
         let (dx, dy, ny) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, c.l, c.half, c.tilt);
         let r2 = dx * dx + dy * dy;
         let s = inp.sigma[base + k];
-        mask |= ((r2 < s * s) as u8) << k;
+        let reach = if LF { s + c.gap } else { s };
+        mask |= ((r2 < reach * reach) as u8) << k;
         g[k] = [dx, dy, ny, r2, s];
     }
     if mask == 0 {
         return 0;
     }
     acc.live_chunks += 1;
+    acc.live_pairs += mask.count_ones() as u64;
     let mut f = [Vec2::zeros(); 4];
     let mut fdl = [Vec2::zeros(); 4];
     for k in 0..len {
@@ -192,7 +209,8 @@ fn chunk_scalar<const LF: bool>(
         let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
         let inside = r2 < s * s;
         let m = inside as u64 as f64;
-        // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
+        let md = ((mask >> k) & 1) as f64; // damped (LF)
+                                           // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
         let (ex, ey, x, fs, inv_r) = if r2 > 0.0 {
             // sqrt and the division start together (no dependency between them).
             let r = r2.sqrt();
@@ -214,7 +232,7 @@ fn chunk_scalar<const LF: bool>(
             let (vi, vj) = (inp.vel[i], inp.vel[j]);
             let vx = vi.x - vj.x - ny * c.shift;
             let vy = vi.y - vj.y;
-            let dv = (ex * vx + ey * vy) * m;
+            let dv = (ex * vx + ey * vy) * md;
             let fds = -c.zeta * dv * inv_r * inv_r;
             acc.lfsq[k] += dv * dv * inv_r * inv_r;
             fdl[k] = Vec2::new(ex * fds, ey * fds);
@@ -355,6 +373,7 @@ mod avx2 {
             vtwo_eps: _mm256_set1_pd(c.two_eps),
             vshift: _mm256_set1_pd(c.shift),
             vnzeta: _mm256_set1_pd(-c.zeta),
+            vgap: _mm256_set1_pd(c.gap),
         };
         let mut acc = Acc::default();
         let mut v = load(&acc);
@@ -392,6 +411,7 @@ mod avx2 {
         vtwo_eps: __m256d,
         vshift: __m256d,
         vnzeta: __m256d,
+        vgap: __m256d,
     }
 
     /// The per-slot arrays of one pass, as raw pointers (`n` slots).
@@ -453,14 +473,22 @@ mod avx2 {
         let mut ny = [vzero; H];
         let mut sg = [vzero; H];
         let mut r2 = [vzero; H];
+        // Interacting (damped, with LF) and overlapping lanes.
         let mut inside = [vzero; H];
+        let mut touch = [vzero; H];
         let mut mask = [0i32; H];
         for h in 0..H {
             let (dx0, dy0) = diff_t(p.pos, i[h], j[h]);
             sg[h] = slot_order(_mm256_loadu_pd(inp.sigma.as_ptr().add(b + 4 * h)));
             (dx[h], dy[h], ny[h]) = min_image_t(dx0, dy0, &k.bx);
             r2[h] = _mm256_add_pd(_mm256_mul_pd(dx[h], dx[h]), _mm256_mul_pd(dy[h], dy[h]));
-            inside[h] = _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(sg[h], sg[h]));
+            touch[h] = _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(sg[h], sg[h]));
+            inside[h] = if LF {
+                let reach = _mm256_add_pd(sg[h], k.vgap);
+                _mm256_cmp_pd::<_CMP_LT_OQ>(r2[h], _mm256_mul_pd(reach, reach))
+            } else {
+                touch[h]
+            };
             mask[h] = _mm256_movemask_pd(inside[h]);
             *masks.add(b / 4 + h) = LANE_MASK[mask[h] as usize];
         }
@@ -487,9 +515,10 @@ mod avx2 {
         let mut inv_r = [vzero; H];
         let mut m = [vzero; H];
         for h in 0..H {
-            acc.contacts += contacts_in(mask[h]);
+            acc.contacts += contacts_in(_mm256_movemask_pd(touch[h]));
+            acc.live_pairs += contacts_in(mask[h]);
             acc.live_chunks += (mask[h] != 0) as u64;
-            m[h] = _mm256_and_pd(inside[h], k.bx.one);
+            m[h] = _mm256_and_pd(touch[h], k.bx.one);
             let r = _mm256_sqrt_pd(r2[h]);
             let q = _mm256_div_pd(k.bx.one, _mm256_mul_pd(sg[h], r2[h]));
             let inv_s = _mm256_mul_pd(r2[h], q);
@@ -513,7 +542,7 @@ mod avx2 {
                 let vx = _mm256_sub_pd(evx, _mm256_mul_pd(ny[h], k.vshift));
                 let dv = _mm256_mul_pd(
                     _mm256_add_pd(_mm256_mul_pd(dx[h], vx), _mm256_mul_pd(dy[h], evy)),
-                    m[h],
+                    _mm256_and_pd(inside[h], k.bx.one),
                 );
                 let fds = _mm256_mul_pd(
                     _mm256_mul_pd(_mm256_mul_pd(k.vnzeta, dv), inv_r[h]),
@@ -638,14 +667,19 @@ mod tests {
         sys: System,
         list: PairList,
         id: Vec<u32>,
+        gap: f64,
     }
 
     impl Fixture {
         fn new(sys: System) -> Self {
-            let mut list = PairList::new(0.3);
+            Self::with_gap(sys, 0.0)
+        }
+        /// The list and kernel input for LF damping across gaps below `gap`.
+        fn with_gap(sys: System, gap: f64) -> Self {
+            let mut list = PairList::new(0.3, gap);
             list.build(&sys).unwrap();
             let id = (0..sys.len() as u32).collect();
-            Self { sys, list, id }
+            Self { sys, list, id, gap }
         }
         fn input(&self, rate: f64, zeta: f64) -> PairInput<'_> {
             let (pi, pj, sigma) = self.list.all_pairs();
@@ -660,6 +694,7 @@ mod tests {
                 pot: Harmonic::default(),
                 rate,
                 zeta,
+                gap: self.gap,
             }
         }
     }
@@ -708,35 +743,38 @@ mod tests {
             if k == 2 {
                 sys.pos[7] = sys.pos[40]; // a coincident pair takes the lane path inside the vector loop
             }
-            let fx = Fixture::new(sys);
-            let inp = fx.input(0.013, 0.7);
-            let (pi, pj, sg) = fx.list.all_pairs();
-            let contact = |p: usize| {
-                let (d, _) = fx
-                    .sys
-                    .cell
-                    .separation(fx.sys.pos[pi[p] as usize], fx.sys.pos[pj[p] as usize]);
-                d.norm_squared() < sg[p] * sg[p]
-            };
-            let chunk_has = |c: usize| (4 * c..(4 * c + 4).min(pi.len())).any(contact);
-            let full = pi.len() / 4;
-            mixed_blocks += (0..full / 2)
-                .filter(|&b| chunk_has(2 * b) != chunk_has(2 * b + 1))
-                .count();
-            odd_chunk |= full % 2 == 1;
-            for lf in [false, true] {
+            // LF damping in contacts, then across gaps below 0.1 (another list).
+            for (lf, gap) in [(false, 0.0), (true, 0.0), (true, 0.1)] {
+                let fx = Fixture::with_gap(sys.clone(), gap);
+                let inp = fx.input(0.013, 0.7);
+                let (pi, pj, sg) = fx.list.all_pairs();
+                let contact = |p: usize| {
+                    let (d, _) = fx
+                        .sys
+                        .cell
+                        .separation(fx.sys.pos[pi[p] as usize], fx.sys.pos[pj[p] as usize]);
+                    d.norm_squared() < (sg[p] + gap) * (sg[p] + gap)
+                };
+                let chunk_has = |c: usize| (4 * c..(4 * c + 4).min(pi.len())).any(contact);
+                let full = pi.len() / 4;
+                mixed_blocks += (0..full / 2)
+                    .filter(|&b| chunk_has(2 * b) != chunk_has(2 * b + 1))
+                    .count();
+                odd_chunk |= full % 2 == 1;
                 let ((a, fa, da, ma), (b, fb, db, mb)) = if lf {
                     (run::<true>(&inp, false), run::<true>(&inp, true))
                 } else {
                     (run::<false>(&inp, false), run::<false>(&inp, true))
                 };
-                assert_eq!(a, b, "sums, lf = {lf}, case {k}");
-                assert_eq!(ma, mb, "masks, lf = {lf}, case {k}");
+                assert_eq!(a, b, "sums, lf = {lf}, gap {gap}, case {k}");
+                assert_eq!(ma, mb, "masks, lf = {lf}, gap {gap}, case {k}");
+                let bits: u32 = ma.iter().map(|m| m.count_ones()).sum();
+                assert_eq!(a.live_pairs, bits as u64, "live pairs, gap {gap}, case {k}");
                 for (p, m) in (0..pi.len()).map(|p| (p, ma[p / 4] >> (p % 4) & 1)) {
                     assert_eq!(m == 1, contact(p), "mask bit of pair {p}, case {k}");
                 }
-                assert_eq!(fa, fb, "forces, lf = {lf}, case {k}");
-                assert_eq!(da, db, "LF forces, case {k}");
+                assert_eq!(fa, fb, "forces, lf = {lf}, gap {gap}, case {k}");
+                assert_eq!(da, db, "LF forces, gap {gap}, case {k}");
                 assert!(a.energy.is_finite() && fa.iter().all(|f| f.x.is_finite()));
             }
         }
@@ -744,6 +782,65 @@ mod tests {
             mixed_blocks > 0 && odd_chunk,
             "coverage: {mixed_blocks} mixed blocks, odd chunk {odd_chunk}"
         );
+    }
+
+    #[test]
+    fn lf_gap_damps_exactly_the_pairs_within_the_gap() {
+        // Brute force over every pair (minimum image, Lees–Edwards velocity):
+        // the harmonic force where r < σ, the damping where r < σ + a.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (rate, zeta, gap) = (0.02, 0.3, 0.1);
+        for &(phi, strain) in &[(0.80, 0.37), (0.84, -0.5)] {
+            let mut sys = System::bidisperse(200, phi, 3).unwrap();
+            sys.shear_affinely(strain);
+            for v in &mut sys.vel {
+                *v = Vec2::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            }
+            let fx = Fixture::with_gap(sys, gap);
+            let (s, force, fd, _) = run::<true>(&fx.input(rate, zeta), false);
+            let (pos, vel, rad) = (&fx.sys.pos, &fx.sys.vel, &fx.sys.radius);
+            let n = pos.len();
+            let mut want_f = vec![Vec2::zeros(); n];
+            let mut want_fd = vec![Vec2::zeros(); n];
+            let (mut contacts, mut damped, mut lf_sq) = (0u64, 0u64, 0.0);
+            for i in 0..n {
+                for j in i + 1..n {
+                    let (d, vij) = fx
+                        .sys
+                        .cell
+                        .separation_and_velocity(pos[i], pos[j], vel[i], vel[j], rate);
+                    let (sg, r) = (rad[i] + rad[j], d.norm());
+                    if r < sg {
+                        contacts += 1;
+                        let f = Harmonic::default().pair(d, sg).unwrap().force;
+                        want_f[i] += f;
+                        want_f[j] -= f;
+                    }
+                    if r < sg + gap {
+                        damped += 1;
+                        let u = d.dot(&vij) / r;
+                        let f = -zeta * u * d / r;
+                        want_fd[i] += f;
+                        want_fd[j] -= f;
+                        lf_sq += u * u;
+                    }
+                }
+            }
+            assert_eq!(s.contacts, contacts, "φ = {phi}");
+            assert_eq!(s.live_pairs, damped, "φ = {phi}");
+            assert!(
+                damped > contacts,
+                "the gap adds pairs: {damped} vs {contacts}"
+            );
+            for i in 0..n {
+                assert!((fd[i] - want_fd[i]).norm() < 1e-13, "particle {i}");
+                assert!(
+                    (force[i] - want_f[i] - want_fd[i]).norm() < 1e-12,
+                    "particle {i}"
+                );
+            }
+            assert!((s.lf_sq - lf_sq).abs() < 1e-12 * lf_sq);
+        }
     }
 
     #[test]
@@ -776,6 +873,7 @@ mod tests {
             pot: Harmonic::default(),
             rate,
             zeta,
+            gap: 0.0,
         };
         let (s, force, fd, _) = run::<true>(&inp, false);
         assert!((fd[0] - want_fd).norm() < 1e-15);
@@ -804,6 +902,7 @@ mod tests {
                 pot: Harmonic::default(),
                 rate: 0.0,
                 zeta: 0.0,
+                gap: 0.0,
             };
             let (s, force, _, _) = run::<false>(&inp, false);
             assert_eq!(force[0], Vec2::new(2.0 * sign, 0.0));

@@ -4,13 +4,19 @@
 //! bookkeeping), with spatial reordering at rebuilds and an evaluated prefix.
 //!
 //! Contract:
+//! - Reach: a pair *interacts* while its surface gap `g = r − σ_ij` is below the
+//!   list's `gap` `a ≥ 0` ([`PairList::gap`]): `a = 0` for the harmonic contacts
+//!   (drag models, contact LF), `a > 0` for LF damping across gaps up to `a`
+//!   ([`crate::dynamics::Dissipation::Lf`]). Every rule below is stated for the
+//!   interaction distance `σ_ij + a`; with `a = 0` it is `σ_ij` bit for bit
+//!   (`σ + 0 = σ`). "Contacts" below means interacting pairs.
 //! - Pairs: every slot pair `(i, j)`, `i < j`, whose minimum-image distance was
-//!   `< σ_ij + skin` at the build (the cell list's candidate pairs, exactly the
-//!   brute-force set; see [`crate::neighbors`]), with `σ_ij = r_i + r_j`
+//!   `< σ_ij + a + skin` at the build (the cell list's candidate pairs, exactly
+//!   the brute-force set; see [`crate::neighbors`]), with `σ_ij = r_i + r_j`
 //!   precomputed.
-//! - Order, in three groups by the gap `g = r − σ_ij` at the last build or
-//!   [`PairList::repack`]: contacts (`g < 0`), then *near* pairs
-//!   (`0 ≤ g < h`, `h = skin/16`, [`PairList::near_gap`]), then *far* pairs. At a
+//! - Order, in three groups by `g − a` at the last build or
+//!   [`PairList::repack`]: contacts (`g < a`), then *near* pairs
+//!   (`a ≤ g < a + h`, `h = skin/16`, [`PairList::near_gap`]), then *far* pairs. At a
 //!   build each of the first two groups is in the cell list's order with its
 //!   chunks of 4 dealt round-robin from [`SEGMENTS`] contiguous segments (so that
 //!   chunks evaluated one after the other touch different, distant particles: no
@@ -35,12 +41,12 @@
 //!   `n_y ∈ {−1, 0, 1}` the image index and `Δγ_eval` the change of the strain of
 //!   the box the forces are evaluated in (the streaming motion of the two
 //!   particles and the moving image cancel: Lees–Edwards). While a pair is within
-//!   `σ_ij + skin`, `|d_y| ≤ σ_max + skin`, so per step
-//!   `|Δd| ≤ δ = 2 dt max_i|c̃_i| + |γ̇| dt (σ_max + skin) + L |Δγ_eval − γ̇ dt|`.
-//!   The bound `B = Σ δ` since the build: a pair at `r ≥ σ + s` at the build
-//!   cannot touch while `B < s`. It must cross the shell `[σ, σ + s]`, inside
-//!   which the estimate holds; on the step that enters the shell from
-//!   `r ≥ σ + s`, `|d + γ̇ dt d_y x̂| ≥ r (1 − |γ̇| dt) ≥ σ + s − |γ̇| dt (σ + s)`,
+//!   `σ_ij + a + skin`, `|d_y| ≤ σ_max + a + skin`, so per step
+//!   `|Δd| ≤ δ = 2 dt max_i|c̃_i| + |γ̇| dt (σ_max + a + skin) + L |Δγ_eval − γ̇ dt|`.
+//!   The bound `B = Σ δ` since the build: a pair at `r ≥ σ + a + s` at the build
+//!   cannot interact while `B < s`. It must cross the shell `[σ + a, σ + a + s]`,
+//!   inside which the estimate holds; on the step that enters the shell from
+//!   `r ≥ ρ = σ + a + s`, `|d + γ̇ dt d_y x̂| ≥ r (1 − |γ̇| dt) ≥ ρ − |γ̇| dt ρ`,
 //!   so that step moves it inwards by at most `δ` too. So the list is valid
 //!   while `B < skin` ([`PairList::stale`]), and the far group while
 //!   `B − B_partition < h`. Unlike a bound on the lab-frame displacements
@@ -68,6 +74,8 @@ pub const SEGMENTS: usize = 8;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PairList {
     skin: f64,
+    /// Largest surface gap of an interacting pair (module doc, "Reach").
+    gap: f64,
     /// First slot of each pair.
     pi: Vec<u32>,
     /// Second slot of each pair (`> i`).
@@ -76,7 +84,7 @@ pub struct PairList {
     sigma: Vec<f64>,
     /// Pairs evaluated: the contacts and near pairs, rounded up to chunks of 4.
     eval_len: usize,
-    /// Largest `σ_ij` (`2 r_max`).
+    /// Largest interaction distance `σ_ij + a` (`2 r_max + a`).
     sigma_max: f64,
     /// `B`: bound on the change of any pair distance since the build.
     bound: f64,
@@ -114,10 +122,12 @@ impl PartialEq for Scratch {
 }
 
 impl PairList {
-    /// An empty list (call [`PairList::build`] before use).
-    pub fn new(skin: f64) -> Self {
+    /// An empty list (call [`PairList::build`] before use) for pairs that
+    /// interact up to the surface gap `gap` (0: contacts).
+    pub fn new(skin: f64, gap: f64) -> Self {
         Self {
             skin,
+            gap,
             pi: Vec::new(),
             pj: Vec::new(),
             sigma: Vec::new(),
@@ -131,9 +141,14 @@ impl PairList {
         }
     }
 
-    /// Interaction reach of a cell: `2 r_max + skin`.
+    /// Interaction reach of a cell: `2 r_max + a + skin`.
     pub fn reach(&self, sys: &System) -> f64 {
-        2.0 * sys.max_radius() + self.skin
+        2.0 * sys.max_radius() + self.gap + self.skin
+    }
+
+    /// The largest surface gap `a` of an interacting pair (module doc).
+    pub fn gap(&self) -> f64 {
+        self.gap
     }
 
     /// The gap `h = skin/16` below which a non-touching pair is evaluated (module
@@ -148,7 +163,7 @@ impl PairList {
     /// in a direction.
     pub fn build(&mut self, sys: &System) -> Result<()> {
         let cells = CellList::build(sys, self.reach(sys))?;
-        cells.pairs_into(sys, self.skin, &mut self.tmp.pairs);
+        cells.pairs_into(sys, self.gap + self.skin, &mut self.tmp.pairs);
         self.pi.clear();
         self.pj.clear();
         self.sigma.clear();
@@ -160,7 +175,7 @@ impl PairList {
             let (iu, ju) = (i as usize, j as usize);
             let s = sys.radius[iu] + sys.radius[ju];
             let (d, _) = sys.cell.separation(sys.pos[iu], sys.pos[ju]);
-            self.tmp.groups[group(d.norm_squared(), s, h)].push(p as u32);
+            self.tmp.groups[group(d.norm_squared(), s + self.gap, h)].push(p as u32);
         }
         self.tmp.seq.clear();
         for g in &self.tmp.groups[..2] {
@@ -177,7 +192,7 @@ impl PairList {
                 .push(sys.radius[i as usize] + sys.radius[j as usize]);
         }
         self.set_eval_len(self.tmp.groups[0].len() + self.tmp.groups[1].len());
-        self.sigma_max = 2.0 * sys.max_radius();
+        self.sigma_max = 2.0 * sys.max_radius() + self.gap;
         self.bound = 0.0;
         self.bound_at_partition = 0.0;
         self.eval_strain = sys.cell.strain();
@@ -247,7 +262,7 @@ impl PairList {
             pj: &*pj,
             sigma: &*sg,
         };
-        classify(sys, rows, h, &mut t.group_of);
+        classify(sys, rows, self.gap, h, &mut t.group_of);
         // Counters in registers (an array indexed by the group would chain every
         // pair to the previous one through memory).
         let (mut c0, mut c1) = (0usize, 0usize);
@@ -409,10 +424,10 @@ struct Rows<'a> {
     sigma: &'a [f64],
 }
 
-/// `out[p]` = the [`group`] of pair `p` of `rows` now, minimum image by
-/// [`min_image_in_box`]. Four pairs at a time with AVX2 where available, with
-/// the same operations (the same groups).
-fn classify(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8]) {
+/// `out[p]` = the [`group`] of pair `p` of `rows` now at the interaction
+/// distance `σ_p + a`, minimum image by [`min_image_in_box`]. Four pairs at a
+/// time with AVX2 where available, with the same operations (the same groups).
+fn classify(sys: &System, rows: Rows<'_>, a: f64, h: f64, out: &mut [u8]) {
     let np = rows.pi.len();
     assert!(rows.pj.len() == np && rows.sigma.len() == np && out.len() == np);
     let mut done = 0;
@@ -420,20 +435,20 @@ fn classify(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8]) {
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is available; `avx2::classify` checks the slot indices.
-            done = unsafe { avx2::classify(sys, rows, h, out) };
+            done = unsafe { avx2::classify(sys, rows, a, h, out) };
         }
     }
-    classify_scalar(sys, rows, h, out, done);
+    classify_scalar(sys, rows, a, h, out, done);
 }
 
 /// [`classify`] of the pairs `from..` one at a time (the reference rule).
-fn classify_scalar(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8], from: usize) {
+fn classify_scalar(sys: &System, rows: Rows<'_>, a: f64, h: f64, out: &mut [u8], from: usize) {
     let (l, tilt) = (sys.cell.side(), sys.cell.tilt());
     let Rows { pi, pj, sigma } = rows;
     for p in from..pi.len() {
         let (ri, rj) = (sys.pos[pi[p] as usize], sys.pos[pj[p] as usize]);
         let (dx, dy, _) = min_image_in_box(ri.x - rj.x, ri.y - rj.y, l, 0.5 * l, tilt);
-        out[p] = group(dx * dx + dy * dy, sigma[p], h) as u8;
+        out[p] = group(dx * dx + dy * dy, sigma[p] + a, h) as u8;
     }
 }
 
@@ -464,7 +479,7 @@ mod avx2 {
 
     /// Classifies the pairs `0..4⌊np/4⌋` into `out` and returns that count.
     #[target_feature(enable = "avx2")]
-    pub(super) fn classify(sys: &System, rows: Rows<'_>, h: f64, out: &mut [u8]) -> usize {
+    pub(super) fn classify(sys: &System, rows: Rows<'_>, a: f64, h: f64, out: &mut [u8]) -> usize {
         let Rows { pi, pj, sigma } = rows;
         let n = sys.len();
         let top = pi.iter().chain(pj).fold(0u32, |a, &b| a.max(b));
@@ -474,6 +489,7 @@ mod avx2 {
         );
         let bx = BoxT::new(sys.cell.side(), sys.cell.tilt());
         let vh = _mm256_set1_pd(h);
+        let va = _mm256_set1_pd(a);
         let pos = sys.pos.as_ptr() as *const f64;
         let (ci, _) = pi.as_chunks::<4>();
         let (cj, _) = pj.as_chunks::<4>();
@@ -487,7 +503,7 @@ mod avx2 {
             let (dx, dy, _) = min_image_t(dx0, dy0, &bx);
             let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
             // SAFETY: `s` holds four f64.
-            let sg = slot_order(unsafe { _mm256_loadu_pd(s.as_ptr()) });
+            let sg = _mm256_add_pd(slot_order(unsafe { _mm256_loadu_pd(s.as_ptr()) }), va);
             let sh = _mm256_add_pd(sg, vh);
             let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sg, sg));
             let near = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(sh, sh));
@@ -573,7 +589,7 @@ mod tests {
         for &strain in &[0.0, 0.37, -0.5, 3.2] {
             let mut sys = System::bidisperse(300, 0.84, 11).unwrap();
             sys.shear_affinely(strain);
-            let mut list = PairList::new(0.3);
+            let mut list = PairList::new(0.3, 0.0);
             list.build(&sys).unwrap();
             let (pi, pj, sg) = list.all_pairs();
             let mut got: Vec<[u32; 2]> = pi.iter().zip(pj).map(|(&i, &j)| [i, j]).collect();
@@ -594,7 +610,7 @@ mod tests {
     fn dense_sheared_list() -> (System, PairList) {
         let mut sys = System::bidisperse(400, 0.88, 2).unwrap();
         sys.shear_affinely(0.21);
-        let mut list = PairList::new(0.3);
+        let mut list = PairList::new(0.3, 0.0);
         list.build(&sys).unwrap();
         (sys, list)
     }
@@ -645,24 +661,27 @@ mod tests {
         {
             let mut sys = System::bidisperse(n, phi, k as u64).unwrap();
             sys.shear_affinely(strain);
-            let mut list = PairList::new(0.3);
-            list.build(&sys).unwrap();
-            let (pi, pj, sg) = list.all_pairs();
-            // Odd lengths: the last pairs go through the scalar tail.
-            for m in [pi.len(), pi.len() - 1, pi.len() - 3] {
-                let (mut a, mut b) = (vec![9u8; m], vec![9u8; m]);
-                let rows = Rows {
-                    pi: &pi[..m],
-                    pj: &pj[..m],
-                    sigma: &sg[..m],
-                };
-                classify(&sys, rows, list.near_gap(), &mut a);
-                classify_scalar(&sys, rows, list.near_gap(), &mut b, 0);
-                assert_eq!(a, b, "case {k}, {m} pairs");
-                assert!(
-                    (0..3).all(|g| a.contains(&g)),
-                    "test setup: all groups occur"
-                );
+            // Contacts, and pairs interacting across gaps below 0.1.
+            for gap in [0.0, 0.1] {
+                let mut list = PairList::new(0.3, gap);
+                list.build(&sys).unwrap();
+                let (pi, pj, sg) = list.all_pairs();
+                // Odd lengths: the last pairs go through the scalar tail.
+                for m in [pi.len(), pi.len() - 1, pi.len() - 3] {
+                    let (mut a, mut b) = (vec![9u8; m], vec![9u8; m]);
+                    let rows = Rows {
+                        pi: &pi[..m],
+                        pj: &pj[..m],
+                        sigma: &sg[..m],
+                    };
+                    classify(&sys, rows, gap, list.near_gap(), &mut a);
+                    classify_scalar(&sys, rows, gap, list.near_gap(), &mut b, 0);
+                    assert_eq!(a, b, "case {k}, gap {gap}, {m} pairs");
+                    assert!(
+                        (0..3).all(|g| a.contains(&g)),
+                        "test setup: all groups occur"
+                    );
+                }
             }
         }
     }
@@ -773,7 +792,7 @@ mod tests {
     #[test]
     fn the_bound_adds_the_peculiar_motion_the_streaming_shell_and_the_box_lag() {
         let sys = System::bidisperse(100, 0.8, 1).unwrap();
-        let mut list = PairList::new(0.3);
+        let mut list = PairList::new(0.3, 0.0);
         list.build(&sys).unwrap();
         let (l, g0) = (sys.cell.side(), sys.cell.strain());
         let s_max = 2.0 * sys.max_radius();

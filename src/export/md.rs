@@ -19,10 +19,15 @@ pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
     let mut s = String::new();
     let w = &mut s;
     header(w, sys, e, source);
-    notes_forces_and_integrator(w);
+    notes_forces_and_integrator(w, p.dissipation);
     notes_neighbours_and_output(w, e);
     settings(w, sys);
-    pair_block(w, &pairs, pair_damping(p.dissipation));
+    match p.dissipation {
+        Dissipation::Lf { zeta, gap } if gap > 0.0 => {
+            gap_pair_block(w, &super::type_radii(sys)?, &pairs, zeta, gap)
+        }
+        d => pair_block(w, &pairs, pair_damping(d)),
+    }
     super::deck_neighbor(w, p.skin);
     integrator_and_deformation(w, p.dt, p.rate);
     dissipation_fixes(w, p.rate, p.dissipation);
@@ -39,7 +44,12 @@ fn model_summary(d: Dissipation) -> String {
     match d {
         Dissipation::None => "no dissipation (plain NVE)".to_string(),
         Dissipation::Drag { zeta, nu } => format!("drag, zeta = {}, nu = {}", num(zeta), num(nu)),
-        Dissipation::Lf { zeta } => format!("LF pair damping, zeta = {}", num(zeta)),
+        Dissipation::Lf { zeta, gap } if gap > 0.0 => format!(
+            "LF pair damping of pairs with surface gap < {}, zeta = {}",
+            num(gap),
+            num(zeta)
+        ),
+        Dissipation::Lf { zeta, .. } => format!("LF pair damping, zeta = {}", num(zeta)),
     }
 }
 
@@ -47,7 +57,7 @@ fn model_summary(d: Dissipation) -> String {
 /// dissipation), 0 for drag (applied by `fix addforce` instead) and plain NVE.
 fn pair_damping(d: Dissipation) -> f64 {
     match d {
-        Dissipation::Lf { zeta } => zeta,
+        Dissipation::Lf { zeta, .. } => zeta,
         Dissipation::None | Dissipation::Drag { .. } => 0.0,
     }
 }
@@ -72,7 +82,25 @@ fn header(w: &mut String, sys: &System, e: &MdExport, source: &str) {
 /// integrator with `fix deform … remap v flip yes`, and the drag: the mapping of
 /// [`pair_block`], [`integrator_and_deformation`] and [`drag_fix`] for the reader
 /// of the deck.
-fn notes_forces_and_integrator(w: &mut String) {
+fn notes_forces_and_integrator(w: &mut String, d: Dissipation) {
+    if let Dissipation::Lf { gap, .. } = d {
+        if gap > 0.0 {
+            let _ = writeln!(
+                w,
+                "# LF across gaps < {a}: the granular pair (radii enlarged by {a}/2 after read_data, masses",
+                a = num(gap)
+            );
+            let _ = writeln!(
+                w,
+                "#   reset to 1) damps every pair with r < sigma_IJ + {}; the harmonic force comes from",
+                num(gap)
+            );
+            let _ = writeln!(
+                w,
+                "#   pair python (jamflow_harmonic.py, exact formula, energies too) at r < sigma_IJ."
+            );
+        }
+    }
     let _ = writeln!(
         w,
         "# Pair force, exact: pair granular hooke, F_n = k_n (sigma_IJ - r), k_n = 2/sigma_IJ^2,"
@@ -175,6 +203,56 @@ fn pair_block(w: &mut String, pairs: &[(u32, u32, f64)], eta_n: f64) {
             "pair_coeff      {i} {j} hooke {} {} tangential linear_nohistory 0.0 0.0 damping velocity",
             num(kn),
             num(eta_n)
+        );
+    }
+}
+
+/// LF damping across surface gaps up to `a > 0`: the granular pair decides
+/// "in contact" from the atom radii, so every radius is enlarged by `a/2` after
+/// `read_data` (`set type I diameter d_I + a`, then `set group all mass 1.0`:
+/// the masses stay 1), which makes the granular contact distance
+/// `σ_IJ + a`; its `hooke 0 ζ … damping velocity` then gives exactly the
+/// damping `−ζ (v_ij·n̂) n̂` of every pair with `r < σ_IJ + a`, and no
+/// elastic force. The harmonic force, which must still act at `r < σ_IJ`, comes
+/// from `pair_style python` with [`super::PYTHON_PAIR_FILE`] (exact formula,
+/// energies too; one Python call per pair, so slow at large N), the true
+/// diameters `d_I = 2 r_I` passed as its element names, both overlaid with
+/// `hybrid/overlay`. Rounding: LAMMPS's contact test `r < r_I' + r_J'` with
+/// `r_I' = (d_I + a)/2` may differ from jamflow's `r < σ_IJ + a` in the last
+/// bit (a pair exactly at the damping edge).
+fn gap_pair_block(w: &mut String, radii: &[f64], pairs: &[(u32, u32, f64)], zeta: f64, gap: f64) {
+    let _ = writeln!(
+        w,
+        "# LF damping up to surface gap {a}: radii enlarged by {a}/2 for the granular pair only",
+        a = num(gap)
+    );
+    for (k, &r) in radii.iter().enumerate() {
+        let _ = writeln!(
+            w,
+            "set             type {} diameter {}",
+            k + 1,
+            num(2.0 * r + gap)
+        );
+    }
+    let _ = writeln!(w, "set             group all mass 1.0");
+    let sigma_max = super::max_bound(pairs, |s| s);
+    let _ = writeln!(
+        w,
+        "pair_style      hybrid/overlay python {} granular",
+        num(sigma_max)
+    );
+    let names: Vec<String> = radii.iter().map(|&r| num(2.0 * r)).collect();
+    let module = super::PYTHON_PAIR_FILE.trim_end_matches(".py");
+    let _ = writeln!(
+        w,
+        "pair_coeff      * * python {module}.Harmonic {}",
+        names.join(" ")
+    );
+    for &(i, j, _) in pairs {
+        let _ = writeln!(
+            w,
+            "pair_coeff      {i} {j} granular hooke 0.0 {} tangential linear_nohistory 0.0 0.0 damping velocity",
+            num(zeta)
         );
     }
 }
@@ -356,7 +434,7 @@ mod tests {
             "{d}"
         );
         assert!(d.contains("vx-(-0.002)*(y-ylo)"), "{d}");
-        let d = md_deck(&s, &export(Dissipation::Lf { zeta: 0.1 }, 1e-3), "t").unwrap();
+        let d = md_deck(&s, &export(Dissipation::lf(0.1), 1e-3), "t").unwrap();
         assert!(
             d.contains("hooke 2.0 0.1 tangential") && !d.contains("\nfix             drag"),
             "{d}"

@@ -40,6 +40,15 @@
 //! - LF: the same granular pair with `η_n = ζ` and `damping velocity`:
 //!   `F_damp = −ζ (v_ij·n̂) n̂`, ghost velocities carrying the `γ̇L` shift
 //!   (`comm_modify vel yes` with `remap v`); the damping enters the virial. No drag.
+//! - LF across gaps below `a > 0` (`--lf-gap`): after `read_data`, `set type I
+//!   diameter d_I + a` and `set group all mass 1.0`, so the granular contact
+//!   distance is `σ_IJ + a`; `pair_style hybrid/overlay python σ_max granular`
+//!   with granular `hooke 0 ζ … damping velocity` (the damping of every pair
+//!   with `r < σ_IJ + a`, no elastic force) and `pair python` on
+//!   [`PYTHON_PAIR_FILE`] for the harmonic force at `r < σ_IJ` (exact formula,
+//!   and the energy; the true diameters are its element names). Verified against
+//!   jamflow to 1.2·10⁻¹⁰ over 2000 steps (golden/md/traj_lfgap). Python is
+//!   called per pair: slow at large N.
 //! - Plain NVE: `η_n = 0`, no drag, no deform when `γ̇ = 0`.
 //! - Output: thermo every `thermo_every` steps with the virial pressure
 //!   `c_pv[1] c_pv[2] c_pv[4]` (pxx pyy pxy), the total pressure `c_pt[4]` with the
@@ -109,6 +118,11 @@ pub const DATA_FILE: &str = "config.data";
 pub const README_FILE: &str = "README.md";
 /// File name of the pair table in a QS bundle.
 pub const TABLE_FILE: &str = "harmonic.table";
+/// File name of the exact harmonic `pair_style python` module in an MD bundle
+/// with LF damping across a gap (module name: this without `.py`).
+pub const PYTHON_PAIR_FILE: &str = "jamflow_harmonic.py";
+/// The text of [`PYTHON_PAIR_FILE`].
+pub const PYTHON_PAIR_TEXT: &str = include_str!("jamflow_harmonic.py");
 
 /// Largest value of a LAMMPS `int` argument (`MAXSMALLINT`, 2³¹ − 1): the bound of
 /// every count and interval written into a deck.
@@ -385,7 +399,12 @@ pub fn bundle_files(
     );
     let mut files = Vec::new();
     match export {
-        Export::Md(e) => files.push((DECK_FILE, md_deck(sys, e, source)?)),
+        Export::Md(e) => {
+            files.push((DECK_FILE, md_deck(sys, e, source)?));
+            if e.params.dissipation.pair_gap() > 0.0 {
+                files.push((PYTHON_PAIR_FILE, PYTHON_PAIR_TEXT.to_string()));
+            }
+        }
         Export::Qs(e) => {
             files.push((DECK_FILE, qs_deck(sys, e, source)?));
             let pairs = type_pairs(sys)?;

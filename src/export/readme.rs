@@ -2,7 +2,7 @@
 //! exact and what is approximate.
 
 use super::max_bound;
-use super::{num, type_pairs, Export, DATA_FILE, DECK_FILE, TABLE_FILE};
+use super::{num, type_pairs, Export, DATA_FILE, DECK_FILE, PYTHON_PAIR_FILE, TABLE_FILE};
 use crate::dynamics::Dissipation;
 use crate::error::Result;
 use crate::system::System;
@@ -31,7 +31,7 @@ pub fn readme_text(sys: &System, export: &Export, source: &str) -> Result<String
         if matches!(export, Export::Qs(_)) { format!(", `{TABLE_FILE}` (the pair table)") } else { String::new() });
     let _ = writeln!(w, "## Running\n");
     let _ = writeln!(w, "```sh\nlmp -in {DECK_FILE}                 # serial\nmpirun -np 4 lmp -in {DECK_FILE}    # parallel (same physics; the rounding, hence a chaotic trajectory, differs)\n```\n");
-    let _ = writeln!(w, "Run it in this directory (file names are relative), or override them: `-var data FILE`, `-var out PREFIX`{}. Tested with LAMMPS 29 Sep 2021 (Debian `lmp`); needs the GRANULAR package (MD) or the table pair style (QS, in the core).\n",
+    let _ = writeln!(w, "Run it in this directory (file names are relative), or override them: `-var data FILE`, `-var out PREFIX`{}. Tested with LAMMPS 29 Sep 2021 (Debian `lmp`); needs the GRANULAR package (MD; with LF across gaps also the PYTHON package, for `pair python`) or the table pair style (QS, in the core).\n",
         if matches!(export, Export::Qs(_)) { ", `-var table FILE`" } else { "" });
     match export {
         Export::Md(e) => {
@@ -43,7 +43,12 @@ pub fn readme_text(sys: &System, export: &Export, source: &str) -> Result<String
                     num(zeta),
                     num(nu)
                 ),
-                Dissipation::Lf { zeta } => format!(
+                Dissipation::Lf { zeta, gap } if gap > 0.0 => format!(
+                    "LF pair damping f = −ζ (v_ij·n̂) n̂ on the pairs with surface gap r − σ_ij < {}, ζ = {}",
+                    num(gap),
+                    num(zeta)
+                ),
+                Dissipation::Lf { zeta, .. } => format!(
                     "LF pair damping f = −ζ (v_ij·n̂) n̂ on overlapping pairs, ζ = {}",
                     num(zeta)
                 ),
@@ -55,12 +60,19 @@ pub fn readme_text(sys: &System, export: &Export, source: &str) -> Result<String
                 e.thermo_every, e.thermo_every, e.dump_every);
             let _ = writeln!(w, "LAMMPS wraps atoms into the box only at neighbour rebuilds: in the dump an atom may sit slightly outside the box with its velocity not yet shifted by ∓γ̇L; the peculiar velocity `v − γ̇ y x̂` is continuous, so use it (or the minimum image) when comparing.\n");
             let _ = writeln!(w, "## Exact and approximate\n");
-            let _ = writeln!(w, "- Exact: the harmonic force, `pair granular hooke` with k_n = 2/σ_IJ² per type pair ({}), i.e. F = (2/σ)(1 − r/σ); the LF damping (η_n = ζ, `damping velocity`); the drag (atom-style variables, same formula and operation order as jamflow); the virial.",
-                pairs.iter().map(|&(i, j, sg)| format!("{i}–{j}: σ = {}, k_n = {}", num(sg), num(2.0 / (sg * sg)))).collect::<Vec<_>>().join("; "));
-            let _ = writeln!(
-                w,
-                "- Not reported: the potential energy (granular gives none; `pe` is 0)."
-            );
+            let gap = p.dissipation.pair_gap();
+            if gap > 0.0 {
+                let _ = writeln!(w, "- Exact: the harmonic force F = (2/σ)(1 − r/σ) for r < σ_IJ ({}), from `pair_style python` with `{PYTHON_PAIR_FILE}` (this directory must be the working directory, or on `PYTHONPATH`), energies included; the LF damping of every pair with surface gap r − σ_IJ < {}: the granular pair (`hooke 0 ζ`, `damping velocity`) on radii enlarged by {}/2 after `read_data` (`set … diameter`; masses reset to 1); the virial. The damping edge r = σ_IJ + a may differ from jamflow's in the last bit.",
+                    pairs.iter().map(|&(i, j, sg)| format!("{i}–{j}: σ = {}", num(sg))).collect::<Vec<_>>().join("; "), num(gap), num(gap));
+                let _ = writeln!(w, "- Slow: `pair python` calls Python for every pair and step (≈ 1 s for 128 atoms × 2000 steps); for large N replace it with a fine `pair_style table` of the same force (tabulated, approximate).");
+            } else {
+                let _ = writeln!(w, "- Exact: the harmonic force, `pair granular hooke` with k_n = 2/σ_IJ² per type pair ({}), i.e. F = (2/σ)(1 − r/σ); the LF damping (η_n = ζ, `damping velocity`); the drag (atom-style variables, same formula and operation order as jamflow); the virial.",
+                    pairs.iter().map(|&(i, j, sg)| format!("{i}–{j}: σ = {}, k_n = {}", num(sg), num(2.0 / (sg * sg)))).collect::<Vec<_>>().join("; "));
+                let _ = writeln!(
+                    w,
+                    "- Not reported: the potential energy (granular gives none; `pe` is 0)."
+                );
+            }
             let _ = writeln!(w, "- Known LAMMPS 29 Sep 2021 behaviour: on the step that applies a tilt flip, `FixDeform::pre_exchange` remaps atoms into the flipped box with `Domain::remap`, which wraps an atom that has left the box across y = 0 or y = L since the last rebuild *without* the `remap v` velocity shift (only `Domain::pbc` applies it): such an atom keeps a spurious peculiar velocity ±γ̇L. It needs an atom outside the box at that step; the jamflow engine has no such jump.");
         }
         Export::Qs(e) => {

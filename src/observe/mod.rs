@@ -502,6 +502,10 @@ impl Observer {
             .to_string(),
             zeta: facts.dissipation.zeta(),
             nu,
+            lf_gap: match facts.dissipation {
+                Dissipation::Lf { gap, .. } => Some(gap),
+                _ => None,
+            },
             steps: facts.steps,
             strain: facts.strain,
             steady_from_step: (steady_step != u64::MAX).then_some(steady_step),
@@ -605,6 +609,10 @@ pub struct Summary {
     pub model: String,
     pub zeta: f64,
     pub nu: f64,
+    /// LF: the largest surface gap of a damped pair (0: contacts only); absent
+    /// for the other models.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lf_gap: Option<f64>,
     pub steps: u64,
     pub strain: f64,
     pub steady_from_step: Option<u64>,

@@ -179,7 +179,13 @@ pub fn run_jamflow(sys: &System, params: MdParams, at: &[u64], thermo_every: u64
 /// The dissipation model named in a golden case (`"nu=0.6666…"`, `"lf"`, `"nve"`).
 pub fn dissipation(model: &str, zeta: f64) -> Dissipation {
     match model {
-        "lf" => Dissipation::Lf { zeta },
+        "lf" => Dissipation::lf(zeta),
+        m if m.starts_with("lf-gap=") => Dissipation::Lf {
+            zeta,
+            gap: m["lf-gap=".len()..]
+                .parse()
+                .unwrap_or_else(|_| panic!("unknown model {m}")),
+        },
         "nve" => Dissipation::None,
         m => Dissipation::Drag {
             zeta,
