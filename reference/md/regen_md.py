@@ -6,7 +6,9 @@
 GROUP is one of: traj (four trajectory cases), traj-lfgap (the trajectory case of LF
 damping across gaps below 0.1), flipbug (the flip/remap-v case),
 eta (the η(φ) and statistics runs at γ̇ = 3e-4), etalf (the LF η(φ) on its
-small-rate plateau, γ̇ = 3e-6, with a plateau check at 1e-6). Default: all. With
+small-rate plateau, γ̇ = 3e-6, with a plateau check at 1e-6), etalfgap (the η(φ)
+of LF across gaps below 0.1 with the eta protocol; pair python makes these
+LAMMPS runs ≈ 5× slower, ≈ 45 CPU-minutes in all). Default: all. With
 --only the other groups' stored results are kept and the index is merged.
 --jobs J runs up to J LAMMPS long runs at once (serial LAMMPS each; default 1).
 
@@ -88,6 +90,10 @@ ETA_MODELS = [("nu1", "nu=1"), ("lf", "lf")]
 ETALF = dict(n=256, seed=11, strain=1.0, transient=0.3, frames=500, windows=1000)
 ETALF_RATE = 3e-6
 ETALF_PLATEAU = [1e-6]
+# LF damping across gaps below 0.1 (`--lf-gap 0.1`): Newtonian at these rates (η
+# flat from γ̇ = 1e-3 to 1e-6 at N = 256, φ = 0.83), so the ETA protocol as is:
+# γ̇ = 3e-4 for every φ, 1e-4 and 1e-3 at the highest φ (plateau check).
+ETALFGAP_MODEL = ("lfgap", "lf-gap=0.1")
 # Histogram of Δ_y for the KS test: the jamflow test uses the same spec.
 HIST = dict(lo=-20.0, hi=20.0, bins=4000)
 
@@ -106,6 +112,12 @@ def eta_cases():
 def etalf_cases():
     return [(phi, ETALF_RATE, "lf", "lf") for phi in ETA_PHIS] + \
         [(ETA_PHIS[-1], rate, "lf", "lf") for rate in ETALF_PLATEAU]
+
+
+def etalfgap_cases():
+    tag, model = ETALFGAP_MODEL
+    return [(phi, ETA_RATE, tag, model) for phi in ETA_PHIS] + \
+        [(ETA_PHIS[-1], rate, tag, model) for rate in ETA_PLATEAU]
 
 
 def eta_name(phi, rate, tag):
@@ -555,11 +567,12 @@ def regen_eta(tools, phi, rate, tag, model, inputs_done, spec=ETA, group="eta"):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", nargs="*", choices=["traj", "traj-lfgap", "flipbug", "eta", "etalf"])
+    ap.add_argument("--only", nargs="*", choices=["traj", "traj-lfgap", "flipbug", "eta", "etalf",
+                                                      "etalfgap"])
     ap.add_argument("--jobs", type=int, default=1, help="LAMMPS long runs at once")
     ap.add_argument("--keep-work", action="store_true", help="keep target/reference-md/")
     a = ap.parse_args(argv)
-    groups = set(a.only) if a.only else {"traj", "traj-lfgap", "flipbug", "eta", "etalf"}
+    groups = set(a.only) if a.only else {"traj", "traj-lfgap", "flipbug", "eta", "etalf", "etalfgap"}
 
     lmp = find_lmp()
     helptext = subprocess.run([lmp, "-h"], capture_output=True, text=True).stdout
@@ -594,6 +607,8 @@ def main(argv=None):
         long_runs += [(c, ETA, "eta") for c in eta_cases()]
     if "etalf" in groups:
         long_runs += [(c, ETALF, "etalf") for c in etalf_cases()]
+    if "etalfgap" in groups:
+        long_runs += [(c, ETA, "etalfgap") for c in etalfgap_cases()]
     inputs_done = {}
     for (phi, _, _, _), spec, _ in long_runs:
         eta_input(tools, phi, spec, inputs_done)  # serially, before any parallel run
@@ -614,7 +629,9 @@ def main(argv=None):
         "wall_seconds_this_run": round(time.time() - t0, 1), "jamflow_git": git,
         "histogram": HIST, "traj": TRAJ, "flipbug": FLIPBUG, "eta": {**ETA, "phis": ETA_PHIS, "rate": ETA_RATE,
                                                                      "plateau_rates": ETA_PLATEAU},
-        "etalf": {**ETALF, "phis": ETA_PHIS, "rate": ETALF_RATE, "plateau_rates": ETALF_PLATEAU}})
+        "etalf": {**ETALF, "phis": ETA_PHIS, "rate": ETALF_RATE, "plateau_rates": ETALF_PLATEAU},
+        "etalfgap": {**ETA, "phis": ETA_PHIS, "rate": ETA_RATE, "plateau_rates": ETA_PLATEAU,
+                     "model": ETALFGAP_MODEL[1]}})
     if not a.keep_work:
         for name, _ in TRAJ_MODELS + TRAJ_LFGAP_MODELS:
             shutil.rmtree(os.path.join(REPO, WORK, name), ignore_errors=True)
