@@ -1,6 +1,7 @@
 //! Criterion benches of sheared MD throughput, reported as atom-steps per second
 //! (criterion's "elements/s"): N = 1024 and 16384, φ = 0.836, dt = 0.05, skin 0.3,
-//! γ̇ = 10⁻⁴, for drag ν = 1 (ζ = 0.1), drag ν = 2/3 and LF (ζ = 0.1). Single thread.
+//! γ̇ = 10⁻⁴, for drag ν = 1 (ζ = 0.1), drag ν = 2/3, LF in contacts and LF across
+//! gaps below 0.1 (ζ = 0.1). Single thread.
 //!
 //! Configuration: `System::bidisperse(1024, 0.836, 1)` quenched with FIRE,
 //! replicated k×k (k = 1, 4: exact periodic copies, the same local structure at
@@ -45,6 +46,15 @@ fn benches(c: &mut Criterion) {
                 },
             ),
             ("lf", Dissipation::lf(0.1)),
+            // LF across gaps below 0.1 (the reproduce study's LF): more pairs
+            // damped than in contact.
+            (
+                "lf_gap0.1",
+                Dissipation::Lf {
+                    zeta: 0.1,
+                    gap: 0.1,
+                },
+            ),
         ] {
             let mut md = Md::new(sys.clone(), MdParams::new(0.05, RATE, diss)).expect("valid run");
             md.run(2000, |_| Ok(())).expect("stable warm-up");

@@ -336,10 +336,14 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
     for v in &mut sys.vel {
         *v = Vec2::new((b.unit() - 0.5) * vmax, (b.unit() - 0.5) * vmax);
     }
-    let dissipation = match b.u8() % 3 {
+    let dissipation = match b.u8() % 4 {
         0 => Dissipation::None,
         1 => Dissipation::Drag { zeta: 0.5, nu: 1.0 },
-        _ => Dissipation::lf(0.5),
+        2 => Dissipation::lf(0.5),
+        _ => Dissipation::Lf {
+            zeta: 0.5,
+            gap: 0.3 * b.unit(),
+        },
     };
     let mut params = MdParams::new(0.05, rate, dissipation);
     params.skin = 0.05 + 0.3 * b.unit();
@@ -370,7 +374,30 @@ fn check_md_pairs(b: &mut Bytes, mut sys: System) {
             s.energy,
             ev.energy
         );
+        if let Dissipation::Lf { gap, .. } = dissipation {
+            // The MD list's box holds ≥ 3 reaches: one image per pair.
+            assert_eq!(
+                s.damped_pairs,
+                pairs_within_gap(&at, gap),
+                "MD step {step}: the pair list lost a damped pair (gap {gap})"
+            );
+        }
     }
+}
+
+/// Pairs of `sys` with surface gap `r − σ_ij < gap`, by the minimum image
+/// (valid where every pair within reach has a single image).
+pub fn pairs_within_gap(sys: &System, gap: f64) -> u64 {
+    let n = sys.len();
+    let mut count = 0;
+    for i in 0..n {
+        for j in i + 1..n {
+            let (d, _) = sys.cell.separation(sys.pos[i], sys.pos[j]);
+            let s = sys.radius[i] + sys.radius[j] + gap;
+            count += (d.norm_squared() < s * s) as u64;
+        }
+    }
+    count
 }
 
 /// Decodes a system (as [`check_geometry`] does) and minimiser settings, runs

@@ -37,7 +37,7 @@ use jamflow::io::dump::write_frame;
 use jamflow::minimize::Fire;
 use jamflow::observe::{BlockAverage, ObserveConfig, Observer, Sample};
 use jamflow::qs::observe::{QsObserveConfig, QsObserver};
-use jamflow::qs::{step, QsParams};
+use jamflow::qs::{step, LfPairs, QsParams};
 use jamflow::quench::quench;
 use jamflow::system::System;
 use jamflow::Vec2;
@@ -568,6 +568,17 @@ fn mean_of(samples: &[Sample], f: impl Fn(&Sample) -> f64) -> f64 {
 
 #[test]
 fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
+    lf_dumps_agree_with_the_run(0.0);
+}
+
+#[test]
+fn md_lf_gap_dumps_agree_with_jamflow_md_lf_gap_samples() {
+    lf_dumps_agree_with_the_run(0.1);
+}
+
+/// `md --lf [--lf-gap GAP]` dumps through `analyze --mode md --lf [--lf-gap
+/// GAP]` against the run's own samples.
+fn lf_dumps_agree_with_the_run(gap: f64) {
     // N = 128 above jamming (contacts from the start), pre-sheared to 0.45 so
     // that the run flips the tilt (contacts across y = L with the Lees–Edwards
     // velocity jump), every step dumped and sampled.
@@ -579,6 +590,7 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     let (start, data) = sheared_start(dir, (128, 0.85, 3), 0.45);
     let strain = STEPS as f64 * RATE_LF * 0.05;
     let mdout = dir.join("md");
+    let gap_s = gap.to_string();
     ok(&jamflow(&[
         "md",
         data.to_str().unwrap(),
@@ -587,6 +599,8 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
         "--zeta",
         &ZETA_LF.to_string(),
         "--lf",
+        "--lf-gap",
+        &gap_s,
         "--strain",
         &strain.to_string(),
         "--sample-every",
@@ -605,7 +619,7 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     // instead of the run's v(t+dt/2)).
     let (mut sys, _) = read_data(&data).unwrap();
     set_streaming_velocities(&mut sys, RATE_LF, None);
-    let params = MdParams::new(0.05, RATE_LF, Dissipation::lf(ZETA_LF));
+    let params = MdParams::new(0.05, RATE_LF, Dissipation::Lf { zeta: ZETA_LF, gap });
     let mut md = Md::new(sys, params).unwrap();
     let (mut text, mut run, mut at) = (String::new(), Vec::new(), Vec::new());
     loop {
@@ -664,6 +678,8 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
         "--mode",
         "md",
         "--lf",
+        "--lf-gap",
+        &gap_s,
         "--zeta",
         &ZETA_LF.to_string(),
         "-o",
@@ -671,6 +687,7 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     ]));
     let a = read_json(&an.join("summary.json"));
     assert_eq!(a["model"], "lf");
+    assert_eq!(a["lf_gap"].as_f64(), Some(gap));
     assert_eq!(a["nu"].as_f64(), Some(1.0));
     assert_eq!(a["steady_samples"].as_u64(), Some(STEPS + 1));
     close("inferred rate", a["rate"].as_f64().unwrap(), RATE_LF, 1e-9);
@@ -752,6 +769,11 @@ fn md_lf_dumps_agree_with_jamflow_md_lf_samples() {
     let mut o = Options::new(Mode::Md);
     o.zeta = ZETA_LF;
     o.lf = true;
+    o.lf_pairs = if gap > 0.0 {
+        LfPairs::Gap(gap)
+    } else {
+        LfPairs::Overlap
+    };
     let lib = analyze(std::slice::from_ref(&dump), &o, None, &mut |_| {}).unwrap();
     assert_eq!(lib.summary, a);
 

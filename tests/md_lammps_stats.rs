@@ -4,7 +4,9 @@
 //! first 1 is discarded, drag ν = 1 and LF at φ = 0.78…0.82 and γ̇ = 3·10⁻⁴, plus
 //! γ̇ = 10⁻⁴ and 10⁻³ at φ = 0.82; and LF on its own small-rate plateau, where
 //! γ̇ = 3·10⁻⁴ is not: γ̇ = 3·10⁻⁶ at φ = 0.78…0.82, strain 1 of which the first
-//! 0.3 is discarded, plus 10⁻⁶ at φ = 0.82 — 20 runs).
+//! 0.3 is discarded, plus 10⁻⁶ at φ = 0.82; and LF damping across gaps below
+//! 0.1 with the protocol of the first group, whose γ̇ = 3·10⁻⁴ is on its
+//! plateau — 27 runs).
 //!
 //! jamflow reruns a case from the same initial state (the quenched packing with
 //! the streaming profile, as the exported deck) with the same steps, sampling
@@ -43,10 +45,11 @@
 //!
 //! `golden_eta_curve_is_consistent` (stored data only) checks the LAMMPS side:
 //! the stored summaries equal a recomputation from the stored series, η grows with
-//! φ (at γ̇ = 3·10⁻⁴), and the plateaus: at φ = 0.82, ν = 1, η(10⁻⁴) and
-//! η(3·10⁻⁴) agree within errors, and LF's η(10⁻⁶) and η(3·10⁻⁶) too.
-//! `jamflow_matches_lammps_subset` reruns two cases on every `cargo test`
-//! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 20 behind
+//! φ (at γ̇ = 3·10⁻⁴), and the plateaus: at φ = 0.82, ν = 1 and LF across
+//! gaps, η(10⁻⁴) and η(3·10⁻⁴) agree within errors, and contact LF's η(10⁻⁶)
+//! and η(3·10⁻⁶) too.
+//! `jamflow_matches_lammps_subset` reruns three cases on every `cargo test`
+//! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 27 behind
 //! `cargo test --test md_lammps_stats -- --ignored` (≈ 3.5 min on the 2 cores of
 //! machine C, ≈ 3× that on slower ones; CI runs it).
 
@@ -377,7 +380,7 @@ fn compare_case(c: &EtaCase, j: &JamflowRun) -> Vec<String> {
 #[test]
 fn golden_eta_curve_is_consistent() {
     let cases = all_cases();
-    assert_eq!(cases.len(), 20, "20 long runs in golden/md/eta");
+    assert_eq!(cases.len(), 27, "27 long runs in golden/md/eta");
     let mut fails = Vec::new();
     for c in &cases {
         let [eta, d2, _] = lammps_estimates(c);
@@ -428,7 +431,11 @@ fn golden_eta_curve_is_consistent() {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    for (model, label) in [("nu=1", "drag ν = 1"), ("lf", "LF")] {
+    for (model, label) in [
+        ("nu=1", "drag ν = 1"),
+        ("lf", "LF"),
+        ("lf-gap=0.1", "LF across gaps < 0.1"),
+    ] {
         let pts = curve(model, 3e-4);
         println!("LAMMPS η(φ), {label}, γ̇ = 3e-4: {}", show(&pts));
         assert!(pts.len() >= 4);
@@ -446,9 +453,10 @@ fn golden_eta_curve_is_consistent() {
             "LAMMPS plateau check, {label}, φ = 0.82: η(1e-4) = {:.5} ± {:.5}, η(3e-4) = {:.5} ± {:.5}, η(1e-3) = {:.5} ± {:.5}; |η(1e-4) − η(3e-4)| = {zp:.2} σ",
             lo.0, lo.1, mid.0, mid.1, hi.0, hi.1
         );
-        if model == "nu=1" && !(zp <= 3.0) {
+        // Contact LF is inertial at these rates (σ ∝ γ̇²); the others are Newtonian.
+        if model != "lf" && !(zp <= 3.0) {
             fails.push(format!(
-                "drag ν = 1 at φ = 0.82: γ̇ = 3e-4 is off the plateau ({zp:.2} σ from γ̇ = 1e-4)"
+                "{label} at φ = 0.82: γ̇ = 3e-4 is off the plateau ({zp:.2} σ from γ̇ = 1e-4)"
             ));
         }
     }
@@ -521,24 +529,26 @@ fn check(cases: Vec<EtaCase>) {
     assert!(fails.is_empty(), "{}", fails.join("\n"));
 }
 
-/// Two cases on every run: the highest φ with drag ν = 1 and the lowest with LF.
+/// Three cases on every run: the highest φ with drag ν = 1 and with LF across
+/// gaps, and the lowest with contact LF.
 #[test]
 fn jamflow_matches_lammps_subset() {
     let cases: Vec<EtaCase> = all_cases()
         .into_iter()
         .filter(|c| {
             c.rate == 3e-4
-                && ((c.model == "nu=1" && c.phi == 0.82) || (c.model == "lf" && c.phi == 0.78))
+                && (((c.model == "nu=1" || c.model == "lf-gap=0.1") && c.phi == 0.82)
+                    || (c.model == "lf" && c.phi == 0.78))
         })
         .collect();
-    assert_eq!(cases.len(), 2);
+    assert_eq!(cases.len(), 3);
     check(cases);
 }
 
-/// All 20 cases: ignored by a plain `cargo test` (reported as ignored, not as
+/// All 27 cases: ignored by a plain `cargo test` (reported as ignored, not as
 /// passed); `.ci/run` runs it with `cargo test --test md_lammps_stats -- --ignored`.
 #[test]
-#[ignore = "expensive: reruns 20 long MD runs (minutes); run with -- --ignored (CI does)"]
+#[ignore = "expensive: reruns 27 long MD runs (minutes); run with -- --ignored (CI does)"]
 fn jamflow_matches_lammps_all() {
     check(all_cases());
 }

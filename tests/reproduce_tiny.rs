@@ -100,7 +100,7 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
     let report = read(&a.path().join("report.md"));
     for needle in [
         "## Definitions",
-        "the contact set is the one that matches the MD model",
+        "the pairs MD LF damps (`jamflow md --lf --lf-gap 0.1`)",
         "first 0.01 of strain (20 steps",
         "φ_c fixed at 0.843",
     ] {

@@ -327,6 +327,7 @@ fn frame_sample(
         dissipation: gamma,
         dissipation_formula: gamma,
         contacts: 0,
+        damped_pairs: 0,
         max_overlap: 0.0,
     };
     let Some((radius, kind)) = radii else {

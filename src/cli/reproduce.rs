@@ -8,7 +8,7 @@ use std::path::PathBuf;
 /// Arguments of `jamflow reproduce`.
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
-    /// Study size: quick (default, ≲ 15 min on 2 cores), full (paper scale, ≈ 14
+    /// Study size: quick (default, ≲ 15 min on 2 cores), full (paper scale, ≈ 22
     /// CPU-hours), tiny (seconds).
     #[arg(long, value_enum, default_value_t = Preset::Quick)]
     pub preset: Preset,

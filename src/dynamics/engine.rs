@@ -419,6 +419,10 @@ impl Md {
             dissipation: gamma,
             dissipation_formula: gamma_formula,
             contacts: pair.contacts,
+            damped_pairs: match p.dissipation {
+                Dissipation::Lf { .. } => pair.live_pairs,
+                _ => 0,
+            },
             max_overlap: pair.max_overlap,
         }
     }
@@ -756,6 +760,10 @@ mod tests {
             sys.cell.set_strain(s.force_strain);
             let ev = oracle(&sys);
             assert_eq!(s.contacts as usize, ev.contacts, "{label}, step {step}");
+            if let Dissipation::Lf { gap, .. } = md.params().dissipation {
+                let want = crate::fuzzing::pairs_within_gap(&sys, gap);
+                assert_eq!(s.damped_pairs, want, "{label}, step {step}: damped pairs");
+            }
             assert!((s.energy - ev.energy).abs() <= 1e-12 * ev.energy.max(1e-300));
             let pi = md.st.list.pairs().0;
             let now = (md.list_builds(), md.st.list.bound_at_partition());
@@ -770,15 +778,23 @@ mod tests {
 
     /// The pair list's bound, rebuild and near/far partition never lose a
     /// contact: at every step of fast sheared runs (both signs of γ̇, through a
-    /// tilt flip, with drag, LF and no dissipation) the kernel's energy and
-    /// contact count are those of the all-images pair sum in the box of the
-    /// evaluation.
+    /// tilt flip, with drag, LF in contacts and across a gap of 0.2, and no
+    /// dissipation) the kernel's energy and contact count are those of the
+    /// all-images pair sum in the box of the evaluation, and with LF its damped
+    /// pairs those within the gap.
     #[test]
     fn the_evaluated_pairs_hold_every_contact_at_every_step() {
         for (k, (rate, dis)) in [
             (2e-2, Dissipation::Drag { zeta: 1.0, nu: 1.0 }),
             (-1e-2, Dissipation::lf(1.0)),
             (1e-2, Dissipation::None),
+            (
+                1.5e-2,
+                Dissipation::Lf {
+                    zeta: 1.0,
+                    gap: 0.2,
+                },
+            ),
         ]
         .into_iter()
         .enumerate()
@@ -811,14 +827,32 @@ mod tests {
         let rate = 1e-4;
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("golden/qs/n1024_phi0.836_seed1.data");
-        let (mut sys, _) = crate::io::data::read_data(&path).unwrap();
-        set_streaming_velocities(&mut sys, rate, None);
-        let params = MdParams::new(0.05, rate, Dissipation::lf(0.1));
-        let mut md = Md::new(sys, params).unwrap();
-        md.run(3000, |_| Ok(())).unwrap(); // past the start, into steady contact turnover
-        let c = run_checking_contacts(&mut md, 2000, "slow LF", cell_list_sum);
-        assert!(c.packs >= 100, "{} contact packs", c.packs);
-        assert!(c.repacks >= 2, "{} full repacks or builds", c.repacks);
+        let (start, _) = crate::io::data::read_data(&path).unwrap();
+        // Contact damping, and damping across gaps below 0.1: its damped set is
+        // broad and turns over slowly, so the near-expiry repacks keep it
+        // together and no contact pack was needed (0 packs, 13 repacks).
+        // Packs by damped pairs use the same masks and count as the contacts'.
+        for gap in [0.1, 0.0] {
+            let mut sys = start.clone();
+            set_streaming_velocities(&mut sys, rate, None);
+            let params = MdParams::new(0.05, rate, Dissipation::Lf { zeta: 0.1, gap });
+            let mut md = Md::new(sys, params).unwrap();
+            md.run(3000, |_| Ok(())).unwrap(); // past the start, into steady contact turnover
+            let label = format!("slow LF, gap {gap}");
+            let c = run_checking_contacts(&mut md, 2000, &label, cell_list_sum);
+            eprintln!(
+                "{label}: {} packs, {} repacks or builds",
+                c.packs, c.repacks
+            );
+            if gap == 0.0 {
+                assert!(c.packs >= 100, "{label}: {} contact packs", c.packs);
+            }
+            assert!(
+                c.repacks >= 2,
+                "{label}: {} full repacks or builds",
+                c.repacks
+            );
+        }
     }
 
     #[test]

@@ -90,6 +90,9 @@ pub struct Sample {
     pub dissipation_formula: f64,
     /// Overlapping pairs.
     pub contacts: u64,
+    /// LF: pairs the damping acted on (surface gap below the LF gap; the
+    /// contacts when it is 0); 0 for the other models.
+    pub damped_pairs: u64,
     /// Largest `1 − r/σ`.
     pub max_overlap: f64,
 }

@@ -41,16 +41,14 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-/// Pair set `S` of the QS jobs' `eta_qs_lf`: "neighbouring" pairs (the paper's
-/// word, undefined there), taken as surface gap `r − σ_ij < 0.1` after the affine
-/// move. Every QS job also gives `eta_qs_lf_contacts` over the pairs of `S` that
-/// overlap after the affine move (gap < 0) — not empty: the affine move of a
-/// minimised state creates ≈ 200–250 overlapping pairs per step at N = 256
-/// (`Z` after the affine move 1.6–2.0 at φ = 0.78–0.83), although the minimised
-/// states below jamming have none. MD LF damps contacts (overlapping pairs)
-/// only, so the contact set is the one that matches the MD model; the gap set
-/// adds near, non-touching pairs that MD LF never damps. The report shows
-/// η_QS,LF/η_MD,LF for both sets.
+/// The LF model's "neighbouring particles" (the paper's word, undefined there):
+/// pairs with surface gap `r − σ_ij < 0.1`. The MD LF jobs damp exactly these
+/// pairs (`jamflow md --lf --lf-gap 0.1`), and the QS jobs' `eta_qs_lf` sums
+/// over them after each affine move: the same pair set on both sides. Every QS
+/// job also gives `eta_qs_lf_contacts` over the pairs of that set that overlap
+/// after the affine move (gap < 0), the set of contact damping (`--lf` without
+/// a gap), which has no small-rate plateau in MD below jamming (η ∝ γ̇,
+/// README); the report shows η_QS,LF/η_MD,LF for both sets.
 pub const LF_GAP: f64 = 0.1;
 
 /// Study sizes.
@@ -60,9 +58,9 @@ pub enum Preset {
     Tiny,
     /// The default: every figure and the table in ≲ 15 minutes on 2 cores.
     Quick,
-    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 17.5
-    /// CPU-hours (≈ 9 h with 2 workers; the longest job, the MD ν = 1 plateau
-    /// check at γ̇ = 3·10⁻⁷, ≈ 1.2 h), estimated from costs measured on a
+    /// The paper's scale (N = 1024, γ̇ = 10⁻⁶ for Fig. 1): expect ≈ 22
+    /// CPU-hours (≈ 11 h with 2 workers; the longest job, the MD LF plateau
+    /// check at γ̇ = 3·10⁻⁷, ≈ 2 h), estimated from costs measured on a
     /// 2.6 GHz core and printed when the study starts. Checkpointed: a rerun
     /// continues.
     //  (The estimate is `Job::cost`; this text is also `--help`, so no link.)
@@ -74,7 +72,8 @@ pub enum Preset {
 pub enum Model {
     /// Drag `−ζ c |c|^(ν−1)`.
     Drag(f64),
-    /// Lubrication-like pair damping.
+    /// Lubrication-like pair damping of the pairs with surface gap below
+    /// [`LF_GAP`].
     Lf,
 }
 
@@ -168,9 +167,10 @@ pub struct Plan {
     /// Drag models: Fig. 1, Fig. 3 and the run length of every drag job (the
     /// flow curves too).
     pub drag: Regime,
-    /// LF: its small-rate plateau lies at smaller γ̇ than the drag models' (with
-    /// dissipation only in contacts, η_LF falls ≈ 10× from γ̇ = 10⁻⁴ to 10⁻⁵ at
-    /// N = 256, φ = 0.83), so it has its own rate.
+    /// LF: its own regime, should its plateau lie elsewhere (with damping in
+    /// contacts only there is none: η ∝ γ̇ from 10⁻⁴ down to 10⁻⁷ at N = 256,
+    /// φ = 0.83; across gaps below [`LF_GAP`] η is flat from 10⁻³ to 10⁻⁶ there,
+    /// so every preset runs LF in the drag models' regime).
     pub lf: Regime,
     /// φ of the flow curves and of Fig. 2b–c.
     pub flow_phi: f64,
@@ -250,10 +250,10 @@ impl Plan {
                     transient: 0.5,
                 },
                 lf: Regime {
-                    rate: 3e-6,
-                    plateau_rate: 1e-6,
-                    strain: 1.0,
-                    transient: 0.3,
+                    rate: 1e-4,
+                    plateau_rate: 3e-5,
+                    strain: 2.0,
+                    transient: 0.5,
                 },
                 flow_phi: 0.836,
                 flow_rates: vec![1e-4, 1e-3, 1e-2, 1e-1],
@@ -506,7 +506,7 @@ impl Job {
                 ];
                 match model {
                     Model::Drag(nu) => a.push(format!("--nu={nu:?}")),
-                    Model::Lf => a.push("--lf".into()),
+                    Model::Lf => a.extend(["--lf".into(), format!("--lf-gap={LF_GAP}")]),
                 }
                 a.push(format!("--output={out}"));
                 a
@@ -530,7 +530,10 @@ impl Job {
     /// From costs measured at N = 1024 with [`Preset::Full`]'s configurations
     /// (machine C, 2026-12-16, 2.6 GHz; the first 10⁶ MD steps at γ̇ = 10⁻⁶ and
     /// the first 1000 QS steps of a job): an MD step with drag of any ν ≈ 13 ns
-    /// per particle (12–15 ns at φ = 0.78 and 0.835), with LF ≈ 7.5 ns (6.5–8.3);
+    /// per particle (12–15 ns at φ = 0.78 and 0.835); LF across gaps below
+    /// [`LF_GAP`] ≈ 21 ns (2026-12-22, N = 1024, φ = 0.83, γ̇ = 10⁻⁴: 21.5 ns
+    /// against 12.7 for ν = 1 drag in the same run; in its final state 4.7
+    /// damped pairs per disk, 3.0 of them in contact);
     /// a QS step ≈ 2 MD steps per force evaluation, and CG needs
     /// `100·exp((φ − 0.78)/0.0215)` evaluations per step (97 at φ = 0.78, 1277
     /// at 0.835: 0.0028 and 0.028 s per step), φ capped at 0.84; the QS
@@ -546,7 +549,7 @@ impl Job {
                 let steps = plan.regime(*model).strain / (rate * plan.dt);
                 let ns = match model {
                     Model::Drag(_) => 13.0,
-                    Model::Lf => 7.5,
+                    Model::Lf => 21.0,
                 };
                 steps * particle_ns(ns)
             }
@@ -798,7 +801,7 @@ mod tests {
         assert!(costs.windows(2).all(|w| w[0] >= w[1]), "{costs:?}");
         // The longest jobs of the quick preset: the QS runs at φ ≥ 0.82 (12000
         // steps, φ = 0.836 and its replicas first, in plan order), then the MD
-        // shoulder jobs at γ̇ = 3·10⁻⁶ (4 replicas), then the LF plateau check.
+        // shoulder jobs at γ̇ = 3·10⁻⁶ (4 replicas), then the QS run at φ = 0.81.
         let names: Vec<&str> = order[..11].iter().map(|&k| jobs[k].name.as_str()).collect();
         assert_eq!(
             names,
@@ -813,12 +816,12 @@ mod tests {
                 "md_nu1_phi0.8360_zeta0.1_rate3e-6_r1",
                 "md_nu1_phi0.8360_zeta0.1_rate3e-6_r2",
                 "md_nu1_phi0.8360_zeta0.1_rate3e-6_r3",
-                "md_lf_phi0.8300_zeta0.1_rate1e-6"
+                "qs_phi0.8100"
             ]
         );
         let minutes = plan.estimated_cpu_hours() * 60.0;
         eprintln!("quick preset: {minutes:.2} CPU-minutes");
-        assert!((16.2..17.0).contains(&minutes), "{minutes}");
+        assert!((14.6..15.5).contains(&minutes), "{minutes}");
     }
 
     #[test]
@@ -836,9 +839,10 @@ mod tests {
             hours(order[1])
         );
         // The figures the README and `--help` quote.
-        assert!((10.0..20.0).contains(&total), "{total}");
-        assert_eq!(jobs[order[0]].name, "md_nu1_phi0.8350_zeta0.1_rate3e-7");
-        assert!((1.0..1.5).contains(&hours(order[0])), "{}", hours(order[0]));
+        assert!((20.0..25.0).contains(&total), "{total}");
+        assert_eq!(jobs[order[0]].name, "md_lf_phi0.8350_zeta0.1_rate3e-7");
+        assert!((1.8..2.2).contains(&hours(order[0])), "{}", hours(order[0]));
+        assert_eq!(jobs[order[1]].name, "md_nu1_phi0.8350_zeta0.1_rate3e-7");
     }
 
     #[test]

@@ -161,14 +161,19 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
             same("zeta", *zeta)?;
             let m = v.get("model").and_then(Value::as_str);
             match model {
-                Model::Lf if m != Some("lf") => bail!("model {m:?}, the job's is lf"),
+                Model::Lf => {
+                    if m != Some("lf") {
+                        bail!("model {m:?}, the job's is lf");
+                    }
+                    // Jobs of contact damping (before the gap existed) have none.
+                    close("LF gap", "/lf_gap", LF_GAP, 1e-12)?;
+                }
                 Model::Drag(nu) => {
                     if m != Some("drag") {
                         bail!("model {m:?}, the job's is drag");
                     }
                     same("nu", *nu)?;
                 }
-                _ => {}
             }
             let reg = plan.regime(*model);
             // The requested strain and transient (the summary's top-level

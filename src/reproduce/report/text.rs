@@ -95,10 +95,10 @@ pub fn definitions(plan: &Plan) -> String {
          pairs and r̂_ij taken after the affine move of each step. Two sets S from one \
          neighbour pass: \"gap\" = pairs with surface gap r_ij − σ_ij < {LF_GAP} \
          (`eta_qs_lf`, \"QS LF\"; the paper's \"neighbouring particles\" without a \
-         definition) and \"contacts\" = the pairs of that set that overlap, \
-         r_ij < σ_ij (`eta_qs_lf_contacts`, \"QS LF (contacts)\"). MD LF damps \
-         overlapping pairs only, so the contact set is the one that matches the MD \
-         model; the gap set adds near, non-touching pairs MD LF never damps. The \
+         definition), the pairs MD LF damps (`jamflow md --lf --lf-gap {LF_GAP}`), \
+         and \"contacts\" = the pairs of that set that overlap, r_ij < σ_ij \
+         (`eta_qs_lf_contacts`, \"QS LF (contacts)\"), the pairs of contact damping \
+         (`--lf` without a gap, which has no small-rate plateau below jamming). The \
          table gives η_QS,LF/η_MD,LF for both."
     );
     let _ = writeln!(

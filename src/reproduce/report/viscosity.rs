@@ -186,12 +186,11 @@ pub fn lf_ratio_rows(curves: &[Curve], rows: &mut Vec<Row>) {
     for (ci, set) in [
         (
             3,
-            format!("S = pairs with gap < {LF_GAP} after the affine move"),
+            format!(
+                "S = pairs with gap < {LF_GAP} after the affine move (the MD LF model's pairs)"
+            ),
         ),
-        (
-            4,
-            "S = pairs overlapping after the affine move (the MD LF model's pairs)".to_string(),
-        ),
+        (4, "S = pairs overlapping after the affine move".to_string()),
     ] {
         let lf_ratios: Vec<Est> = curves[ci]
             .1
