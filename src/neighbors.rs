@@ -48,7 +48,7 @@ impl CellList {
             return Err(Error::BoxTooSmall {
                 method: "cell/Verlet",
                 reason: format!(
-                    "side L = {side} with reach 2·r_max + skin = {reach} gives {nx}×{ny} cells; 3×3 are needed"
+                    "side L = {side} with reach {reach} (2·r_max + skin, plus the LF gap in MD) gives {nx}×{ny} cells; 3×3 are needed"
                 ),
             });
         }

@@ -30,6 +30,15 @@ fn config(dir: &Path, phi: &str) -> PathBuf {
     p
 }
 
+/// `jamflow export-lammps CFG KIND ARGS… -o OUT`, asserted to succeed.
+fn export(cfg: &Path, kind: &str, args: &[&str], out: &Path) {
+    let mut all = vec!["export-lammps", cfg.to_str().unwrap(), kind];
+    all.extend_from_slice(args);
+    all.extend(["-o", out.to_str().unwrap()]);
+    let o = jamflow(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -39,22 +48,21 @@ fn md_bundle_has_deck_data_and_readme() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = config(tmp.path(), "0.8");
     let out = tmp.path().join("md");
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
+    export(
+        &cfg,
         "md",
-        "--rate",
-        "2e-3",
-        "--zeta",
-        "0.1",
-        "--nu",
-        "1.3333333333333333",
-        "--steps",
-        "500",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        &[
+            "--rate",
+            "2e-3",
+            "--zeta",
+            "0.1",
+            "--nu",
+            "1.3333333333333333",
+            "--steps",
+            "500",
+        ],
+        &out,
+    );
     let deck = read(&out.join("in.jamflow"));
     for needle in [
         "fix             shear all deform 1 xy erate 0.002 remap v flip yes units box",
@@ -102,23 +110,22 @@ fn lf_nve_and_qs_bundles() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = config(tmp.path(), "0.86");
     let lf = tmp.path().join("lf");
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
+    export(
+        &cfg,
         "md",
-        "--rate",
-        "1e-3",
-        "--zeta",
-        "0.5",
-        "--lf",
-        "--steps",
-        "10",
-        "--init-velocity",
-        "keep",
-        "-o",
-        lf.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        &[
+            "--rate",
+            "1e-3",
+            "--zeta",
+            "0.5",
+            "--lf",
+            "--steps",
+            "10",
+            "--init-velocity",
+            "keep",
+        ],
+        &lf,
+    );
     let deck = read(&lf.join("in.jamflow"));
     assert!(
         deck.contains("hooke 1.3888888888888888 0.5 tangential")
@@ -137,23 +144,14 @@ fn lf_nve_and_qs_bundles() {
     // LF across gaps below 0.1: enlarged granular radii, pair python for the
     // harmonic force, and its module in the bundle (run by tests/live_md.rs).
     let gap = tmp.path().join("lfgap");
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
+    export(
+        &cfg,
         "md",
-        "--rate",
-        "1e-3",
-        "--zeta",
-        "0.5",
-        "--lf",
-        "--lf-gap",
-        "0.1",
-        "--steps",
-        "10",
-        "-o",
-        gap.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        &[
+            "--rate", "1e-3", "--zeta", "0.5", "--lf", "--lf-gap", "0.1", "--steps", "10",
+        ],
+        &gap,
+    );
     let deck = read(&gap.join("in.jamflow"));
     for line in [
         "set             type 1 diameter 1.1",
@@ -167,41 +165,8 @@ fn lf_nve_and_qs_bundles() {
     }
     assert!(read(&gap.join("jamflow_harmonic.py")).contains("class Harmonic"));
     assert!(read(&gap.join("README.md")).contains("surface gap r − σ_ij < 0.1"));
-    // --lf-gap without --lf is a usage error.
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
-        "md",
-        "--rate",
-        "1e-3",
-        "--zeta",
-        "0.5",
-        "--nu",
-        "1",
-        "--lf-gap",
-        "0.1",
-        "--steps",
-        "10",
-        "-o",
-        tmp.path().join("bad").to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--lf"));
-
     let nve = tmp.path().join("nve");
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
-        "md",
-        "--rate",
-        "0",
-        "--nve",
-        "--steps",
-        "10",
-        "-o",
-        nve.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    export(&cfg, "md", &["--rate", "0", "--nve", "--steps", "10"], &nve);
     let deck = read(&nve.join("in.jamflow"));
     assert!(
         !deck.contains("fix             shear")
@@ -210,18 +175,12 @@ fn lf_nve_and_qs_bundles() {
     );
 
     let qs = tmp.path().join("qs");
-    let o = jamflow(&[
-        "export-lammps",
-        cfg.to_str().unwrap(),
+    export(
+        &cfg,
         "qs",
-        "--steps",
-        "4",
-        "--linesearch",
-        "quadratic",
-        "-o",
-        qs.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        &["--steps", "4", "--linesearch", "quadratic"],
+        &qs,
+    );
     let deck = read(&qs.join("in.jamflow"));
     assert!(
         deck.contains("min_modify      line quadratic dmax 0.1")
@@ -331,6 +290,12 @@ fn bad_parameters_are_refused_before_writing() {
                 "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--lf", "--steps", "10",
             ]),
             vec!["--lf"],
+        ),
+        (
+            md(&[
+                "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--lf-gap", "0.1", "--steps", "10",
+            ]),
+            vec!["--lf-gap", "--lf"],
         ),
         (
             md(&[

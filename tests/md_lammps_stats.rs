@@ -50,8 +50,8 @@
 //! and η(3·10⁻⁶) too.
 //! `jamflow_matches_lammps_subset` reruns three cases on every `cargo test`
 //! (≈ 20 s); `jamflow_matches_lammps_all` reruns all 27 behind
-//! `cargo test --test md_lammps_stats -- --ignored` (≈ 3.5 min on the 2 cores of
-//! machine C, ≈ 3× that on slower ones; CI runs it).
+//! `cargo test --test md_lammps_stats -- --ignored` (5 min on 2 cores of an AMD
+//! EPYC machine in the test profile, 84 s with `--release`; CI runs it).
 
 #[path = "common/md_ref.rs"]
 mod md_ref;
