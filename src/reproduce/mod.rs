@@ -169,7 +169,7 @@ pub struct Plan {
     pub drag: Regime,
     /// LF: its own regime, should its plateau lie elsewhere (with damping in
     /// contacts only there is none: η ∝ γ̇ from 10⁻⁴ down to 10⁻⁷ at N = 256,
-    /// φ = 0.83; across gaps below [`LF_GAP`] η is flat from 10⁻³ to 10⁻⁶ there,
+    /// φ = 0.83; across gaps below [`LF_GAP`] η has no trend from 10⁻⁴ to 10⁻⁶ there,
     /// so every preset runs LF in the drag models' regime).
     pub lf: Regime,
     /// φ of the flow curves and of Fig. 2b–c.
