@@ -14,7 +14,7 @@
 //! ([`crate::export::table::MAX_N`]); the MD cadence defaults derived from
 //! `--steps` never exceed it, so they are in range whenever `--steps` is.
 
-use crate::cli::md::InitVelocity;
+use crate::cli::md::{InitVelocity, LfArgs};
 use crate::dynamics::{set_streaming_velocities, Dissipation, MdParams};
 use crate::export::{table::TableSpec, write_bundle, Export, LineSearch, MdExport, QsExport};
 use crate::io::data::read_data;
@@ -52,13 +52,8 @@ pub struct MdExportArgs {
     /// Drag exponent ν > 0: F = −ζ c |c|^(ν−1).
     #[arg(long)]
     pub nu: Option<f64>,
-    /// Pairwise normal damping of contacts (LF) instead of drag.
-    #[arg(long)]
-    pub lf: bool,
-    /// LF: also damp the pairs whose surface gap r − σ_ij is below H ≥ 0 (the
-    /// paper's damping "between neighbouring particles"; default 0: contacts only).
-    #[arg(long, value_name = "H")]
-    pub lf_gap: Option<f64>,
+    #[command(flatten)]
+    pub lf: LfArgs,
     /// No dissipation (plain NVE when the rate is 0).
     #[arg(long)]
     pub nve: bool,
@@ -154,17 +149,11 @@ pub fn run(a: &ExportArgs) -> anyhow::Result<()> {
     let source = a.config.display().to_string();
     let (export, dir) = match &a.protocol {
         Protocol::Md(m) => {
-            if m.lf_gap.is_some() && !m.lf {
-                bail!("--lf-gap is the damping gap of the LF model: it needs --lf");
-            }
-            let dissipation = match (m.nu, m.lf, m.nve, m.zeta) {
-                (Some(nu), false, false, Some(zeta)) => Dissipation::Drag { zeta, nu },
-                (None, true, false, Some(zeta)) => Dissipation::Lf {
-                    zeta,
-                    gap: m.lf_gap.unwrap_or(0.0),
-                },
-                (None, false, true, None) => Dissipation::None,
-                (None, false, true, Some(_)) => bail!("--nve takes no --zeta"),
+            let dissipation = match (m.nu, m.lf.gap()?, m.nve, m.zeta) {
+                (Some(nu), None, false, Some(zeta)) => Dissipation::Drag { zeta, nu },
+                (None, Some(gap), false, Some(zeta)) => Dissipation::Lf { zeta, gap },
+                (None, None, true, None) => Dissipation::None,
+                (None, None, true, Some(_)) => bail!("--nve takes no --zeta"),
                 (_, _, _, None) => bail!("--nu and --lf need --zeta Z"),
                 _ => bail!("give exactly one of --nu NU, --lf and --nve"),
             };

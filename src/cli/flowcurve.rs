@@ -241,8 +241,7 @@ mod tests {
             run: RunArgs {
                 zeta: 1.0,
                 nu: Some(1.0),
-                lf: false,
-                lf_gap: None,
+                lf: crate::cli::md::LfArgs::default(),
                 dt: 0.05,
                 strain: 0.3,
                 transient: 0.1,

@@ -79,6 +79,33 @@ pub enum InitVelocity {
     Keep,
 }
 
+/// `--lf [--lf-gap H]`, the LF model's flags, shared by `md`, `flowcurve` (in
+/// [`RunArgs`]) and `export-lammps md`, with their one rule
+/// ([`LfArgs::gap`]).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct LfArgs {
+    /// Pairwise normal damping of contacts (LF) instead of drag.
+    #[arg(long)]
+    pub lf: bool,
+    /// LF: also damp the pairs whose surface gap r − σ_ij is below H ≥ 0 (the
+    /// paper's damping "between neighbouring particles"; default 0: contacts only).
+    #[arg(long, value_name = "H")]
+    pub lf_gap: Option<f64>,
+}
+
+impl LfArgs {
+    /// The LF damping gap with `--lf` (0 without `--lf-gap`), `None` without
+    /// it; `--lf-gap` without `--lf` is refused (clap cannot require a flag
+    /// that defaults to false).
+    pub fn gap(&self) -> anyhow::Result<Option<f64>> {
+        match (self.lf, self.lf_gap) {
+            (true, gap) => Ok(Some(gap.unwrap_or(0.0))),
+            (false, None) => Ok(None),
+            (false, Some(_)) => bail!("--lf-gap is the damping gap of the LF model: it needs --lf"),
+        }
+    }
+}
+
 /// The run settings shared by `jamflow md` and `jamflow flowcurve` (one
 /// definition of the flags and of their conversion, [`RunArgs::config`]).
 #[derive(Debug, Clone, clap::Args)]
@@ -96,13 +123,8 @@ pub struct RunArgs {
     /// for ν > 1 faster ones diverge.
     #[arg(long)]
     pub nu: Option<f64>,
-    /// Pairwise normal damping of contacts (LF) instead of drag.
-    #[arg(long)]
-    pub lf: bool,
-    /// LF: also damp the pairs whose surface gap r − σ_ij is below H ≥ 0 (the
-    /// paper's damping "between neighbouring particles"; default 0: contacts only).
-    #[arg(long, value_name = "H")]
-    pub lf_gap: Option<f64>,
+    #[command(flatten)]
+    pub lf: LfArgs,
     /// Time step.
     #[arg(long, default_value_t = 0.05)]
     pub dt: f64,
@@ -142,17 +164,14 @@ impl RunArgs {
         rate: f64,
         init_velocity: InitVelocity,
     ) -> anyhow::Result<RunConfig> {
-        if self.lf_gap.is_some() && !self.lf {
-            bail!("--lf-gap is the damping gap of the LF model: it needs --lf");
-        }
-        let dissipation = match (self.nu, self.lf) {
-            (Some(nu), false) => Dissipation::Drag {
+        let dissipation = match (self.nu, self.lf.gap()?) {
+            (Some(nu), None) => Dissipation::Drag {
                 zeta: self.zeta,
                 nu,
             },
-            (None, true) => Dissipation::Lf {
+            (None, Some(gap)) => Dissipation::Lf {
                 zeta: self.zeta,
-                gap: self.lf_gap.unwrap_or(0.0),
+                gap,
             },
             _ => bail!("give exactly one of --nu NU and --lf"),
         };
@@ -648,8 +667,7 @@ mod tests {
             run: RunArgs {
                 zeta: 1.0,
                 nu: Some(1.0),
-                lf: false,
-                lf_gap: None,
+                lf: LfArgs::default(),
                 dt: 0.05,
                 strain: 0.6,
                 transient: 0.2,
@@ -770,7 +788,7 @@ mod tests {
         a.rate = 0.0;
         assert!(RunConfig::from_args(&a).is_err());
         let mut a = args(tmp.path(), &p);
-        a.run.lf = true;
+        a.run.lf.lf = true;
         assert!(RunConfig::from_args(&a).is_err());
         let mut a = args(tmp.path(), &p);
         a.run.zeta = -1.0;
