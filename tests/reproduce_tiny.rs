@@ -13,7 +13,9 @@
 //! leaves) is resumed, not skipped, and ends bit for bit as an uninterrupted one;
 //! `--report-only` reports a complete study exactly as the study did, and an
 //! incomplete one from its finished jobs, listing the others; QS jobs with
-//! unconverged steps are listed in `report.md` with their stop reasons.
+//! unconverged steps are listed in `report.md` with their stop reasons;
+//! `--lf-gap` reaches every LF job, the report and `study.json`, and a study
+//! of one gap is not continued with another.
 
 use jamflow::reproduce::{report_only, run_study, Kind, Plan, Preset};
 use std::path::Path;
@@ -26,8 +28,8 @@ fn read(p: &Path) -> String {
 fn tiny_study_is_complete_deterministic_and_resumable() {
     let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
-    let rep = run_study(Preset::Tiny, a.path(), 1, 1).unwrap();
-    run_study(Preset::Tiny, b.path(), 2, 1).unwrap();
+    let rep = run_study(&Plan::new(Preset::Tiny), a.path(), 1, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), b.path(), 2, 1).unwrap();
 
     // Files and columns.
     assert!(rep.figures.len() >= 7, "{:?}", rep.figures);
@@ -88,7 +90,7 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
         .unwrap()
         .modified()
         .unwrap();
-    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), a.path(), 2, 1).unwrap();
     let after = std::fs::metadata(a.path().join("jobs/qs_phi0.7800/summary.json"))
         .unwrap()
         .modified()
@@ -124,7 +126,7 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
     let mut v: serde_json::Value = serde_json::from_str(&read(&job)).unwrap();
     v["warnings"] = serde_json::json!(["the energy ledger does not close: test"]);
     std::fs::write(&job, serde_json::to_string(&v).unwrap()).unwrap();
-    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), a.path(), 2, 1).unwrap();
     let report = read(&a.path().join("report.md"));
     assert!(
         report.contains("## Warnings")
@@ -151,7 +153,7 @@ fn a_failing_job_stops_the_study_with_its_name_and_keeps_the_finished_ones() {
         "not a data file\n",
     )
     .unwrap();
-    let err = run_study(Preset::Tiny, a.path(), 2, 1).unwrap_err();
+    let err = run_study(&Plan::new(Preset::Tiny), a.path(), 2, 1).unwrap_err();
     let msg = format!("{err:#}");
     assert!(msg.contains("phi0.8200"), "the error names the job: {msg}");
     assert!(msg.contains("phi_0.8200.data"), "and the file: {msg}");
@@ -177,7 +179,7 @@ fn a_failing_job_stops_the_study_with_its_name_and_keeps_the_finished_ones() {
 #[test]
 fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
     let a = tempfile::tempdir().unwrap();
-    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), a.path(), 2, 1).unwrap();
     let plan = Plan::new(Preset::Tiny);
     let jobs = plan.jobs();
     let qs = jobs
@@ -225,7 +227,7 @@ fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
         std::fs::remove_file(jd.join("summary.json")).unwrap();
         assert!(jd.join("checkpoint.bin").exists());
     }
-    run_study(Preset::Tiny, a.path(), 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), a.path(), 2, 1).unwrap();
     for (path, before) in expected {
         assert_eq!(
             read(&path),
@@ -253,7 +255,7 @@ fn copy_tree(from: &Path, to: &Path) {
 #[test]
 fn damaged_job_outputs_stop_the_report_with_the_file_named() {
     let base = tempfile::tempdir().unwrap();
-    run_study(Preset::Tiny, base.path(), 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), base.path(), 2, 1).unwrap();
     // Each case: a damage to the finished outputs, and what the error names.
     type Damage = fn(&Path);
     let cases: [(&str, Damage, &[&str]); 6] = [
@@ -341,7 +343,10 @@ fn damaged_job_outputs_stop_the_report_with_the_file_named() {
         let d = tempfile::tempdir().unwrap();
         copy_tree(base.path(), d.path());
         damage(d.path());
-        let e = format!("{:#}", run_study(Preset::Tiny, d.path(), 2, 1).unwrap_err());
+        let e = format!(
+            "{:#}",
+            run_study(&Plan::new(Preset::Tiny), d.path(), 2, 1).unwrap_err()
+        );
         for n in needles {
             assert!(e.contains(n), "{what}: the error lacks `{n}`: {e}");
         }
@@ -351,10 +356,10 @@ fn damaged_job_outputs_stop_the_report_with_the_file_named() {
 #[test]
 fn report_only_reports_the_finished_jobs_and_lists_the_others() {
     let d = tempfile::tempdir().unwrap();
-    let full = run_study(Preset::Tiny, d.path(), 2, 1).unwrap();
+    let full = run_study(&Plan::new(Preset::Tiny), d.path(), 2, 1).unwrap();
     let table = read(&d.path().join("table.md"));
     // A complete study: the same table as the study's own report.
-    let again = report_only(Preset::Tiny, d.path(), 1).unwrap();
+    let again = report_only(&Plan::new(Preset::Tiny), d.path(), 1).unwrap();
     assert!(again.unfinished.is_empty());
     assert_eq!(read(&d.path().join("table.md")), table);
     // One job unfinished (its summary.json gone): left out and listed.
@@ -373,7 +378,7 @@ fn report_only_reports_the_finished_jobs_and_lists_the_others() {
         report.contains("Partial report: 1 of") && report.contains(&format!("`{job}`")),
         "{report}"
     );
-    let partial = report_only(Preset::Tiny, d.path(), 1).unwrap();
+    let partial = report_only(&Plan::new(Preset::Tiny), d.path(), 1).unwrap();
     assert_eq!(partial.unfinished, vec![job.to_string()]);
     assert_eq!(
         partial.rows.len(),
@@ -394,7 +399,7 @@ fn report_only_reports_the_finished_jobs_and_lists_the_others() {
     v["unconverged_steps"] = 2.into();
     v["stop_reasons"]["line_search_failed"] = 2.into();
     std::fs::write(&p, v.to_string()).unwrap();
-    report_only(Preset::Tiny, d.path(), 1).unwrap();
+    report_only(&Plan::new(Preset::Tiny), d.path(), 1).unwrap();
     let report = read(&d.path().join("report.md"));
     assert!(
         report.contains("## Unconverged QS steps")
@@ -405,8 +410,54 @@ fn report_only_reports_the_finished_jobs_and_lists_the_others() {
     );
     // Not a study, or a study of another seed: refused.
     let empty = tempfile::tempdir().unwrap();
-    let e = report_only(Preset::Tiny, empty.path(), 1).unwrap_err();
+    let e = report_only(&Plan::new(Preset::Tiny), empty.path(), 1).unwrap_err();
     assert!(format!("{e:#}").contains("no study"), "{e:#}");
-    let e = report_only(Preset::Tiny, d.path(), 2).unwrap_err();
+    let e = report_only(&Plan::new(Preset::Tiny), d.path(), 2).unwrap_err();
     assert!(format!("{e:#}").contains("--seed 1"), "{e:#}");
+}
+
+#[test]
+fn lf_gap_reaches_every_lf_job_the_report_and_study_json() {
+    let d = tempfile::tempdir().unwrap();
+    let plan = Plan::new(Preset::Tiny).with_lf_gap(0.2).unwrap();
+    run_study(&plan, d.path(), 2, 1).unwrap();
+    let key: serde_json::Value = serde_json::from_str(&read(&d.path().join("study.json"))).unwrap();
+    assert_eq!(key["lf_gap"], 0.2, "{key}");
+    let (mut md_lf, mut qs) = (0, 0);
+    for job in plan.jobs() {
+        let v: serde_json::Value = serde_json::from_str(&read(
+            &d.path().join("jobs").join(&job.name).join("summary.json"),
+        ))
+        .unwrap();
+        match job.kind {
+            Kind::Md { model, .. } if model == jamflow::reproduce::Model::Lf => {
+                assert_eq!(v["lf_gap"], 0.2, "{}", job.name);
+                md_lf += 1;
+            }
+            Kind::Qs { .. } => {
+                assert_eq!(v["params"]["lf_pairs"]["Gap"], 0.2, "{}", job.name);
+                qs += 1;
+            }
+            Kind::Md { .. } => {}
+        }
+    }
+    assert!(md_lf >= 3 && qs >= 3, "{md_lf} MD LF and {qs} QS jobs");
+    let report = read(&d.path().join("report.md"));
+    assert!(
+        report.contains("surface gap r_ij − σ_ij < 0.2")
+            && report.contains("`reproduce --lf-gap 0.2` (default 0.1)")
+            && report.contains("`jamflow md --lf --lf-gap 0.2`")
+            && read(&d.path().join("table.md")).contains("S = pairs with gap < 0.2"),
+        "{report}"
+    );
+    // The same directory with the default gap, for a rerun or a report: refused.
+    let e = report_only(&Plan::new(Preset::Tiny), d.path(), 1).unwrap_err();
+    assert!(format!("{e:#}").contains("--lf-gap 0.2"), "{e:#}");
+    let e = run_study(&Plan::new(Preset::Tiny), d.path(), 2, 1).unwrap_err();
+    assert!(format!("{e:#}").contains("--lf-gap 0.2"), "{e:#}");
+    report_only(&plan, d.path(), 1).unwrap();
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let e = Plan::new(Preset::Tiny).with_lf_gap(bad).unwrap_err();
+        assert!(format!("{e}").contains("finite and >= 0"), "{e}");
+    }
 }

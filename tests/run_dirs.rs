@@ -308,7 +308,7 @@ fn a_flow_curve_with_a_failed_rate_writes_no_combined_table() {
 }
 
 #[test]
-fn a_study_directory_keeps_its_preset_and_seed() {
+fn a_study_directory_keeps_its_preset_seed_and_lf_gap() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("study");
     std::fs::create_dir_all(&out).unwrap();
@@ -333,6 +333,25 @@ fn a_study_directory_keeps_its_preset_and_seed() {
         &["reproduce", "--preset", "quick", "-o", s(&out)],
         &["--preset tiny --seed 1"],
     );
+    // study.json without an LF gap: written before --lf-gap, run with 0.1.
+    fails_with(
+        &[
+            "reproduce",
+            "--preset",
+            "tiny",
+            "--lf-gap",
+            "0.2",
+            "-o",
+            s(&out),
+        ],
+        &["--preset tiny --seed 1 --lf-gap 0.1", "--lf-gap 0.2"],
+    );
+    for bad in ["--lf-gap=-1", "--lf-gap=nan", "--lf-gap=inf"] {
+        fails_with(
+            &["reproduce", "--preset", "tiny", bad, "-o", s(&out)],
+            &["--lf-gap", "finite and >= 0"],
+        );
+    }
     let legacy = d.path().join("legacy");
     std::fs::create_dir_all(legacy.join("configs")).unwrap();
     fails_with(

@@ -1,5 +1,5 @@
 //! `jamflow reproduce [--preset tiny|quick|full] [-o DIR] [--jobs J] [--seed S]
-//! [--report-only]`: the paper's figures and table ([`crate::reproduce`]). Reruns
+//! [--lf-gap H] [--report-only]`: the paper's figures and table ([`crate::reproduce`]). Reruns
 //! skip finished jobs; `--report-only` runs none and reports the finished ones.
 
 use crate::reproduce::{run_study, Plan, Preset};
@@ -21,6 +21,10 @@ pub struct ReproduceArgs {
     /// Seed of the starting configurations.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Surface gap below which the LF model damps a pair, in MD and in η_QS,LF
+    /// (0: contacts only). The default 0.1 is fixed a priori, not fitted.
+    #[arg(long, default_value_t = crate::reproduce::LF_GAP)]
+    pub lf_gap: f64,
     /// Run no job: write the figures, table and report.md from the jobs of the
     /// study in -o that have finished so far (the others are left out and listed).
     #[arg(long)]
@@ -40,9 +44,9 @@ fn cpu_time(h: f64) -> String {
 
 /// Runs `jamflow reproduce`.
 pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
-    let plan = Plan::new(a.preset);
+    let plan = Plan::new(a.preset).with_lf_gap(a.lf_gap)?;
     if a.report_only {
-        let rep = crate::reproduce::report_only(a.preset, &a.output, a.seed)?;
+        let rep = crate::reproduce::report_only(&plan, &a.output, a.seed)?;
         super::print_stdout(&crate::reproduce::report::table_markdown(&rep))?;
         eprintln!(
             "jamflow reproduce: report of {} finished job(s) of {} in {}{}",
@@ -58,17 +62,18 @@ pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     eprintln!(
-        "jamflow reproduce: preset {:?}, {} jobs, N = {}, {} of CPU estimated on one \
-         2.6 GHz core, into {} with {} worker(s) (finished jobs are skipped, \
+        "jamflow reproduce: preset {:?}, LF gap {}, {} jobs, N = {}, {} of CPU estimated \
+         on one 2.6 GHz core, into {} with {} worker(s) (finished jobs are skipped, \
          interrupted ones resume)",
         a.preset,
+        plan.lf_gap,
         plan.jobs().len(),
         plan.n,
         cpu_time(plan.estimated_cpu_hours()),
         a.output.display(),
         a.jobs
     );
-    let rep = run_study(a.preset, &a.output, a.jobs, a.seed)?;
+    let rep = run_study(&plan, &a.output, a.jobs, a.seed)?;
     super::print_stdout(&crate::reproduce::report::table_markdown(&rep))?;
     eprintln!(
         "jamflow reproduce: report in {}",

@@ -2,13 +2,13 @@
 //!
 //! Contract:
 //! - A [`Preset`] fixes sizes, packing fractions, rates and run lengths
-//!   ([`Plan`]). Every job is one `jamflow md` or `jamflow qs` run, described by
+//!   ([`Plan`]); `--lf-gap` alone may change it ([`Plan::with_lf_gap`]). Every job is one `jamflow md` or `jamflow qs` run, described by
 //!   its exact command-line arguments ([`Job::args`]), so any point of any figure
 //!   can be rerun by hand. Starting configurations are `jamflow init` states, one
 //!   per φ, seeded by `--seed`; the shoulder jobs' replicas
 //!   ([`Plan::shoulder_jobs`]) start from independent ones ([`replica_seed`]).
-//! - Layout of the output directory: `study.json` (preset and seed; a rerun with
-//!   others is refused), `configs/phi_<φ>.data` (replica `k`:
+//! - Layout of the output directory: `study.json` (preset, seed and LF gap; a
+//!   rerun with others is refused), `configs/phi_<φ>.data` (replica `k`:
 //!   `configs/phi_<φ>_r<k>.data`), `jobs/<name>/` (replica `k`: `<name>_r<k>`; the job's own
 //!   outputs, `summary.json` last), then the figures, `table.md`, `table.csv`
 //!   and `report.md` ([`report`]).
@@ -203,6 +203,10 @@ pub struct Plan {
     /// The same for the QS shoulder job (quick preset: 0.63 over 4 runs against
     /// one run's ± 1.25).
     pub replicas_qs: u32,
+    /// Surface gap below which MD LF damps a pair and QS LF sums it
+    /// ([`LF_GAP`] unless `reproduce --lf-gap` says otherwise,
+    /// [`Plan::with_lf_gap`]).
+    pub lf_gap: f64,
 }
 
 impl Plan {
@@ -235,6 +239,7 @@ impl Plan {
                     shoulder_rates: vec![1e-2],
                     replicas_md: 2,
                     replicas_qs: 2,
+                    lf_gap: LF_GAP,
                 }
             }
             Preset::Quick => Self {
@@ -270,6 +275,7 @@ impl Plan {
                 shoulder_rates: vec![1e-4, 1e-5, 3e-6],
                 replicas_md: 4,
                 replicas_qs: 4,
+                lf_gap: LF_GAP,
             },
             Preset::Full => {
                 let paper = Regime {
@@ -298,9 +304,22 @@ impl Plan {
                     shoulder_rates: vec![1e-6],
                     replicas_md: 4,
                     replicas_qs: 3,
+                    lf_gap: LF_GAP,
                 }
             }
         }
+    }
+
+    /// The same plan with LF across gaps below `gap` (`reproduce --lf-gap`): the
+    /// MD LF jobs damp, and every QS job's `eta_qs_lf` sums, the pairs with
+    /// surface gap `r − σ_ij < gap` (0: contacts only, DESIGN's LF, which has no
+    /// small-rate plateau below jamming). Refused unless finite and ≥ 0.
+    pub fn with_lf_gap(mut self, gap: f64) -> anyhow::Result<Self> {
+        if !(gap.is_finite() && gap >= 0.0) {
+            bail!("--lf-gap = {gap}: the LF damping gap must be finite and >= 0");
+        }
+        self.lf_gap = gap;
+        Ok(self)
     }
 
     /// The study's estimated CPU time in hours ([`Job::cost`]; wall time ≈ this
@@ -506,7 +525,7 @@ impl Job {
                 ];
                 match model {
                     Model::Drag(nu) => a.push(format!("--nu={nu:?}")),
-                    Model::Lf => a.extend(["--lf".into(), format!("--lf-gap={LF_GAP}")]),
+                    Model::Lf => a.extend(["--lf".into(), format!("--lf-gap={}", plan.lf_gap)]),
                 }
                 a.push(format!("--output={out}"));
                 a
@@ -519,7 +538,7 @@ impl Job {
                 format!("--zeta={:e}", plan.zeta),
                 format!("--transient={}", plan.qs_transient),
                 format!("--checkpoint-every={}", (plan.qs_steps / 10).max(100)),
-                format!("--lf-gap={LF_GAP}"),
+                format!("--lf-gap={}", plan.lf_gap),
                 format!("--output={out}"),
             ],
         }
@@ -642,16 +661,36 @@ pub fn longest_first(jobs: &[Job], plan: &Plan) -> Vec<usize> {
 struct StudyKey {
     preset: String,
     seed: u64,
+    /// [`Plan::lf_gap`]; a `study.json` written before `--lf-gap` existed has
+    /// none and was run with [`LF_GAP`].
+    #[serde(default = "default_lf_gap")]
+    lf_gap: f64,
 }
 
-/// Records `preset` and `seed` in `dir/study.json`, or checks that an existing
-/// study there was made with the same ones (finished jobs are reused, so another
-/// seed or preset would silently mix two studies). A directory with
-/// configurations but no `study.json` is refused too.
-fn claim_study_dir(dir: &Path, preset: Preset, seed: u64) -> anyhow::Result<()> {
+fn default_lf_gap() -> f64 {
+    LF_GAP
+}
+
+impl std::fmt::Display for StudyKey {
+    /// The `reproduce` flags that continue the study.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "--preset {} --seed {} --lf-gap {}",
+            self.preset, self.seed, self.lf_gap
+        )
+    }
+}
+
+/// Records the plan's preset and LF gap and `seed` in `dir/study.json`, or
+/// checks that an existing study there was made with the same ones (finished
+/// jobs are reused, so another seed, preset or gap would silently mix two
+/// studies). A directory with configurations but no `study.json` is refused too.
+fn claim_study_dir(dir: &Path, plan: &Plan, seed: u64) -> anyhow::Result<()> {
     let key = StudyKey {
-        preset: format!("{preset:?}").to_lowercase(),
+        preset: format!("{:?}", plan.preset).to_lowercase(),
         seed,
+        lf_gap: plan.lf_gap,
     };
     let path = dir.join("study.json");
     match std::fs::read_to_string(&path) {
@@ -660,13 +699,9 @@ fn claim_study_dir(dir: &Path, preset: Preset, seed: u64) -> anyhow::Result<()> 
                 .with_context(|| format!("{}: not a study description", path.display()))?;
             if old != key {
                 bail!(
-                    "{} holds a study with --preset {} --seed {}, not --preset {} --seed {}: \
-                     rerun with those to continue it, or write to another directory",
+                    "{} holds a study with {old}, not {key}: rerun with those to continue it, \
+                     or write to another directory",
                     dir.display(),
-                    old.preset,
-                    old.seed,
-                    key.preset,
-                    key.seed
                 );
             }
             Ok(())
@@ -692,38 +727,36 @@ fn claim_study_dir(dir: &Path, preset: Preset, seed: u64) -> anyhow::Result<()> 
 /// Writes the report of the study in `dir` from the jobs finished so far,
 /// running none (`reproduce --report-only`): the figures and fits leave the
 /// unfinished jobs out, their rows show "—", and `report.md` lists them. The
-/// directory must hold a study of this preset and seed (`study.json`).
-pub fn report_only(preset: Preset, dir: &Path, seed: u64) -> anyhow::Result<report::Report> {
+/// directory must hold a study of this plan and seed (`study.json`).
+pub fn report_only(plan: &Plan, dir: &Path, seed: u64) -> anyhow::Result<report::Report> {
     if !dir.join("study.json").exists() {
         bail!(
             "{} holds no study (no study.json): run `jamflow reproduce` into it first",
             dir.display()
         );
     }
-    claim_study_dir(dir, preset, seed)?;
-    let plan = Plan::new(preset);
-    let rep = report::build(&plan, dir)?;
-    report::write(&rep, &plan, dir, 0.0)?;
+    claim_study_dir(dir, plan, seed)?;
+    let rep = report::build(plan, dir)?;
+    report::write(&rep, plan, dir, 0.0)?;
     Ok(rep)
 }
 
 /// Runs the whole study into `dir` with `jobs` worker threads, then the report.
 pub fn run_study(
-    preset: Preset,
+    plan: &Plan,
     dir: &Path,
     jobs: usize,
     seed: u64,
 ) -> anyhow::Result<report::Report> {
     crate::cli::check_threads("--jobs", jobs)?;
-    let plan = Plan::new(preset);
-    claim_study_dir(dir, preset, seed)?;
+    claim_study_dir(dir, plan, seed)?;
     std::fs::create_dir_all(dir.join("configs"))
         .with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(dir.join("jobs"))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?;
     let multi = MultiProgress::with_draw_target(crate::cli::progress::draw_target());
     let all = plan.jobs();
-    let total: u64 = all.iter().map(|j| j.cost(&plan)).sum();
+    let total: u64 = all.iter().map(|j| j.cost(plan)).sum();
     let study = multi.add(ProgressBar::new(total));
     if let Ok(s) = ProgressStyle::with_template(
         "study {prefix} [{elapsed_precise}] {wide_bar} {percent}% (eta {eta})",
@@ -735,12 +768,12 @@ pub fn run_study(
     pool.install(|| -> anyhow::Result<()> {
         plan.configs()
             .par_iter()
-            .try_for_each(|&c| make_config(dir, &plan, c, seed))?;
+            .try_for_each(|&c| make_config(dir, plan, c, seed))?;
         Ok(())
     })?;
     // Longest jobs first, each worker pulling the next one from a single queue,
     // so that the study's wall time is not set by a long job started last.
-    let order = longest_first(&all, &plan);
+    let order = longest_first(&all, plan);
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let results = pool.broadcast(|_| -> anyhow::Result<()> {
@@ -756,10 +789,10 @@ pub fn run_study(
                 bar.set_style(s);
             }
             bar.set_prefix(job.name.clone());
-            let r = run_job(job, &plan, dir, Some(&bar));
+            let r = run_job(job, plan, dir, Some(&bar));
             bar.finish_and_clear();
             multi.remove(&bar);
-            study.inc(job.cost(&plan));
+            study.inc(job.cost(plan));
             if let Err(e) = r {
                 failed.store(true, Ordering::Relaxed);
                 return Err(e.context(format!("job {}", job.name)));
@@ -780,8 +813,8 @@ pub fn run_study(
         })?;
     study.finish_and_clear();
     let seconds = t0.elapsed().as_secs_f64();
-    let rep = report::build(&plan, dir)?;
-    report::write(&rep, &plan, dir, seconds)?;
+    let rep = report::build(plan, dir)?;
+    report::write(&rep, plan, dir, seconds)?;
     Ok(rep)
 }
 

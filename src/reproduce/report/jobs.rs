@@ -10,7 +10,7 @@
 
 use super::Est;
 use crate::qs::observe::transient_steps;
-use crate::reproduce::{job_dir, Job, Kind, Model, Plan, LF_GAP};
+use crate::reproduce::{job_dir, Job, Kind, Model, Plan};
 use anyhow::{anyhow, bail, Context};
 use serde_json::Value;
 use std::path::Path;
@@ -166,7 +166,7 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
                         bail!("model {m:?}, the job's is lf");
                     }
                     // Jobs of contact damping (before the gap existed) have none.
-                    close("LF gap", "/lf_gap", LF_GAP, 1e-12)?;
+                    close("LF gap", "/lf_gap", plan.lf_gap, 1e-12)?;
                 }
                 Model::Drag(nu) => {
                     if m != Some("drag") {
@@ -194,7 +194,7 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
                 "transient_steps",
                 transient_steps(plan.qs_transient, plan.qs_gamma0)?,
             )?;
-            close("LF gap", "/params/lf_pairs/Gap", LF_GAP, 1e-12)?;
+            close("LF gap", "/params/lf_pairs/Gap", plan.lf_gap, 1e-12)?;
             if !v.get("eta_qs").is_some_and(Value::is_object) {
                 bail!("no eta_qs table");
             }

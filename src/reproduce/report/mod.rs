@@ -9,9 +9,10 @@
 //! Definitions used (stated again in the "Definitions" section of `report.md`,
 //! [`definitions`]):
 //! - η/ζ per model: MD `eta/ζ`; QS `eta_qs["1"]/ζ`, `eta_qs_lf/ζ` (pair set:
-//!   surface gap < [`super::LF_GAP`] after the affine move) and
-//!   `eta_qs_lf_contacts/ζ` (the pairs of that set overlapping after the affine
-//!   move, the pairs MD LF damps); the QS jobs run with the same ζ.
+//!   surface gap < [`Plan::lf_gap`], by default [`super::LF_GAP`], after the
+//!   affine move: the pairs MD LF damps) and `eta_qs_lf_contacts/ζ` (the pairs
+//!   of that set overlapping after the affine move: contact damping's pairs);
+//!   the QS jobs run with the same ζ.
 //! - Transients: MD discards the first `transient` of its strain, QS the first
 //!   [`Plan::qs_transient`] (`jamflow qs --transient`); both start from the
 //!   unsheared quenched state of their φ.
@@ -104,7 +105,7 @@ pub fn build(plan: &Plan, dir: &Path) -> anyhow::Result<Report> {
     let (fig1, fig1b) = viscosity::fig1(&st, &curves, &mut rows);
     viscosity::plateau_rows(&st, &mut rows)?;
     exponents::rows(&st, &curves, &qs_sums, &mut rows)?;
-    viscosity::lf_ratio_rows(&curves, &mut rows);
+    viscosity::lf_ratio_rows(&curves, plan.lf_gap, &mut rows);
     let qs_flow = st.qs(plan.flow_phi)?;
     let fig2a = flow::fig2a(&st, qs_flow.as_ref())?;
     let fig2bc = pdelta::fig2bc(&st)?;

@@ -89,17 +89,23 @@ pub fn definitions(plan: &Plan) -> String {
          η_QS(ν) = ζ (N/A) ⟨|Δ|^(1+ν)⟩ with the 2D non-affine displacement per strain \
          Δ_i = δr_i/γ₀ − y_i x̂ of each step (`eta_qs`). The tables and Fig. 1 show η/ζ."
     );
+    let gap = plan.lf_gap;
+    let chosen = if gap == LF_GAP {
+        String::new()
+    } else {
+        format!(" This study's gap is `reproduce --lf-gap {gap}` (default {LF_GAP}).")
+    };
     let _ = writeln!(
         d,
         "- **LF pair sets.** η_QS,LF = (ζ/A) ⟨Σ_(pairs in S) (r̂_ij·(Δ_i − Δ_j + y_ij x̂))²⟩, \
          pairs and r̂_ij taken after the affine move of each step. Two sets S from one \
-         neighbour pass: \"gap\" = pairs with surface gap r_ij − σ_ij < {LF_GAP} \
+         neighbour pass: \"gap\" = pairs with surface gap r_ij − σ_ij < {gap} \
          (`eta_qs_lf`, \"QS LF\"; the paper's \"neighbouring particles\" without a \
-         definition), the pairs MD LF damps (`jamflow md --lf --lf-gap {LF_GAP}`), \
+         definition), the pairs MD LF damps (`jamflow md --lf --lf-gap {gap}`), \
          and \"contacts\" = the pairs of that set that overlap, r_ij < σ_ij \
          (`eta_qs_lf_contacts`, \"QS LF (contacts)\"), the pairs of contact damping \
          (`--lf` without a gap, which has no small-rate plateau below jamming). The \
-         table gives η_QS,LF/η_MD,LF for both."
+         table gives η_QS,LF/η_MD,LF for both.{chosen}"
     );
     let _ = writeln!(
         d,

@@ -10,7 +10,7 @@ use super::jobs::{available, est, of, Study};
 use super::table::{fit_row, fmt_value, ratio, row};
 use super::{Est, Row, PHI_C};
 use crate::plot::{Figure, Series, Style};
-use crate::reproduce::{Model, LF_GAP};
+use crate::reproduce::Model;
 use serde_json::Value;
 
 /// One model's η/ζ per φ of the plan (`None` for an unfinished job).
@@ -181,14 +181,13 @@ pub fn plateau_rows(st: &Study, rows: &mut Vec<Row>) -> anyhow::Result<()> {
 }
 
 /// η_QS,LF/η_MD,LF for both QS pair sets (curves 3 and 4 over curve 1 of
-/// [`curves`]): the mean over the φ where both finished, and each φ's value.
-pub fn lf_ratio_rows(curves: &[Curve], rows: &mut Vec<Row>) {
+/// [`curves`]): the mean over the φ where both finished, and each φ's value;
+/// `gap` is the study's LF gap (`Plan::lf_gap`).
+pub fn lf_ratio_rows(curves: &[Curve], gap: f64, rows: &mut Vec<Row>) {
     for (ci, set) in [
         (
             3,
-            format!(
-                "S = pairs with gap < {LF_GAP} after the affine move (the MD LF model's pairs)"
-            ),
+            format!("S = pairs with gap < {gap} after the affine move (the MD LF model's pairs)"),
         ),
         (4, "S = pairs overlapping after the affine move".to_string()),
     ] {
