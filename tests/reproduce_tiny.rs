@@ -430,7 +430,10 @@ fn lf_gap_reaches_every_lf_job_the_report_and_study_json() {
         ))
         .unwrap();
         match job.kind {
-            Kind::Md { model, .. } if model == jamflow::reproduce::Model::Lf => {
+            Kind::Md {
+                model: jamflow::reproduce::Model::Lf,
+                ..
+            } => {
                 assert_eq!(v["lf_gap"], 0.2, "{}", job.name);
                 md_lf += 1;
             }
