@@ -1,6 +1,7 @@
 //! `jamflow reproduce [--preset tiny|quick|full] [-o DIR] [--jobs J] [--seed S]
-//! [--lf-gap H] [--report-only]`: the paper's figures and table ([`crate::reproduce`]). Reruns
-//! skip finished jobs; `--report-only` runs none and reports the finished ones.
+//! [--lf-gap H] [--report-only]`: the paper's figures and table
+//! ([`crate::reproduce`]). Reruns skip finished jobs; `--report-only` runs none
+//! and reports the finished ones.
 
 use crate::reproduce::{run_study, Plan, Preset};
 use std::path::PathBuf;
