@@ -453,6 +453,17 @@ fn lf_gap_reaches_every_lf_job_the_report_and_study_json() {
             && read(&d.path().join("table.md")).contains("S = pairs with gap < 0.2"),
         "{report}"
     );
+    for fig in [
+        "fig1_eta_phi.svg",
+        "fig1_eta_loglog.svg",
+        "fig3_pdelta_phi0820.svg",
+    ] {
+        let svg = read(&d.path().join(fig));
+        assert!(
+            svg.contains("LF gap &lt; 0.2"),
+            "{fig} names the gap in its title"
+        );
+    }
     // The same directory with the default gap, for a rerun or a report: refused.
     let e = report_only(&Plan::new(Preset::Tiny), d.path(), 1).unwrap_err();
     assert!(format!("{e:#}").contains("--lf-gap 0.2"), "{e:#}");

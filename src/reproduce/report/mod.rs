@@ -151,3 +151,8 @@ fn rates_label(plan: &Plan) -> String {
         format!("{:e} (drag), {:e} (LF)", plan.drag.rate, plan.lf.rate)
     }
 }
+
+/// The LF model's pair set in the titles of the figures with LF curves.
+fn lf_gap_label(plan: &Plan) -> String {
+    format!("LF gap < {}", plan.lf_gap)
+}

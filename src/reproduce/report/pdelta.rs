@@ -66,9 +66,10 @@ pub fn fig3(st: &Study) -> anyhow::Result<Vec<(f64, Figure)>> {
     for &phi in &plan.fig3_phis {
         let mut f = Figure {
             title: format!(
-                "Fig. 3: P(Δ_y) at φ = {phi} (MD γ̇ = {}, ζ = {})",
+                "Fig. 3: P(Δ_y) at φ = {phi} (MD γ̇ = {}, ζ = {}, {})",
                 super::rates_label(plan),
-                plan.zeta
+                plan.zeta,
+                super::lf_gap_label(plan)
             ),
             x_label: "Δ_y".into(),
             y_label: "P(Δ_y)".into(),

@@ -71,10 +71,11 @@ pub fn fig1(st: &Study, curves: &[Curve], rows: &mut Vec<Row>) -> (Figure, Figur
     let plan = st.plan;
     let mut fig1 = Figure {
         title: format!(
-            "Fig. 1: η/ζ vs φ (N = {}, ζ = {}, MD γ̇ = {})",
+            "Fig. 1: η/ζ vs φ (N = {}, ζ = {}, MD γ̇ = {}, {})",
             plan.n,
             plan.zeta,
-            super::rates_label(plan)
+            super::rates_label(plan),
+            super::lf_gap_label(plan)
         ),
         x_label: "φ".into(),
         y_label: "η/ζ".into(),
@@ -83,7 +84,10 @@ pub fn fig1(st: &Study, curves: &[Curve], rows: &mut Vec<Row>) -> (Figure, Figur
         series: Vec::new(),
     };
     let mut fig1b = Figure {
-        title: format!("Fig. 1 (log–log): η/ζ vs φ_c − φ, φ_c = {PHI_C}"),
+        title: format!(
+            "Fig. 1 (log–log): η/ζ vs φ_c − φ, φ_c = {PHI_C} ({})",
+            super::lf_gap_label(plan)
+        ),
         x_label: "φ_c − φ".into(),
         y_label: "η/ζ".into(),
         log_x: true,
