@@ -30,7 +30,8 @@
 //! - Evaluation order (what makes the result reproducible bit for bit): pairs are
 //!   taken in chunks of four "lanes"; a chunk without any interacting pair
 //!   (`r < σ + a` with LF, `r < σ` without) adds nothing; otherwise every lane
-//!   of it is evaluated branch-free with 0/1 contact and damping masks, each lane accumulates into its own partial sums, and the
+//!   of it is evaluated branch-free with 0/1 contact and damping masks, each
+//!   lane accumulates into its own partial sums, and the
 //!   forces are scattered in lane order. The partial sums are combined as
 //!   `(s₀ + s₁) + (s₂ + s₃)`. On x86-64 with AVX2 (detected at run time) the
 //!   chunks run as 4-wide vectors, two chunks side by side (their long
@@ -209,8 +210,9 @@ fn chunk_scalar<const LF: bool>(
         let (i, j) = (inp.pi[base + k] as usize, inp.pj[base + k] as usize);
         let inside = r2 < s * s;
         let m = inside as u64 as f64;
-        let md = ((mask >> k) & 1) as f64; // damped (LF)
-                                           // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
+        // Damped (LF): the lane's bit of the interaction mask.
+        let md = ((mask >> k) & 1) as f64;
+        // (direction e with |e| = r, or the unit vector at r = 0), x, scalar force, 1/r
         let (ex, ey, x, fs, inv_r) = if r2 > 0.0 {
             // sqrt and the division start together (no dependency between them).
             let r = r2.sqrt();

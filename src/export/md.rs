@@ -83,23 +83,22 @@ fn header(w: &mut String, sys: &System, e: &MdExport, source: &str) {
 /// [`pair_block`], [`integrator_and_deformation`] and [`drag_fix`] for the reader
 /// of the deck.
 fn notes_forces_and_integrator(w: &mut String, d: Dissipation) {
-    if let Dissipation::Lf { gap, .. } = d {
-        if gap > 0.0 {
-            let _ = writeln!(
-                w,
-                "# LF across gaps < {a}: the granular pair (radii enlarged by {a}/2 after read_data, masses",
-                a = num(gap)
-            );
-            let _ = writeln!(
-                w,
-                "#   reset to 1) damps every pair with r < sigma_IJ + {}; the harmonic force comes from",
-                num(gap)
-            );
-            let _ = writeln!(
-                w,
-                "#   pair python (jamflow_harmonic.py, exact formula, energies too) at r < sigma_IJ."
-            );
-        }
+    let gap = d.pair_gap();
+    if gap > 0.0 {
+        let _ = writeln!(
+            w,
+            "# LF across gaps < {a}: the granular pair (radii enlarged by {a}/2 after read_data, masses",
+            a = num(gap)
+        );
+        let _ = writeln!(
+            w,
+            "#   reset to 1) damps every pair with r < sigma_IJ + {}; the harmonic force comes from",
+            num(gap)
+        );
+        let _ = writeln!(
+            w,
+            "#   pair python (jamflow_harmonic.py, exact formula, energies too) at r < sigma_IJ."
+        );
     }
     let _ = writeln!(
         w,
