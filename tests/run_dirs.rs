@@ -352,6 +352,26 @@ fn a_study_directory_keeps_its_preset_seed_and_lf_gap() {
             &["--lf-gap", "finite and >= 0"],
         );
     }
+    // A gap too wide for the tiny boxes (N = 64: L ≈ 9.5 at φ = 0.82) is refused
+    // before anything is written, naming a job and the cell test that fails.
+    let wide = d.path().join("wide");
+    fails_with(
+        &[
+            "reproduce",
+            "--preset",
+            "tiny",
+            "--lf-gap=2",
+            "-o",
+            s(&wide),
+        ],
+        &[
+            "--lf-gap = 2 is too large for the tiny preset",
+            "md_lf_",
+            "box too small",
+            "3×3 are needed",
+        ],
+    );
+    assert!(!wide.exists(), "a refused study wrote {}", wide.display());
     let legacy = d.path().join("legacy");
     std::fs::create_dir_all(legacy.join("configs")).unwrap();
     fails_with(

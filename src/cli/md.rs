@@ -148,7 +148,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 10)]
     pub sample_every: u64,
     /// Verlet skin.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = crate::quench::DEFAULT_SKIN)]
     pub skin: f64,
     /// Append a LAMMPS text dump frame to `traj.dump` at step 0 and every K steps
     /// (0: no dump).

@@ -31,9 +31,11 @@ pub mod shoulder;
 
 use crate::cli::md::MdArgs;
 use crate::cli::qs::QsArgs;
+use crate::dynamics::verlet::PairList;
 use crate::io::data::write_data;
 use crate::minimize::Fire;
-use crate::quench::quench;
+use crate::neighbors::CellList;
+use crate::quench::{quench, DEFAULT_SKIN};
 use crate::system::System;
 use anyhow::{bail, Context};
 use clap::Parser;
@@ -66,6 +68,17 @@ pub enum Preset {
     /// continues.
     //  (The estimate is `Job::cost`; this text is also `--help`, so no link.)
     Full,
+}
+
+impl Preset {
+    /// The preset as `--preset` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Tiny => "tiny",
+            Preset::Quick => "quick",
+            Preset::Full => "full",
+        }
+    }
 }
 
 /// Dissipation model of an MD job.
@@ -314,13 +327,43 @@ impl Plan {
     /// The same plan with LF across gaps below `gap` (`reproduce --lf-gap`): the
     /// MD LF jobs damp, and every QS job's `eta_qs_lf` sums, the pairs with
     /// surface gap `r − σ_ij < gap` (0: contacts only, DESIGN's LF, which has no
-    /// small-rate plateau below jamming). Refused unless finite and ≥ 0.
+    /// small-rate plateau below jamming). Refused unless finite and ≥ 0, and
+    /// before any job runs when an MD job's box would be too small for its pair
+    /// list ([`Plan::check_md_boxes`]).
     pub fn with_lf_gap(mut self, gap: f64) -> anyhow::Result<Self> {
         if !(gap.is_finite() && gap >= 0.0) {
             bail!("--lf-gap = {gap}: the LF damping gap must be finite and >= 0");
         }
         self.lf_gap = gap;
+        self.check_md_boxes().with_context(|| {
+            format!(
+                "--lf-gap = {gap} is too large for the {} preset",
+                self.preset.name()
+            )
+        })?;
         Ok(self)
+    }
+
+    /// Refuses the plan when one of its MD jobs would stop at its start on a box
+    /// too small for the MD pair list: the test `jamflow md` makes
+    /// ([`PairList::reach`] at the default skin [`DEFAULT_SKIN`] and the job's
+    /// gap, [`CellList::layout`]), on the job's box (its side follows from N
+    /// and φ alone, whatever the seed).
+    pub fn check_md_boxes(&self) -> anyhow::Result<()> {
+        for job in self.jobs() {
+            let Kind::Md { phi, model, .. } = job.kind else {
+                continue;
+            };
+            let gap = match model {
+                Model::Drag(_) => 0.0,
+                Model::Lf => self.lf_gap,
+            };
+            let sys = System::bidisperse(self.n, phi, 0)?;
+            let reach = PairList::new(DEFAULT_SKIN, gap).reach(&sys);
+            CellList::layout(sys.cell.side(), reach, self.n)
+                .with_context(|| format!("job {} (N = {}, φ = {phi})", job.name, self.n))?;
+        }
+        Ok(())
     }
 
     /// The study's estimated CPU time in hours ([`Job::cost`]; wall time ≈ this
@@ -553,7 +596,10 @@ impl Job {
     /// per particle (12–15 ns at φ = 0.78 and 0.835); LF across gaps below
     /// [`LF_GAP`] ≈ 21 ns (2026-12-22, N = 1024, φ = 0.83, γ̇ = 10⁻⁴: 21.5 ns
     /// against 12.7 for ν = 1 drag in the same run; in its final state 4.7
-    /// damped pairs per disk, 3.0 of them in contact);
+    /// damped pairs per disk, 3.0 of them in contact), and LF across a gap `H`
+    /// `21 + 10 min(H, 0.5)` ns, contact LF (`H = 0`) 12 ns (the same state,
+    /// 2·10⁵ steps, CPU time: 11.8, 21.8, 25.4 and 26.1 ns at H = 0, 0.1, 0.3
+    /// and 0.6);
     /// a QS step ≈ 2 MD steps per force evaluation, and CG needs
     /// `100·exp((φ − 0.78)/0.0215)` evaluations per step (97 at φ = 0.78, 1277
     /// at 0.835: 0.0028 and 0.028 s per step), φ capped at 0.84; the QS
@@ -569,7 +615,8 @@ impl Job {
                 let steps = plan.regime(*model).strain / (rate * plan.dt);
                 let ns = match model {
                     Model::Drag(_) => 13.0,
-                    Model::Lf => 21.0,
+                    Model::Lf if plan.lf_gap == 0.0 => 12.0,
+                    Model::Lf => 21.0 + 10.0 * plan.lf_gap.min(0.5),
                 };
                 steps * particle_ns(ns)
             }
@@ -689,7 +736,7 @@ impl std::fmt::Display for StudyKey {
 /// studies). A directory with configurations but no `study.json` is refused too.
 fn claim_study_dir(dir: &Path, plan: &Plan, seed: u64) -> anyhow::Result<()> {
     let key = StudyKey {
-        preset: format!("{:?}", plan.preset).to_lowercase(),
+        preset: plan.preset.name().to_string(),
         seed,
         lf_gap: plan.lf_gap,
     };
@@ -856,6 +903,18 @@ mod tests {
         let minutes = plan.estimated_cpu_hours() * 60.0;
         eprintln!("quick preset: {minutes:.2} CPU-minutes");
         assert!((14.6..15.5).contains(&minutes), "{minutes}");
+        // An LF job's cost follows the pairs its gap damps; the others' do not.
+        let cost = |gap: f64, model: Model| {
+            let p = Plan::new(Preset::Quick).with_lf_gap(gap).unwrap();
+            let job = p
+                .jobs()
+                .into_iter()
+                .find(|j| matches!(j.kind, Kind::Md { model: m, .. } if m == model));
+            job.unwrap().cost(&p)
+        };
+        assert!(cost(0.0, Model::Lf) < cost(0.1, Model::Lf));
+        assert!(cost(0.1, Model::Lf) < cost(0.3, Model::Lf));
+        assert_eq!(cost(0.0, Model::Drag(1.0)), cost(0.3, Model::Drag(1.0)));
     }
 
     #[test]
@@ -892,6 +951,9 @@ mod tests {
                 let args = j.args(&plan, Path::new("/tmp/x"));
                 assert!(JobCli::try_parse_from(&args).is_ok(), "{args:?}");
             }
+            // Every MD job's box holds its pair list at the default gap.
+            plan.check_md_boxes().unwrap();
+            assert_eq!(plan.clone().with_lf_gap(LF_GAP).unwrap(), plan);
             // The QS transient is a third (tiny, quick) or a fifth (full) of the run.
             let t = crate::qs::observe::transient_steps(plan.qs_transient, plan.qs_gamma0).unwrap();
             let want = match preset {
