@@ -10,6 +10,10 @@
 //! log axis, are dropped from the drawing (never from the CSV); a figure with
 //! nothing drawable still renders its axes. A log axis spanning more than
 //! `MAX_LOG_SPAN` = 10⁶⁰ (corrupt or overflowed input) is an error, not a hang.
+//! Log-axis ticks and the legend's corner are chosen by [`layout`] (labels on
+//! axes shorter than a decade; the legend where it hides the fewest points).
+
+mod layout;
 
 use crate::error::{Error, Result};
 use crate::io::atomic::{write_atomic, write_atomic_with};
@@ -176,6 +180,39 @@ impl Figure {
         }
     }
 
+    /// The drawn points in normalized plot coordinates `[0, 1]²` (markers, and
+    /// lines sampled at 16 points per segment), for [`layout::legend_corner`].
+    fn normalized_points(&self, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Vec<(f64, f64)> {
+        let axis = |log: bool, lo: f64, hi: f64| {
+            let f = move |v: f64| if log { v.ln() } else { v };
+            let (a, b) = (f(lo), f(hi));
+            move |v: f64| (f(v) - a) / (b - a)
+        };
+        let (nx, ny) = (axis(self.log_x, x0, x1), axis(self.log_y, y0, y1));
+        let mut out = Vec::new();
+        for s in &self.series {
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .filter(|&&(x, y)| self.drawable(x, y))
+                .map(|&(x, y)| (nx(x), ny(y)))
+                .collect();
+            out.extend(&pts);
+            if s.style != Style::Points {
+                for w in pts.windows(2) {
+                    for k in 1..16 {
+                        let t = f64::from(k) / 16.0;
+                        out.push((
+                            w[0].0 + t * (w[1].0 - w[0].0),
+                            w[0].1 + t * (w[1].1 - w[0].1),
+                        ));
+                    }
+                }
+            }
+        }
+        out
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
     where
         DB::ErrorType: 'static,
@@ -260,21 +297,35 @@ impl Figure {
                             ))
                             .map_err(|e| fail(&e))?,
                     };
-                    // The legend's sample shows the line style across 18 px in four
-                    // segments: solid (contiguous), two dashes, or four dots.
+                    // The legend's sample: a marker for points (the segments
+                    // collapsed under it); for lines no marker (radius 0, at the
+                    // line's first pixel) and the line style across 18 px in four segments: solid
+                    // (contiguous), two dashes, or four dots.
                     let seg: [(i32, i32); 4] = match s.style {
-                        Style::Points | Style::Line => [(0, 5), (5, 10), (10, 14), (14, 18)],
+                        Style::Points => [(9, 9); 4],
+                        Style::Line => [(0, 5), (5, 10), (10, 14), (14, 18)],
                         Style::Dashed => [(0, 7), (11, 18), (11, 18), (11, 18)],
                         Style::Dotted => [(0, 2), (5, 7), (10, 12), (15, 17)],
                     };
+                    let marker = s.style == Style::Points;
                     anno.label(s.label.as_str()).legend(move |(x, y)| {
                         let st = color.stroke_width(3);
                         let p = |k: usize| PathElement::new(vec![(seg[k].0, 0), (seg[k].1, 0)], st);
-                        EmptyElement::at((x, y)) + p(0) + p(1) + p(2) + p(3)
+                        let (r, at) = if marker { (4, (9, 0)) } else { (0, (0, 0)) };
+                        EmptyElement::at((x, y))
+                            + p(0)
+                            + p(1)
+                            + p(2)
+                            + p(3)
+                            + Circle::new(at, r, color.filled())
                     });
                 }
+                let labels: Vec<&str> = self.series.iter().map(|s| s.label.as_str()).collect();
+                let corner =
+                    layout::legend_corner(&labels, &self.normalized_points((x0, x1), (y0, y1)));
                 chart
                     .configure_series_labels()
+                    .position(corner)
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 13))
@@ -282,18 +333,25 @@ impl Figure {
                     .map_err(|e| fail(&e))?;
             }};
         }
+        let log_axis = |lo: f64, hi: f64| {
+            let (bold, light) = layout::log_ticks(lo, hi);
+            (lo..hi)
+                .log_scale()
+                .with_key_points(bold)
+                .with_light_points(light)
+        };
         match (self.log_x, self.log_y) {
             (false, false) => body!(builder
                 .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(|e| fail(&e))?),
             (true, false) => body!(builder
-                .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                .build_cartesian_2d(log_axis(x0, x1), y0..y1)
                 .map_err(|e| fail(&e))?),
             (false, true) => body!(builder
-                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                .build_cartesian_2d(x0..x1, log_axis(y0, y1))
                 .map_err(|e| fail(&e))?),
             (true, true) => body!(builder
-                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .build_cartesian_2d(log_axis(x0, x1), log_axis(y0, y1))
                 .map_err(|e| fail(&e))?),
         }
         root.present().map_err(|e| fail(&e))?;
