@@ -12,7 +12,9 @@
 //!   labels, covers the fewest of the figure's drawn points (markers, and
 //!   lines sampled along their segments); ties go to the first in the order
 //!   upper right, upper left, lower right, lower left, middle right, middle
-//!   left, upper middle, lower middle.
+//!   left, upper middle, lower middle. Where every place covers a point the
+//!   figure puts its legend in a panel right of the plot
+//!   ([`legend_width`] wide) instead.
 
 use plotters::chart::SeriesLabelPosition;
 
@@ -50,16 +52,25 @@ const AREA: (f64, f64) = (800.0, 510.0);
 /// padding beside the text, height per row and padding.
 const CHAR_W: f64 = 6.0;
 const SAMPLE_W: f64 = 40.0;
-const ROW_H: f64 = 16.5;
+pub const ROW_H: f64 = 16.5;
 const PAD_H: f64 = 12.0;
 /// The legend's distance from the plot area's edges.
 const MARGIN: f64 = 10.0;
 
+/// Width in pixels of a legend panel for `labels` (sample, label, padding).
+pub fn legend_width(labels: &[&str]) -> u32 {
+    (widest(labels) * CHAR_W + SAMPLE_W).ceil() as u32
+}
+
+fn widest(labels: &[&str]) -> f64 {
+    labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64
+}
+
 /// The legend corner for labels `labels` over points given in normalized plot
-/// coordinates `(u, v)` ∈ [0, 1]² (`v` up; module doc).
-pub fn legend_corner(labels: &[&str], points: &[(f64, f64)]) -> SeriesLabelPosition {
-    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
-    let w = (chars * CHAR_W + SAMPLE_W + MARGIN) / AREA.0;
+/// coordinates `(u, v)` ∈ [0, 1]² (`v` up; module doc), and how many points
+/// the legend covers there.
+pub fn legend_corner(labels: &[&str], points: &[(f64, f64)]) -> (SeriesLabelPosition, usize) {
+    let w = (widest(labels) * CHAR_W + SAMPLE_W + MARGIN) / AREA.0;
     let h = (labels.len() as f64 * ROW_H + PAD_H + MARGIN) / AREA.1;
     let (right, top, mid_u, mid_v) = (1.0 - w, 1.0 - h, 0.5 - w / 2.0, 0.5 - h / 2.0);
     let corners = [
@@ -85,7 +96,7 @@ pub fn legend_corner(labels: &[&str], points: &[(f64, f64)]) -> SeriesLabelPosit
             best = (pos, c);
         }
     }
-    best.0
+    best
 }
 
 #[cfg(test)]
@@ -121,19 +132,19 @@ mod tests {
             .collect();
         assert_eq!(
             legend_corner(&labels, &diag),
-            SeriesLabelPosition::UpperLeft
+            (SeriesLabelPosition::UpperLeft, 0)
         );
         // The anti-diagonal (η falling with φ_c − φ): upper right.
         let anti: Vec<(f64, f64)> = diag.iter().map(|&(u, v)| (u, 1.0 - v)).collect();
         assert_eq!(
             legend_corner(&labels, &anti),
-            SeriesLabelPosition::UpperRight
+            (SeriesLabelPosition::UpperRight, 0)
         );
         // Points filling the top: a lower corner.
         let top: Vec<(f64, f64)> = (0..=100).map(|k| (k as f64 / 100.0, 0.95)).collect();
         assert_eq!(
             legend_corner(&labels, &top),
-            SeriesLabelPosition::LowerRight
+            (SeriesLabelPosition::LowerRight, 0)
         );
         // Every corner taken, the right side's middle free: middle right.
         let mut corners: Vec<(f64, f64)> = Vec::new();
@@ -145,9 +156,17 @@ mod tests {
         }
         assert_eq!(
             legend_corner(&labels, &corners),
-            SeriesLabelPosition::MiddleRight
+            (SeriesLabelPosition::MiddleRight, 0)
         );
         // Nothing drawn: upper right.
-        assert_eq!(legend_corner(&labels, &[]), SeriesLabelPosition::UpperRight);
+        assert_eq!(
+            legend_corner(&labels, &[]),
+            (SeriesLabelPosition::UpperRight, 0)
+        );
+        // Points everywhere: the best place still covers some.
+        let grid: Vec<(f64, f64)> = (0..400)
+            .map(|k| (f64::from(k % 20) / 19.0, f64::from(k / 20) / 19.0))
+            .collect();
+        assert!(legend_corner(&labels, &grid).1 > 0);
     }
 }

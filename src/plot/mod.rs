@@ -44,6 +44,47 @@ pub enum Style {
     Dotted,
 }
 
+/// A legend sample, relative to its anchor ([`Style::sample`]).
+#[derive(Clone, Copy)]
+struct Sample {
+    /// Four segments along the row, in pixels from the anchor.
+    segments: [(i32, i32); 4],
+    /// A filled marker's centre and radius.
+    marker: ((i32, i32), i32),
+}
+
+impl Style {
+    /// The legend's sample: a marker for points (the segments collapsed under
+    /// it); for lines no marker (radius 0, at the line's first pixel) and the
+    /// line style across 18 px: solid (contiguous), two dashes, or four dots.
+    fn sample(self) -> Sample {
+        let segments = match self {
+            Style::Points => [(9, 9); 4],
+            Style::Line => [(0, 5), (5, 10), (10, 14), (14, 18)],
+            Style::Dashed => [(0, 7), (11, 18), (11, 18), (11, 18)],
+            Style::Dotted => [(0, 2), (5, 7), (10, 12), (15, 17)],
+        };
+        let marker = if self == Style::Points {
+            ((9, 0), 4)
+        } else {
+            ((0, 0), 0)
+        };
+        Sample { segments, marker }
+    }
+}
+
+/// Where the legend goes ([`Figure::legend`]).
+#[derive(Clone, Debug, PartialEq)]
+enum Legend {
+    /// Inside the plot area, at this place.
+    Inside(plotters::chart::SeriesLabelPosition),
+    /// In a panel of this width right of the plot.
+    Outside(u32),
+}
+
+/// Size of the figure without an outside legend.
+const SIZE: (u32, u32) = (900, 620);
+
 /// One data series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
@@ -180,6 +221,18 @@ impl Figure {
         }
     }
 
+    /// The legend's place: inside where it covers no drawn point
+    /// ([`layout::legend_corner`]), else in a panel right of the plot, so that
+    /// no data point is ever hidden.
+    fn legend(&self) -> Legend {
+        let labels: Vec<&str> = self.series.iter().map(|s| s.label.as_str()).collect();
+        let points = self.normalized_points(self.range(0), self.range(1));
+        match layout::legend_corner(&labels, &points) {
+            (pos, 0) => Legend::Inside(pos),
+            _ => Legend::Outside(layout::legend_width(&labels)),
+        }
+    }
+
     /// The drawn points in normalized plot coordinates `[0, 1]²` (markers, and
     /// lines sampled at 16 points per segment), for [`layout::legend_corner`].
     fn normalized_points(&self, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Vec<(f64, f64)> {
@@ -213,13 +266,25 @@ impl Figure {
         out
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, plotters::coord::Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+        legend: Legend,
+    ) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
         let fail =
             |e: &dyn std::fmt::Display| Error::Blowup(format!("plotting `{}`: {e}", self.title));
         root.fill(&WHITE).map_err(|e| fail(&e))?;
+        let root = match &legend {
+            Legend::Inside(_) => root,
+            Legend::Outside(_) => {
+                let (plot, panel) = root.split_horizontally(SIZE.0);
+                self.draw_legend_panel(&panel).map_err(|e| fail(&e))?;
+                plot
+            }
+        };
         let (x0, x1) = self.range(0);
         let (y0, y1) = self.range(1);
         for (log, lo, hi, axis) in [(self.log_x, x0, x1, "x"), (self.log_y, y0, y1, "y")] {
@@ -297,21 +362,13 @@ impl Figure {
                             ))
                             .map_err(|e| fail(&e))?,
                     };
-                    // The legend's sample: a marker for points (the segments
-                    // collapsed under it); for lines no marker (radius 0, at the
-                    // line's first pixel) and the line style across 18 px in four segments: solid
-                    // (contiguous), two dashes, or four dots.
-                    let seg: [(i32, i32); 4] = match s.style {
-                        Style::Points => [(9, 9); 4],
-                        Style::Line => [(0, 5), (5, 10), (10, 14), (14, 18)],
-                        Style::Dashed => [(0, 7), (11, 18), (11, 18), (11, 18)],
-                        Style::Dotted => [(0, 2), (5, 7), (10, 12), (15, 17)],
-                    };
-                    let marker = s.style == Style::Points;
+                    let Sample {
+                        segments: seg,
+                        marker: (at, r),
+                    } = s.style.sample();
                     anno.label(s.label.as_str()).legend(move |(x, y)| {
                         let st = color.stroke_width(3);
                         let p = |k: usize| PathElement::new(vec![(seg[k].0, 0), (seg[k].1, 0)], st);
-                        let (r, at) = if marker { (4, (9, 0)) } else { (0, (0, 0)) };
                         EmptyElement::at((x, y))
                             + p(0)
                             + p(1)
@@ -320,17 +377,16 @@ impl Figure {
                             + Circle::new(at, r, color.filled())
                     });
                 }
-                let labels: Vec<&str> = self.series.iter().map(|s| s.label.as_str()).collect();
-                let corner =
-                    layout::legend_corner(&labels, &self.normalized_points((x0, x1), (y0, y1)));
-                chart
-                    .configure_series_labels()
-                    .position(corner)
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 13))
-                    .draw()
-                    .map_err(|e| fail(&e))?;
+                if let Legend::Inside(corner) = &legend {
+                    chart
+                        .configure_series_labels()
+                        .position(corner.clone())
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(BLACK)
+                        .label_font(("sans-serif", 13))
+                        .draw()
+                        .map_err(|e| fail(&e))?;
+                }
             }};
         }
         let log_axis = |lo: f64, hi: f64| {
@@ -358,6 +414,37 @@ impl Figure {
         Ok(())
     }
 
+    /// The legend as a column of rows in `panel` (right of the plot), from the
+    /// height of the plot area's top: each row its sample and label.
+    fn draw_legend_panel<DB: DrawingBackend>(
+        &self,
+        panel: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let (x, top, row) = (8, 52, layout::ROW_H as i32);
+        for (k, s) in self.series.iter().enumerate() {
+            let color = PALETTE[s.color.unwrap_or(k) % PALETTE.len()];
+            let y = top + k as i32 * row;
+            let Sample {
+                segments: seg,
+                marker: ((cx, cy), r),
+            } = s.style.sample();
+            for (a, b) in seg {
+                panel.draw(&PathElement::new(
+                    vec![(x + a, y), (x + b, y)],
+                    color.stroke_width(3),
+                ))?;
+            }
+            panel.draw(&Circle::new((x + cx, y + cy), r, color.filled()))?;
+            let font = ("sans-serif", 13).into_font().color(&BLACK);
+            let style = font.pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Left,
+                plotters::style::text_anchor::VPos::Center,
+            ));
+            panel.draw(&Text::new(s.label.as_str(), (x + 26, y), style))?;
+        }
+        Ok(())
+    }
+
     /// The figure's data as CSV (`series,x,y,err`).
     pub fn csv(&self) -> String {
         let mut out = String::from("series,x,y,err\n");
@@ -381,16 +468,27 @@ impl Figure {
     /// PNG is encoded into a temporary file in the same directory, then renamed).
     pub fn save(&self, stem: &Path) -> Result<()> {
         register_font();
-        let (w, h) = (900u32, 620u32);
+        let legend = self.legend();
+        let extra = match &legend {
+            Legend::Inside(_) => 0,
+            Legend::Outside(w) => *w,
+        };
+        let (w, h) = (SIZE.0 + extra, SIZE.1);
         let mut svg = String::new();
-        self.draw(SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area())?;
+        self.draw(
+            SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
+            legend.clone(),
+        )?;
         let with = |ext: &str| {
             let mut p = stem.as_os_str().to_owned();
             p.push(format!(".{ext}"));
             std::path::PathBuf::from(p)
         };
         write_atomic_with(&with("png"), |tmp| {
-            self.draw(BitMapBackend::new(tmp, (w, h)).into_drawing_area())
+            self.draw(
+                BitMapBackend::new(tmp, (w, h)).into_drawing_area(),
+                legend.clone(),
+            )
         })?;
         write_atomic(&with("svg"), svg.as_bytes())?;
         write_atomic(&with("csv"), self.csv().as_bytes())?;
@@ -433,5 +531,38 @@ mod tests {
             1 + 3 + 2 + 2,
             "every point in the CSV, drawable or not"
         );
+    }
+
+    /// The legend moves out of the plot, widening the figure, only when every
+    /// place inside would hide a drawn point.
+    #[test]
+    fn a_legend_that_would_hide_data_goes_beside_the_plot() {
+        let dir = tempfile::tempdir().unwrap();
+        let width = |fig: &Figure, name: &str| {
+            let stem = dir.path().join(name);
+            fig.save(&stem).unwrap();
+            let png = std::fs::read(stem.with_extension("png")).unwrap();
+            u32::from_be_bytes(png[16..20].try_into().unwrap())
+        };
+        let figure = |points: Vec<(f64, f64)>| Figure {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_x: false,
+            log_y: false,
+            series: vec![Series::points("data", points, None)],
+        };
+        let sparse = figure(vec![(0.0, 0.0), (1.0, 1.0)]);
+        assert_eq!(
+            sparse.legend(),
+            Legend::Inside(plotters::chart::SeriesLabelPosition::UpperLeft)
+        );
+        assert_eq!(width(&sparse, "sparse"), SIZE.0);
+        let grid = (0..400)
+            .map(|k| (f64::from(k % 20), f64::from(k / 20)))
+            .collect();
+        let dense = figure(grid);
+        assert!(matches!(dense.legend(), Legend::Outside(w) if w > 0));
+        assert!(width(&dense, "dense") > SIZE.0);
     }
 }
