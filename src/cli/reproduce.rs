@@ -63,10 +63,10 @@ pub fn run(a: &ReproduceArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     eprintln!(
-        "jamflow reproduce: preset {:?}, LF gap {}, {} jobs, N = {}, {} of CPU estimated \
+        "jamflow reproduce: preset {}, LF gap {}, {} jobs, N = {}, {} of CPU estimated \
          on one 2.6 GHz core, into {} with {} worker(s) (finished jobs are skipped, \
          interrupted ones resume)",
-        a.preset,
+        a.preset.name(),
         plan.lf_gap,
         plan.jobs().len(),
         plan.n,

@@ -10,8 +10,9 @@
 //! log axis, are dropped from the drawing (never from the CSV); a figure with
 //! nothing drawable still renders its axes. A log axis spanning more than
 //! `MAX_LOG_SPAN` = 10⁶⁰ (corrupt or overflowed input) is an error, not a hang.
-//! Log-axis ticks and the legend's corner are chosen by [`layout`] (labels on
-//! axes shorter than a decade; the legend where it hides the fewest points).
+//! Log-axis ticks and the legend's place are chosen in `layout.rs` (labels on
+//! axes shorter than a decade; the legend inside where it hides no point, else
+//! in a panel beside the plot).
 
 mod layout;
 

@@ -170,7 +170,7 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
     write_atomic(&dir.join("table.md"), table.as_bytes())?;
     write_atomic(&dir.join("table.csv"), table_csv(rep).as_bytes())?;
     let mut md = String::new();
-    let _ = writeln!(md, "# jamflow reproduce — preset {:?}\n", plan.preset);
+    let _ = writeln!(md, "# jamflow reproduce — preset {}\n", plan.preset.name());
     let _ = writeln!(
         md,
         "N = {}, ζ = {}, MD dt = {}, MD strain {} (first {} discarded; LF: {} and {}), \
