@@ -305,6 +305,18 @@ fn a_flow_curve_with_a_failed_rate_writes_no_combined_table() {
         )),
         &["--threads must lie in 1..=256"],
     );
+    assert!(
+        !fc2.exists(),
+        "a refused flow curve created {}",
+        fc2.display()
+    );
+    // Every rate refused at its start (an LF gap too wide for N = 32): no
+    // directory is left behind.
+    let fc3 = d.path().join("fc3");
+    let mut lf = flowcurve(&cfg, "1e-3,1e-2", "0.05", &fc3, &["--lf", "--lf-gap", "5"]);
+    lf.drain(6..8); // no --nu with --lf
+    fails_with(&refs(&lf), &["2 of 2 rates failed", "box too small"]);
+    assert!(!fc3.exists(), "a failed flow curve left {}", fc3.display());
 }
 
 #[test]

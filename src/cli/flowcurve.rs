@@ -12,7 +12,9 @@
 //! - `DIR/flowcurve.csv` (atomic) has one row per rate in the given order:
 //!   [`FLOWCURVE_HEADER`]; it is written only when every rate has finished (a
 //!   failed or interrupted rate leaves the finished rates' directories, not a
-//!   partial table). At most [`super::MAX_THREADS`] threads.
+//!   partial table). At most [`super::MAX_THREADS`] threads. Arguments are
+//!   checked before `DIR` is created; a `DIR` this run created is removed again
+//!   if every rate failed before writing anything into it.
 //! - Progress: one indicatif bar per rate on stderr, hidden when stderr is not a
 //!   terminal.
 //! - A termination signal ([`crate::interrupt`]) stops every rate with a
@@ -130,8 +132,32 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
             Ok(cfg)
         })
         .collect::<anyhow::Result<_>>()?;
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        super::check_threads("--threads", t)?;
+        builder = builder.num_threads(t);
+    }
+    let pool = builder.build().context("building the thread pool")?;
+    let created = !a.output.exists();
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("creating {}", a.output.display()))?;
+    let r = run_rates(a, &configs, &pool);
+    if r.is_err() && created {
+        // Every rate refused at its start (e.g. a box too small for the LF
+        // gap): leave no empty directory behind (`remove_dir` removes only an
+        // empty one).
+        let _ = std::fs::remove_dir(&a.output);
+    }
+    r
+}
+
+/// The rates of `configs` on `pool` into `a.output` (which exists), then the
+/// combined table.
+fn run_rates(
+    a: &FlowcurveArgs,
+    configs: &[RunConfig],
+    pool: &rayon::ThreadPool,
+) -> anyhow::Result<()> {
     let multi = MultiProgress::new();
     let bars: Vec<_> = configs
         .iter()
@@ -142,12 +168,6 @@ pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
             ))
         })
         .collect();
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = a.threads {
-        super::check_threads("--threads", t)?;
-        builder = builder.num_threads(t);
-    }
-    let pool = builder.build().context("building the thread pool")?;
     let results: Vec<anyhow::Result<Summary>> = pool.install(|| {
         configs
             .par_iter()
