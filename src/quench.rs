@@ -25,8 +25,18 @@ pub const DEFAULT_SKIN: f64 = 0.3;
 
 /// Quenches `sys` in place with `fire`; errors unless it converged.
 pub fn quench(sys: &mut System, fire: &Fire) -> Result<Outcome> {
+    quench_reporting(sys, fire, &mut |_| {})
+}
+
+/// [`quench`], reporting the FIRE iterations so far to `progress` now and then
+/// ([`Fire::minimize_reporting`]; the result is the same bit for bit).
+pub fn quench_reporting(
+    sys: &mut System,
+    fire: &Fire,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Outcome> {
     let mut list = NeighborList::new(sys, Method::Auto { skin: DEFAULT_SKIN })?;
-    let out = fire.minimize(sys, &mut list, Harmonic::default())?;
+    let out = fire.minimize_reporting(sys, &mut list, Harmonic::default(), progress)?;
     converged(out)
 }
 
@@ -61,6 +71,23 @@ mod tests {
     use super::*;
     use crate::minimize::{ForceNorm, Stop};
     use crate::potential::{evaluate, Pairs};
+
+    /// The progress callback sees the iteration count every
+    /// [`crate::minimize::PROGRESS_EVERY`] moves and changes nothing.
+    #[test]
+    fn reporting_progress_leaves_the_quench_bit_for_bit() {
+        let mut a = System::bidisperse(256, 0.84, 5).unwrap();
+        let mut b = a.clone();
+        let plain = quench(&mut a, &Fire::default()).unwrap();
+        let mut seen = Vec::new();
+        let reported = quench_reporting(&mut b, &Fire::default(), &mut |k| seen.push(k)).unwrap();
+        assert_eq!(plain, reported);
+        assert_eq!(a.pos, b.pos);
+        let every = crate::minimize::PROGRESS_EVERY;
+        assert!(plain.iterations >= 2 * every, "{}", plain.iterations);
+        let want: Vec<u64> = (1..=plain.iterations / every).map(|k| k * every).collect();
+        assert_eq!(seen, want);
+    }
 
     /// Both quenches end at a minimum by the all-images oracle: `E = 0` below
     /// jamming, `max_i |F_i| < ftol` (within rounding) above, wrapped positions.

@@ -11,7 +11,7 @@ use crate::cli::qs::MinimizerArg;
 use crate::error::Error;
 use crate::io::data::write_data;
 use crate::minimize::{Cg, Fire, ForceNorm};
-use crate::quench::{quench, quench_cg};
+use crate::quench::{quench_cg, quench_reporting};
 use crate::system::System;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -63,7 +63,12 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
                 ftol: a.ftol,
                 ..Fire::default()
             };
-            (quench(&mut sys, &fire), "FIRE steps")
+            // FIRE at large N takes minutes (N = 16384 at φ = 0.836: 1.1·10⁵
+            // iterations, ≈ 3 min): show that it is working.
+            let spinner = super::progress::spinner("quench (FIRE)");
+            let out = quench_reporting(&mut sys, &fire, &mut |k| spinner.set_position(k));
+            spinner.finish_and_clear();
+            (out, "FIRE steps")
         }
         MinimizerArg::Cg => {
             let mut cg = Cg::default();

@@ -62,6 +62,9 @@ impl Default for Fire {
     }
 }
 
+/// Moves between two calls of the progress callback of [`Fire::minimize_reporting`].
+pub const PROGRESS_EVERY: u64 = 256;
+
 const N_DELAY: u64 = 5;
 const F_INC: f64 = 1.1;
 const F_DEC: f64 = 0.5;
@@ -97,11 +100,29 @@ impl Fire {
         list: &mut NeighborList,
         pot: Harmonic,
     ) -> Result<Outcome> {
+        self.minimize_reporting(sys, list, pot, &mut |_| {})
+    }
+
+    /// [`Fire::minimize`], calling `progress(iterations so far)` every
+    /// [`PROGRESS_EVERY`] moves (for a progress display; it sees nothing else, so
+    /// the result is the same bit for bit).
+    pub fn minimize_reporting(
+        &self,
+        sys: &mut System,
+        list: &mut NeighborList,
+        pot: Harmonic,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<Outcome> {
         self.validate()?;
         let cell = sys.cell;
         let mut x = DiskObjective::flatten(sys);
         let mut obj = DiskObjective::reference(sys, list, pot);
+        let mut moves = 0u64;
         let out = self.run(&mut obj, &mut x, |x| {
+            moves += 1;
+            if moves.is_multiple_of(PROGRESS_EVERY) {
+                progress(moves);
+            }
             for c in x.chunks_exact_mut(2) {
                 let mut r = crate::Vec2::new(c[0], c[1]);
                 cell.wrap_position(&mut r);

@@ -72,7 +72,7 @@ pub mod linesearch;
 
 pub use cg::Cg;
 pub use disk::DiskObjective;
-pub use fire::Fire;
+pub use fire::{Fire, PROGRESS_EVERY};
 pub use linesearch::LineSearch;
 
 /// Why a minimisation stopped.
