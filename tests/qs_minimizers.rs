@@ -424,3 +424,91 @@ fn the_rounding_floor_rule_does_not_cut_a_hard_step_short() {
     assert!(rec.evaluations > rec.iterations, "{rec:?}");
     assert_eq!(oracle(&sys), (0.0, 0.0));
 }
+
+/// The largest eigenvalue of the Hessian of `sys` at its positions, by power
+/// iteration on central-difference Hessian–vector products of the reference
+/// forces (`H v ≈ −(F(x + h v) − F(x − h v))/2h`, `|v| = 1`).
+fn hessian_max_eigenvalue(sys: &System, iterations: usize) -> f64 {
+    let n = sys.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut v: Vec<f64> = (0..2 * n).map(|_| rng.random::<f64>() - 0.5).collect();
+    let force = |v: &[f64], h: f64| {
+        let mut s = sys.clone();
+        for (k, p) in s.pos.iter_mut().enumerate() {
+            p.x += h * v[2 * k];
+            p.y += h * v[2 * k + 1];
+        }
+        s.wrap_all(0.0);
+        let l = list(&s);
+        evaluate(&s, l.pairs(), Harmonic::default(), false).forces
+    };
+    let mut lambda = 0.0;
+    for _ in 0..iterations {
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        v.iter_mut().for_each(|x| *x /= norm);
+        let h = 1e-6;
+        let (fp, fm) = (force(&v, h), force(&v, -h));
+        let hv: Vec<f64> = fp
+            .iter()
+            .zip(&fm)
+            .flat_map(|(a, b)| [-(a.x - b.x) / (2.0 * h), -(a.y - b.y) / (2.0 * h)])
+            .collect();
+        lambda = hv.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>();
+        v = hv;
+    }
+    lambda
+}
+
+/// The QS protocol's FIRE step (`STABLE_DT0`, `Δt_max = 10 Δt₀`) stays below
+/// the stability bound `2/√λ_max` of semi-implicit Euler with unit masses, and
+/// the Gershgorin bound `λ_max ≤ 24` of the module doc of `minimize::fire`
+/// holds, on force-balanced packings above jamming (φ = 0.86, 0.90).
+#[test]
+fn the_stable_fire_step_is_below_the_bound_of_dense_packings() {
+    for (phi, seed) in [(0.86, 1u64), (0.90, 2)] {
+        let mut sys = System::bidisperse(256, phi, seed).unwrap();
+        jamflow::quench::quench_cg(&mut sys, &cg(1e-12)).unwrap();
+        let lambda = hessian_max_eigenvalue(&sys, 200);
+        let dt_bound = 2.0 / lambda.sqrt();
+        eprintln!("φ = {phi}: λ_max = {lambda:.3}, 2/√λ_max = {dt_bound:.3}");
+        assert!(lambda > 1.0 && lambda < 24.0, "φ = {phi}: λ_max = {lambda}");
+        assert!(10.0 * jamflow::minimize::STABLE_DT0 < dt_bound, "φ = {phi}");
+    }
+}
+
+/// QS with FIRE at the stable step needs about as many evaluations per step as
+/// CG (measured over 20 steps at N = 1024, φ = 0.836: 991 against CG's 777;
+/// 15 156 with `Δt₀ = 0.1`, whose `Δt_max = 1` is past the stability bound).
+/// Evaluation counts are deterministic, so this guards the step choice without
+/// timing anything.
+#[test]
+fn qs_fire_at_the_stable_step_costs_about_what_cg_costs() {
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("golden/qs/n1024_phi0.836_seed1.data");
+    let (start, _) = jamflow::io::data::read_data(&cfg).unwrap();
+    let mut per_step = Vec::new();
+    for minimizer in [jamflow::qs::Minimizer::cg(), jamflow::qs::Minimizer::fire()] {
+        let params = jamflow::qs::QsParams {
+            minimizer,
+            ..Default::default()
+        };
+        let mut sys = start.clone();
+        let mut evals = 0;
+        for k in 0..5 {
+            let r = jamflow::qs::step(&mut sys, &params, k).unwrap();
+            assert!(
+                r.record.stop.converged(),
+                "{:?} step {k}: {:?}",
+                params.minimizer.name(),
+                r.record.stop
+            );
+            evals += r.record.evaluations;
+        }
+        per_step.push(evals as f64 / 5.0);
+    }
+    eprintln!(
+        "evaluations per QS step: CG {}, FIRE {}",
+        per_step[0], per_step[1]
+    );
+    assert!(per_step[1] < 2.0 * per_step[0], "{per_step:?}");
+}

@@ -11,6 +11,21 @@
 //!   `alpha0 0.25`): the algorithm is FIRE 2.0, its parameters predate it, and
 //!   they stay because every reference configuration (`jamflow init`) was
 //!   quenched with them.
+//! - The step bound: semi-implicit Euler with unit masses is stable for
+//!   `Δt < 2/√λ_max`, `λ_max` the Hessian's largest eigenvalue. For the harmonic
+//!   disks the radial pair stiffness is `2ε/σ_ij²` (ε = 1): at most 2 (two
+//!   small disks, σ = 1), of which a small disk has at most 6 (sum ≤ 12); a
+//!   large disk has at most ≈ 8 small neighbours of stiffness 2/1.2² = 1.39
+//!   (sum ≤ 11.1); the tangential terms `−|f|/r` are negative. Gershgorin then
+//!   gives `λ_max ≤ 2·12 = 24`, so `Δt_max < 2/√24 = 0.408` is stable for these
+//!   packings (overlaps of a few per cent): [`STABLE_DT0`] = 0.04
+//!   (`Δt_max` = 0.4).
+//!   The default `Δt₀ = 0.1` (`Δt_max` = 1, ASE's default) lets FIRE run past
+//!   the bound, which at φ = 0.836 costs it most of its evaluations: a QS step
+//!   at N = 1024 (golden/qs, 20 steps of 5·10⁻⁵) took 15 156 evaluations with
+//!   `Δt₀` = 0.1 (and 15 149 with 0.2), 4998 with 0.06, 862 with 0.05, 991 with
+//!   0.04 and 1256 with 0.03 (CG: 777); at φ = 0.80 553, 235, 229, 241 and 254
+//!   (CG: 140). The QS protocol uses [`STABLE_DT0`]; `jamflow init` keeps 0.1.
 //! - One iteration: evaluate `F`, check the stop criteria, then with the power
 //!   `P = F·v`: if `P > 0` (after `N_delay` consecutive such steps) `Δt ← min(f_inc Δt,
 //!   Δt_max)`, `α ← f_α α`; otherwise `Δt ← max(f_dec Δt, Δt_min)`, `α ← α₀`, the
@@ -61,6 +76,10 @@ impl Default for Fire {
         }
     }
 }
+
+/// `Δt₀` whose `Δt_max = 10 Δt₀` stays below the stability bound of the
+/// harmonic disks (module doc): the QS protocol's FIRE.
+pub const STABLE_DT0: f64 = 0.04;
 
 /// Moves between two calls of the progress callback of [`Fire::minimize_reporting`].
 pub const PROGRESS_EVERY: u64 = 256;

@@ -72,7 +72,7 @@ pub mod linesearch;
 
 pub use cg::Cg;
 pub use disk::DiskObjective;
-pub use fire::{Fire, PROGRESS_EVERY};
+pub use fire::{Fire, PROGRESS_EVERY, STABLE_DT0};
 pub use linesearch::LineSearch;
 
 /// Why a minimisation stopped.

@@ -69,14 +69,16 @@ impl Minimizer {
     }
 
     /// FIRE 2.0 with the same criterion as [`Minimizer::cg`] (`E = 0` or
-    /// `‖F‖₂ < 10⁻¹²`, 10⁶ evaluations at most).
+    /// `‖F‖₂ < 10⁻¹²`, 10⁶ evaluations at most) and the stable initial step
+    /// [`crate::minimize::STABLE_DT0`] (15× fewer evaluations than `Δt₀ = 0.1`
+    /// at φ = 0.836, N = 1024).
     pub fn fire() -> Self {
         Minimizer::Fire(Fire {
+            dt0: crate::minimize::STABLE_DT0,
             ftol: 1e-12,
             force_norm: ForceNorm::Two,
             max_evaluations: 1_000_000,
             max_iterations: 1_000_000,
-            ..Fire::default()
         })
     }
 
