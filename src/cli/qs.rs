@@ -87,7 +87,8 @@ use std::time::Instant;
 pub enum MinimizerArg {
     /// Polak–Ribière conjugate gradients (the paper's choice).
     Cg,
-    /// FIRE 2.0.
+    /// FIRE 2.0 (initial step 0.04 in `qs`, below the disks' stability bound;
+    /// 0.1 in `init`, as every reference configuration).
     Fire,
 }
 
