@@ -1,4 +1,4 @@
-//! One quasistatic step (affine γ₀ = 5·10⁻⁵ + CG to E = 0 exactly) at N = 1024,
+//! One quasistatic step (affine γ₀ = 5·10⁻⁵ + CG or FIRE to E = 0 exactly) at N = 1024,
 //! φ = 0.836, from the golden configuration golden/qs/n1024_phi0.836_seed1.data.
 //! The side-by-side comparison with LAMMPS is reference/qs/bench_qs.sh.
 
