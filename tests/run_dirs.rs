@@ -384,6 +384,14 @@ fn a_study_directory_keeps_its_preset_seed_and_lf_gap() {
         ],
     );
     assert!(!wide.exists(), "a refused study wrote {}", wide.display());
+    // -o naming a file.
+    let file = d.path().join("a_file");
+    std::fs::write(&file, "keep me\n").unwrap();
+    fails_with(
+        &["reproduce", "--preset", "tiny", "-o", s(&file)],
+        &["a_file exists and is not a directory"],
+    );
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me\n");
     let legacy = d.path().join("legacy");
     std::fs::create_dir_all(legacy.join("configs")).unwrap();
     fails_with(

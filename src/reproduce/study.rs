@@ -133,6 +133,12 @@ fn claim_study_dir(dir: &Path, plan: &Plan, seed: u64) -> anyhow::Result<()> {
         seed,
         lf_gap: plan.lf_gap,
     };
+    if dir.exists() && !dir.is_dir() {
+        bail!(
+            "{} exists and is not a directory: give -o a directory",
+            dir.display()
+        );
+    }
     let path = dir.join("study.json");
     match std::fs::read_to_string(&path) {
         Ok(text) => {
