@@ -4,9 +4,10 @@
 //! Contract:
 //! - [`log_ticks`]: the labelled ticks of a log axis over `[lo, hi]` are the
 //!   powers of ten inside it when there are at least two; otherwise the 1–2–5
-//!   multiples of powers of ten when there are at least two; otherwise every
+//!   multiples of powers of ten when there are at least three; otherwise every
 //!   integer multiple 1…9 (so an axis spanning less than a decade, as φ_c − φ
-//!   in Fig. 1, still has labels). The light grid is always every multiple 1…9.
+//!   in Fig. 1, still has several labels). The light grid is always every
+//!   multiple 1…9.
 //! - [`legend_corner`]: the place along the plot area's edges (four corners,
 //!   then the middles of the four sides) where the legend box, sized from its
 //!   labels, covers the fewest of the figure's drawn points (markers, and
@@ -39,7 +40,7 @@ pub fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
     if bold.len() < 2 {
         bold = inside(&[1, 2, 5]);
     }
-    if bold.len() < 2 {
+    if bold.len() < 3 {
         bold = inside(&all);
     }
     (bold, inside(&all))
@@ -110,10 +111,14 @@ mod tests {
         assert_eq!(b.len(), 4);
         assert!((b[0] - 1e-4).abs() < 1e-18 && (b[3] - 0.1).abs() < 1e-15);
         assert!(l.len() > 30);
-        // Fig. 1's φ_c − φ, 0.012 … 0.066: 0.02 and 0.05.
+        // Fig. 1's φ_c − φ, 0.012 … 0.066: 1–2–5 gives only 0.02 and 0.05, so
+        // every multiple, 0.02 … 0.06.
         let (b, _) = log_ticks(0.012, 0.066);
-        assert_eq!(b.len(), 2);
-        assert!((b[0] - 0.02).abs() < 1e-15 && (b[1] - 0.05).abs() < 1e-15);
+        assert_eq!(b.len(), 5);
+        assert!((b[0] - 0.02).abs() < 1e-15 && (b[4] - 0.06).abs() < 1e-15);
+        // A factor 28 with one power of ten inside (1): the 1–2–5 ticks.
+        let (b, _) = log_ticks(0.11, 3.1);
+        assert_eq!(b, vec![0.2, 0.5, 1.0, 2.0]);
         // Less than a factor 2.5: the integer multiples.
         let (b, _) = log_ticks(3.1, 6.2);
         assert_eq!(b, vec![4.0, 5.0, 6.0]);
