@@ -18,7 +18,7 @@ cargo build --release --quiet --manifest-path "$repo/Cargo.toml"
 jf="$repo/target/release/jamflow"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-"$jf" init --n 1024 --phi 0.836 --seed 1 --strain 0.3 -o "$work/cfg.data" 2>/dev/null
+"$jf" init --n 1024 --phi 0.836 --seed 1 --minimizer fire --strain 0.3 -o "$work/cfg.data" 2>/dev/null
 
 # Pair tables in r² spacing from the exact formula (timing only: 2000 points).
 python3 "$repo/benches/harmonic_table.py" "$work/harmonic.table" 2000

@@ -205,7 +205,7 @@ def make_input(name, kind, spec, desc, jamflow, log):
     data = os.path.join(case_dir, "input.data")
     if kind == "init":
         argv = [jamflow, "init", "--n", str(spec["n"]), "--phi", repr(spec["phi"]),
-                "--seed", str(spec["seed"])]
+                "--seed", str(spec["seed"]), "--minimizer", "fire"]
         if "strain" in spec:
             argv += [f"--strain={spec['strain']!r}"]
         argv += ["-o", data]

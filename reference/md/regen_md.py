@@ -15,7 +15,7 @@ LAMMPS runs ≈ 5× slower, ≈ 45 CPU-minutes in all). Default: all. With
 Pipeline, every command run from the repository root (or, for lmp, from the deck
 directory) and recorded in each case's provenance.json:
   1. `cargo build --release`; jamflow = target/release/jamflow.
-  2. Inputs, written by jamflow only: `jamflow init` (FIRE-quenched bidisperse
+  2. Inputs, written by jamflow only: `jamflow init --minimizer fire` (FIRE-quenched bidisperse
      packing), for the trajectory cases followed by `jamflow md` (a pre-shear with
      the case's own model from the streaming profile; its final.data carries the
      velocities and the accumulated strain). The flip/remap-v case moves that
@@ -311,7 +311,7 @@ def pre_sheared(tools, spec, model, tag, log):
     os.makedirs(os.path.join(REPO, work), exist_ok=True)
     q = os.path.join(work, "quenched.data")
     run([tools["jamflow"], "init", "--n", str(spec["n"]), "--phi", repr(spec["phi"]), "--seed",
-         str(spec["seed"]), "-o", q], log)
+         str(spec["seed"]), "--minimizer", "fire", "-o", q], log)
     out = os.path.join(work, "md")
     if os.path.isdir(os.path.join(REPO, out)):
         shutil.rmtree(os.path.join(REPO, out))
@@ -462,7 +462,7 @@ def eta_input(tools, phi, spec, inputs_done):
     if data not in inputs_done:
         log = []
         run([tools["jamflow"], "init", "--n", str(spec["n"]), "--phi", repr(phi), "--seed", str(spec["seed"]),
-             "-o", data], log)
+             "--minimizer", "fire", "-o", data], log)
         inputs_done[data] = log
     return data, list(inputs_done[data])
 

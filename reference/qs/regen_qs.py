@@ -23,7 +23,7 @@ Delta_i = (r_i,after - r_i,before)/gamma0 - y_i,before xhat is computed from LAM
 unwrapped coordinates xu, yu dumped right after change_box (affine state) and after
 minimize (same box): Delta_i = (r_after_min - r_affine)/gamma0.
 
-Configurations are jamflow's own (`jamflow init --n N --phi PHI --seed S`) and are
+Configurations are jamflow's own (`jamflow init --n N --phi PHI --seed S --minimizer fire`) and are
 kept in golden/qs/ as inputs. Usage: python3 reference/qs/regen_qs.py [--only NAME]
 """
 import argparse
@@ -138,7 +138,7 @@ def hist_index(x):
 def run_case(name, n, phi, seed, line, steps, lmp, jam, tabfile, tabsha, work):
     data = os.path.join(GOLDEN, f"n{n}_phi{phi}_seed{seed}.data")
     if not os.path.exists(data):
-        subprocess.run([jam, "init", "--n", str(n), "--phi", phi, "--seed", str(seed), "-o", data], check=True)
+        subprocess.run([jam, "init", "--n", str(n), "--phi", phi, "--seed", str(seed), "--minimizer", "fire", "-o", data], check=True)
     radius, L, tilt0 = read_data(data)
     out = os.path.join(work, name)
     os.makedirs(out, exist_ok=True)
@@ -217,7 +217,7 @@ def run_case(name, n, phi, seed, line, steps, lmp, jam, tabfile, tabsha, work):
             "table": {"n": NTAB, "rlo_frac": RLO_FRAC, "style": "linear, RSQ spacing, exact at nodes"},
             "config": os.path.relpath(data, REPO),
             "config_sha256": sha256(data),
-            "jamflow_init": f"jamflow init --n {n} --phi {phi} --seed {seed}",
+            "jamflow_init": f"jamflow init --n {n} --phi {phi} --seed {seed} --minimizer fire",
             "minimize": {"etol": ETOL, "ftol": FTOL, "maxiter": MAXITER, "maxeval": MAXEVAL,
                          "min_style": "cg", "line": line, "dmax": 0.1},
             "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),

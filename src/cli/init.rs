@@ -1,8 +1,10 @@
 //! `jamflow init --n N --phi PHI --seed S -o FILE.data`: a seeded bidisperse
-//! configuration, quenched to force balance with FIRE (default: below jamming
-//! it leaves rounding-level overlaps, `E ≈ 10⁻²¹`, [`crate::quench`]) or with
-//! `--minimizer cg` (much faster for large systems, and `E = 0` exactly below
-//! jamming), written atomically as a LAMMPS data file. Nothing is written unless
+//! configuration, quenched to force balance with CG on the fast pair path
+//! (default since 2026-12-22: `E = 0` exactly below jamming, 20–60× faster than
+//! FIRE at large N) or with `--minimizer fire` (FIRE at Δt₀ = 0.1, with which
+//! every reference configuration in `golden/` and every preset's packing was
+//! made; below jamming it leaves rounding-level overlaps, `E ≈ 10⁻²¹`,
+//! [`crate::quench`]), written atomically as a LAMMPS data file. Nothing is written unless
 //! every step succeeded. `--strain` obeys the resolution rule of affine shears
 //! ([`System::check_affine_strain`], as `forces --strain`): it is refused, before
 //! the quench, when f64 cannot resolve its displacements in the generated box.
@@ -31,11 +33,12 @@ pub struct InitArgs {
     /// Quench force tolerance on max_i |F_i| (the quench also stops at E = 0 exactly).
     #[arg(long, default_value_t = 1e-12)]
     pub ftol: f64,
-    /// Quench minimiser: FIRE (the default, with which every reference
-    /// configuration and preset was made) or CG on the fast pair path (same
-    /// criteria, and `E = 0` exactly below jamming; at N = 16384, φ = 0.86 6.3 s
-    /// against 6 min 50 s).
-    #[arg(long, value_enum, default_value_t = MinimizerArg::Fire)]
+    /// Quench minimiser: CG on the fast pair path (the default: `E = 0` exactly
+    /// below jamming; N = 1024 at φ = 0.84 in 1.1 s, FIRE 68 s; N = 16384 at
+    /// φ = 0.86 6.3 s, FIRE 6 min 50 s) or FIRE at Δt₀ = 0.1 (same criteria;
+    /// every reference configuration in golden/ was made with it, and
+    /// reference/'s regeneration scripts pass it).
+    #[arg(long, value_enum, default_value_t = MinimizerArg::Cg)]
     pub minimizer: MinimizerArg,
     /// Apply this affine shear strain after the quench (not re-quenched); refused
     /// when f64 cannot resolve its displacements in this box (`|strain|·L` above

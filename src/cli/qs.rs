@@ -88,7 +88,7 @@ pub enum MinimizerArg {
     /// Polak–Ribière conjugate gradients (the paper's choice).
     Cg,
     /// FIRE 2.0 (initial step 0.04 in `qs`, below the disks' stability bound;
-    /// 0.1 in `init`, as every reference configuration).
+    /// 0.1 in `init --minimizer fire`, as every reference configuration).
     Fire,
 }
 
