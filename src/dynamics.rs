@@ -289,10 +289,10 @@ impl MdParams {
                         format!(
                             "ζ·dt = {b} (dt = {}) is ≥ {LF_ZETA_DT_MAX}: the LF damping update \
                              u ← (1 − 2ζ dt) u of a contact's normal relative velocity amplifies \
-                             it every step; use dt < 1/(ζ (Z_i + Z_j)) for disks with Z_i, Z_j \
-                             contacts, e.g. dt < {} for 6 contacts each",
+                             it every step; use dt < 2/(ζ (Z_i + Z_j)) for disks with Z_i, Z_j \
+                             damped pairs, e.g. dt < {} for {LF_WARN_CONTACTS} each",
                             self.dt,
-                            1.0 / (2.0 * LF_WARN_CONTACTS * zeta)
+                            1.0 / (LF_WARN_CONTACTS * zeta)
                         ),
                     ));
                 }
@@ -559,5 +559,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("ζ·dt = 1") && e.contains("LF"), "{e}");
+        // The refusal's advice is the warning's bound: 1/(6 ζ) = 1/120 here,
+        // and a run at just that dt is silent.
+        assert!(e.contains("dt < 2/(ζ (Z_i + Z_j))"), "{e}");
+        assert!(e.contains("dt < 0.008333333333333333 for 6 each"), "{e}");
+        assert!(warns(p(0.99 / 120.0, 1e-3, Dissipation::lf(20.0))).is_empty());
     }
 }

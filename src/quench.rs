@@ -9,8 +9,9 @@
 //! frozen-pair path (`DiskObjective::new`) on the QS protocol's surrogate (radii
 //! inflated by [`crate::qs::DEFAULT_MARGIN`] until the true energy is exactly
 //! zero), so below jamming it ends at `E = 0` exactly, and it is far faster
-//! (N = 16384: 6.3 s against 6 min 50 s at φ = 0.86, 2.1 s against 126 s at
-//! φ = 0.836; 2026-12-17). A quench that ends on anything
+//! (N = 16384: 6.3 s against 6 min 50 s at φ = 0.86, 2026-12-17; 2.4 s against
+//! 168 s at φ = 0.836, 2026-12-22, on another machine of the kind, where it
+//! measured 2.1 s against 126 s on 2026-12-17). A quench that ends on anything
 //! but a converged [`crate::minimize::Stop`] is an error; positions end wrapped
 //! into the box.
 

@@ -15,7 +15,8 @@
 //! incomplete one from its finished jobs, listing the others; QS jobs with
 //! unconverged steps are listed in `report.md` with their stop reasons;
 //! `--lf-gap` reaches every LF job, the report and `study.json`, and a study
-//! of one gap is not continued with another.
+//! of one gap is not continued with another; the `jamflow init` command in a
+//! starting configuration's title remakes it byte for byte.
 
 use jamflow::reproduce::{report_only, run_study, Kind, Plan, Preset};
 use std::path::Path;
@@ -97,6 +98,36 @@ fn tiny_study_is_complete_deterministic_and_resumable() {
         .unwrap();
     assert_eq!(before, after, "finished job was rerun");
     assert!(!read(&a.path().join("report.md")).contains("## Warnings"));
+
+    // Each starting configuration's title names the `jamflow init` command
+    // that makes it: that command writes the same file below the title.
+    for name in ["phi_0.8000.data", "phi_0.8200_r1.data"] {
+        let cfg = read(&a.path().join("configs").join(name));
+        let (title, body) = cfg.split_once('\n').unwrap();
+        let cmd = title
+            .split_once("reproduce: ")
+            .and_then(|(_, r)| r.split_once(';'))
+            .map(|(c, _)| c)
+            .unwrap_or_else(|| panic!("{name}: no init command in {title:?}"));
+        let out = a.path().join("by_hand.data");
+        let st = std::process::Command::new(env!("CARGO_BIN_EXE_jamflow"))
+            .args(cmd.split_whitespace())
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{cmd}: {}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let by_hand = read(&out);
+        assert_eq!(
+            by_hand.split_once('\n').unwrap().1,
+            body,
+            "{name} vs `{cmd}`"
+        );
+    }
 
     insta::assert_snapshot!("tiny_table", read(&a.path().join("table.md")));
     let report = read(&a.path().join("report.md"));

@@ -92,7 +92,8 @@
 //!   step), so energy, `Z`, the virial `W_ab` (conservative plus dissipative
 //!   pair forces, as LAMMPS's granular virial), its dissipative part `W^d_xy`
 //!   (`shear_stress_diss = −W^d_xy/A`) and
-//!   `Γ = (ζ/A) Σ_contacts (r̂_ij·v_ij)²` are those of jamflow's runs, with the
+//!   `Γ = (ζ/A) Σ (r̂_ij·v_ij)²` over the damped pairs (gap below `--lf-gap`,
+//!   contacts without it) are those of jamflow's runs, with the
 //!   Lees–Edwards corrected `v_ij = c_i − c_j + γ̇ y_ij x̂ = v_i − v_j − n_y γ̇L x̂`
 //!   (`n_y` the image index). They are taken at the dumped (full-step)
 //!   velocities, where the applied power `dissipation` and `dissipation_formula`

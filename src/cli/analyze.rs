@@ -11,8 +11,8 @@
 //! format of jamflow's own runs) and `p_delta_y_blocks.csv` (the same histogram
 //! in blocks of consecutive frames, [`crate::observe::BlockedHistogram`]). A malformed or truncated dump is an error naming
 //! the file, line and frame, with a non-zero exit status and nothing written.
-//! Options the mode would ignore (`--lf-gap` in MD; `--rate`, `--dt`, `--lf` in
-//! QS), `--lf` together with `--nu`, and an MD viscosity scale `|γ̇|^ν` that is
+//! Options the mode would ignore (`--lf-gap` in MD without `--lf`; `--rate`,
+//! `--dt`, `--lf` in QS), `--lf` together with `--nu`, and an MD viscosity scale `|γ̇|^ν` that is
 //! not a normal float are refused before anything is written. The one-line
 //! report on stderr never prints NaN: without radii it says that η and Z need
 //! them. The progress bar (bytes read) is drawn
@@ -61,7 +61,8 @@ pub struct AnalyzeArgs {
     #[arg(long, value_delimiter = ',')]
     pub nu: Vec<f64>,
     /// MD: the frames are of the LF model (pairwise normal damping of contacts,
-    /// as `jamflow md --lf`) instead of drag: Γ = (ζ/A) Σ_contacts (r̂·v_ij)² and
+    /// or across gaps below --lf-gap, as `jamflow md --lf`) instead of drag:
+    /// Γ = (ζ/A) Σ_damped (r̂·v_ij)² and
     /// the dissipative pair virial in σ and η, with the Lees–Edwards corrected
     /// v_ij, at the dumped velocities. Needs radii; excludes --nu.
     #[arg(long, conflicts_with = "nu")]

@@ -1,6 +1,6 @@
 //! `jamflow init --n N --phi PHI --seed S -o FILE.data`: a seeded bidisperse
 //! configuration, quenched to force balance with CG on the fast pair path
-//! (default since 2026-12-22: `E = 0` exactly below jamming, 20–60× faster than
+//! (default since 2026-12-22: `E = 0` exactly below jamming, 60–70× faster than
 //! FIRE at large N) or with `--minimizer fire` (FIRE at Δt₀ = 0.1, with which
 //! every reference configuration in `golden/` and every preset's packing was
 //! made; below jamming it leaves rounding-level overlaps, `E ≈ 10⁻²¹`,

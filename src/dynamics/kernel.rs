@@ -61,15 +61,17 @@ pub(crate) struct PairSums {
     pub w_yy: f64,
     /// LF dissipative part of `W_xy` alone.
     pub wd_xy: f64,
-    /// `Σ_contacts (r̂·v_ij)²` (LF only).
+    /// `Σ (r̂·v_ij)²` over the damped pairs (gap below the LF gap; the
+    /// overlapping pairs when it is 0; LF only).
     pub lf_sq: f64,
     /// Overlapping pairs.
     pub contacts: u64,
     /// Interacting pairs (module doc: the set bits of the masks; `contacts`
     /// unless LF damps across a gap).
     pub live_pairs: u64,
-    /// Chunks of four list pairs holding at least one overlapping pair (the
-    /// chunks the kernel evaluates in full; the same on every path).
+    /// Chunks of four list pairs holding at least one interacting pair
+    /// (overlapping, or damped across a gap; the chunks the kernel evaluates in
+    /// full; the same on every path).
     pub live_chunks: u64,
     /// Largest `1 − r/σ` (0 without contacts).
     pub max_overlap: f64,

@@ -15,7 +15,8 @@
 //!   dissipative forces *as applied* against the sampled relative velocities,
 //!   drag `Γ = −(1/A) Σ_i c_i·F^d_i`, LF `Γ = −(1/A) Σ_pairs v_ij·f^d_ij`. With
 //!   forces evaluated at the sampled velocities these are DESIGN's
-//!   `(ζ/A) Σ|c_i|^(1+ν)` and `(ζ/A) Σ_contacts (r̂·v_ij)²`; the formula values at
+//!   `(ζ/A) Σ|c_i|^(1+ν)` and `(ζ/A) Σ_damped (r̂·v_ij)²` (the pairs with gap below
+//!   the LF gap, the contacts when it is 0); the formula values at
 //!   the velocities the forces saw are [`Sample::dissipation_formula`]. The two
 //!   differ by `O(dt)`. The applied power is the one that makes the discrete
 //!   energy balance close at second order (see [`crate::dynamics::Ledger`]), and

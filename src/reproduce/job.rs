@@ -93,7 +93,7 @@ pub fn config_path(dir: &Path, phi: f64, replica: u32) -> PathBuf {
     dir.join("configs").join(name)
 }
 
-/// The `jamflow init` seed of replica `k` in a study of seed `seed`: `seed`
+/// The `jamflow init --minimizer fire` seed of replica `k` in a study of seed `seed`: `seed`
 /// itself for `k = 0`, else `seed + k·0x9E3779B97F4A7C15` (mod 2⁶⁴; the odd
 /// constant ⌊2⁶⁴/golden ratio⌋ keeps the replicas' seeds distinct from each
 /// other and from the small seeds of other studies). The seed only seeds the

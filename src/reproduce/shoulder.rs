@@ -9,9 +9,9 @@
 //!   empty bins are dropped.
 //! - Slope: at each `x₀` of a grid of step [`STEP`], the weighted least-squares
 //!   line `ln c = a + s (x − x₀)` through the bins with `|x − x₀| ≤` [`HALF`]
-//!   (weights `c`: the Poisson variance of `ln c` is `1/c`), with its standard
-//!   error scaled by `max(1, χ²/(m − 2))` (the counts come from correlated samples
-//!   and scatter more than Poisson). The grid covers the `x₀` whose window lies
+//!   (weights `c`: the Poisson variance of `ln c` is `1/c`), with its variance
+//!   `1/S_xx` scaled by `max(1, χ²/(m − 2))` (so its standard error by the square
+//!   root; the counts come from correlated samples and scatter more than Poisson). The grid covers the `x₀` whose window lies
 //!   inside `[0, x_max]` and holds at least 4 bins, from `x₀ = max(1, HALF)` on.
 //! - The shoulder is the `x₀` of the most negative slope; its uncertainty is the
 //!   half-width of the set of `x₀` whose slope is within one standard error of

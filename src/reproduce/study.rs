@@ -80,7 +80,7 @@ pub fn make_config(
     let out = quench(&mut sys, &Fire::default())
         .with_context(|| format!("quenching the φ = {phi} configuration"))?;
     let title = format!(
-        "LAMMPS data file (jamflow {} reproduce: init --n {} --phi {phi} --seed {seed}; quench {:?})",
+        "LAMMPS data file (jamflow {} reproduce: init --n {} --phi {phi} --seed {seed} --minimizer fire; quench {:?})",
         env!("CARGO_PKG_VERSION"),
         plan.n,
         out.stop
