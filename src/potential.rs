@@ -238,13 +238,20 @@ pub fn brute_pairs(sys: &System, extra: f64) -> Vec<[u32; 2]> {
 
 /// Calls `visit(i, j, d)` for every image of every pair `i ≤ j` with
 /// `|d| < σ_ij + extra`, where `d = r_i − r_j − n_a a − n_b b` (self-images:
-/// one of each `±n`). This is the brute-force oracle over all images.
+/// one of each `±n`). This is the brute-force oracle over all images. Its cost
+/// grows as `N² (reach/L)²`; callers bound `extra` (the LF gap:
+/// [`crate::qs::check_lf_gap`]), and a reach that is not finite or beyond
+/// `10³ L` (which would overflow or run for ever) is a bug that panics here.
 pub fn for_each_image_pair(sys: &System, extra: f64, mut visit: impl FnMut(usize, usize, Vec2)) {
     let cell = &sys.cell;
     let l = cell.side();
     let (a, b) = cell.lattice();
     let rmax = sys.max_radius();
     let reach = 2.0 * rmax + extra;
+    assert!(
+        reach.is_finite() && reach <= 1e3 * l,
+        "all-images pass with reach {reach:e} in a box of side {l}: callers must bound it"
+    );
     // After reduction |d_y| ≤ L/2 and |d_x| ≤ L/2; images within `reach` have
     // |n_b| ≤ kb and |n_a| ≤ ka.
     let kb = ((reach + 0.5 * l) / l).ceil() as i64 + 1;

@@ -7,6 +7,7 @@
 //! streamed: a resume cuts back rows (and a torn row) past its checkpoint and ends
 //! byte-identical to an uninterrupted run, and refuses a table that lacks a row up
 //! to the checkpoint, naming the file, line and step, leaving the run as it was.
+//! An `--lf-gap` the box cannot hold is refused before anything is written.
 
 use jamflow::io::data::write_data;
 use jamflow::minimize::Fire;
@@ -378,4 +379,40 @@ fn execute_advances_a_given_progress_bar_by_steps() {
     // A resumed run starts the bar at the checkpoint's step.
     run("7", true);
     assert_eq!((bar.position(), bar.length()), (7, Some(7)));
+}
+
+#[test]
+fn an_lf_gap_the_box_cannot_hold_is_refused_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config(tmp.path(), 64, 0.82, 3);
+    let out = tmp.path().join("run");
+    // N = 64 at φ = 0.82: L = 9.52, so gaps below 9.52/√1.25/3 − 1.4 = 1.4398.
+    for gap in ["1.5", "1e3", "1e300"] {
+        let o = qs(&[
+            cfg.to_str().unwrap(),
+            "--steps",
+            "1",
+            "--lf-gap",
+            gap,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "--lf-gap {gap} accepted");
+        assert!(
+            err.contains("--lf-gap") && err.contains("holds LF gaps below 1.4398"),
+            "--lf-gap {gap}: {err}"
+        );
+        assert!(!out.exists(), "--lf-gap {gap} left {}", out.display());
+    }
+    let o = qs(&[
+        cfg.to_str().unwrap(),
+        "--steps",
+        "1",
+        "--lf-gap",
+        "1.4",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

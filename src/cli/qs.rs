@@ -136,7 +136,8 @@ pub struct QsArgs {
     #[arg(long, default_value_t = 1_000_000)]
     pub max_evaluations: u64,
     /// LF pair set: pairs within this gap h after the affine move (default:
-    /// overlapping pairs, h = 0).
+    /// overlapping pairs, h = 0); refused when the box cannot hold it (a cell
+    /// list of reach 2 r_max + h needs 3×3 cells; the message gives the bound).
     #[arg(long)]
     pub lf_gap: Option<f64>,
     /// Drag exponents ν of η_QS(ν), comma-separated.
@@ -467,6 +468,7 @@ pub fn execute(a: &QsArgs, progress: Option<&ProgressBar>) -> anyhow::Result<()>
     // Refused before anything is written (qs::step checks it too).
     st.system
         .check_affine_strain("--gamma0", st.params.gamma0)?;
+    crate::qs::check_lf_gap(&st.system, st.params.lf_pairs).context("--lf-gap")?;
     checkpoint::prepare_run_dir(&a.output, a.resume)?;
     let mut streams = open_streams(a, &st)?;
     if a.resume {

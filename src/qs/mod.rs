@@ -40,7 +40,7 @@ pub mod observe;
 use crate::error::{Error, Result};
 use crate::geometry::Vec2;
 use crate::minimize::{Cg, DiskObjective, Fire, ForceNorm, Objective, Outcome, Stop};
-use crate::neighbors::{Method, NeighborList};
+use crate::neighbors::{CellList, Method, NeighborList};
 use crate::potential::{
     evaluate_into, for_each_image_pair, unit_separation, Evaluation, Harmonic, Pairs,
 };
@@ -117,6 +117,16 @@ impl LfPairs {
             LfPairs::Gap(h) => h,
         }
     }
+
+    /// Refuses a gap that is not finite and ≥ 0 (the box's bound is
+    /// [`check_lf_gap`]).
+    pub fn validate(&self) -> Result<()> {
+        let h = self.gap();
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(Error::param("LF gap", h, "must be finite and ≥ 0"));
+        }
+        Ok(())
+    }
 }
 
 /// Parameters of a QS run.
@@ -173,10 +183,7 @@ impl QsParams {
         if !(self.margin.is_finite() && (0.0..1e-3).contains(&self.margin)) {
             return Err(Error::param("margin", self.margin, "must lie in [0, 1e-3)"));
         }
-        let h = self.lf_pairs.gap();
-        if !(h.is_finite() && h >= 0.0) {
-            return Err(Error::param("LF gap", h, "must be finite and ≥ 0"));
-        }
+        self.lf_pairs.validate()?;
         match &self.minimizer {
             Minimizer::Cg(c) => c.validate(),
             Minimizer::Fire(f) => f.validate(),
@@ -309,10 +316,41 @@ pub struct StepResult {
     pub lf: Vec<LfPair>,
 }
 
+/// Refuses an LF gap `h > 0` that the box of `sys` cannot hold: the pairs with
+/// surface gap below `h` are found through a cell list of reach `2 r_max + h`,
+/// which needs 3×3 cells ([`CellList::grid`], the rule `jamflow md --lf-gap`
+/// follows with its skin added). Without the bound a gap of the box's size or
+/// more would make the pair set every image of every pair (a gap of 10³ in an
+/// N = 64 box: 7·10⁷ pairs, gigabytes; 10³⁰⁰: an overflowing image count).
+/// `h = 0` ([`LfPairs::Overlap`]) is always accepted (tiny boxes then use the
+/// all-images pass, as the pair sum does).
+pub fn check_lf_gap(sys: &System, sel: LfPairs) -> Result<()> {
+    sel.validate()?;
+    let h = sel.gap();
+    if h == 0.0 {
+        return Ok(());
+    }
+    let (side, d_max) = (sys.cell.side(), 2.0 * sys.max_radius());
+    CellList::grid(side, d_max + h).map(|_| ()).map_err(|_| {
+        // The largest reach with 3×3 cells: a third of the narrower width.
+        let h_max = side / 1.25f64.sqrt() / 3.0 - d_max;
+        Error::param(
+            "LF gap",
+            h,
+            format!(
+                "the box (side L = {side}, largest diameter {d_max}) holds LF gaps below \
+                 {h_max:.4} only (a cell list of reach 2 r_max + gap needs 3×3 cells)"
+            ),
+        )
+    })
+}
+
 /// The LF pair set `S` at the current configuration (module doc of [`LfPairs`]),
 /// each pair flagged as a contact when `|d| < σ_ij` (one neighbour pass gives
-/// both `S` and its contacts).
+/// both `S` and its contacts). Refuses a gap the box cannot hold
+/// ([`check_lf_gap`]).
 pub fn lf_pair_set(sys: &System, sel: LfPairs) -> Result<Vec<LfPair>> {
+    check_lf_gap(sys, sel)?;
     let h = sel.gap();
     let mut out = Vec::new();
     let list = NeighborList::new(sys, Method::Auto { skin: h })?;
@@ -501,6 +539,39 @@ mod tests {
         let gap = lf_pair_set(&sys, LfPairs::Gap(0.1)).unwrap();
         assert_eq!(key(&overlap), vec![(0, 1, true)]);
         assert_eq!(key(&gap), vec![(0, 1, true), (1, 2, false)]);
+    }
+
+    #[test]
+    fn a_gap_the_box_cannot_hold_is_refused_with_its_bound() {
+        // L = 20, diameters 1: reach 1 + h needs 3 cells of 20/√1.25/3 = 5.963.
+        let cell = crate::ShearBox::new(20.0, 0.0).unwrap();
+        let sys = System::new(
+            cell,
+            vec![Vec2::new(5.0, 5.0), Vec2::new(5.9, 5.0)],
+            vec![Vec2::zeros(); 2],
+            vec![0.5, 0.5],
+            vec![1, 1],
+        )
+        .unwrap();
+        assert!(check_lf_gap(&sys, LfPairs::Gap(4.9)).is_ok());
+        for h in [5.0, 1e3, 1e300] {
+            let e = lf_pair_set(&sys, LfPairs::Gap(h)).unwrap_err().to_string();
+            assert!(e.contains("holds LF gaps below 4.9628"), "{h}: {e}");
+        }
+        for h in [f64::NAN, f64::INFINITY, -1.0] {
+            assert!(check_lf_gap(&sys, LfPairs::Gap(h)).is_err(), "{h}");
+        }
+        // Contacts only: any box, the all-images pass where cells do not fit.
+        let tiny = System::new(
+            crate::ShearBox::new(1.5, 0.0).unwrap(),
+            vec![Vec2::new(0.2, 0.2), Vec2::new(1.0, 0.2)],
+            vec![Vec2::zeros(); 2],
+            vec![0.5, 0.5],
+            vec![1, 1],
+        )
+        .unwrap();
+        assert!(!lf_pair_set(&tiny, LfPairs::Overlap).unwrap().is_empty());
+        assert!(lf_pair_set(&tiny, LfPairs::Gap(0.1)).is_err());
     }
 
     #[test]
