@@ -24,7 +24,9 @@
 //!   [`prepare_run_dir`] refuses a fresh run over an existing one and clears a
 //!   killed writer's temporaries; [`mark_unfinished`] removes a resumed run's
 //!   `summary.json` (its presence marks a finished run) once the resume has been
-//!   checked, before the first step.
+//!   checked, before the first step; [`run_file_in`] tells a run directory,
+//!   finished or not, by the files only a run writes there ([`RUN_FILES`]), for
+//!   the writers of other outputs (`jamflow analyze`), which refuse it.
 
 use crate::dynamics::{Md, MdState};
 use crate::error::{Error, Result};
@@ -182,6 +184,17 @@ pub fn prepare_run_dir(dir: &Path, resume: bool) -> Result<()> {
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::io::atomic::remove_stale_temporaries(dir)
+}
+
+/// Files that only an MD or QS run writes in its directory, from its first
+/// step (the streamed series) or its first checkpoint on: `checkpoint.bin`,
+/// `timeseries.csv` (MD), `steps.csv` (QS).
+pub const RUN_FILES: [&str; 3] = ["checkpoint.bin", "timeseries.csv", "steps.csv"];
+
+/// The first of [`RUN_FILES`] that `dir` holds (`None`: not an MD or QS run's
+/// directory, or no directory).
+pub fn run_file_in(dir: &Path) -> Option<&'static str> {
+    RUN_FILES.into_iter().find(|f| dir.join(f).exists())
 }
 
 /// Marks the directory of a resumed MD or QS run unfinished: removes its

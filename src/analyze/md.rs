@@ -168,18 +168,32 @@ struct Timing {
 }
 
 impl Timing {
-    /// From the options and the first two frames: dt by [`time_step`]; γ̇ from
-    /// `--rate`, else inferred as the strain per step of the first two frames
-    /// over dt (an error with one frame or no strain between them).
+    /// From the options and the first two frames: dt by [`time_step`]; γ̇ is
+    /// the strain per step of the first two frames over dt, which `--rate` must
+    /// agree with (relative [`RATE_TOLERANCE`]) when it is given; `--rate` alone
+    /// when the tilt does not change between them (an unsheared box) or there
+    /// is one frame (without it, an error).
     fn of(first: &Loaded, second: Option<&Loaded>, opts: &Options, nu: f64) -> Result<Self> {
         let (dt, dt_source) = time_step(first, second, opts.dt)?;
         let strain_per_step = second
             .map(|b| (b.strain - first.strain) / (b.frame.timestep - first.frame.timestep) as f64);
         let (rate, inferred) = match (opts.rate, strain_per_step, second) {
+            (Some(r), Some(s), Some(b)) if s != 0.0 => {
+                if (r * dt - s).abs() > RATE_TOLERANCE * s.abs() {
+                    return Err(b.origin.error(format!(
+                        "--rate {r:e} disagrees with the shear rate {:e} of the dump's tilts \
+                         (strain per step {s:e} between the first two frames over dt = {dt} \
+                         from {dt_source}; relative tolerance {RATE_TOLERANCE:e}): leave \
+                         --rate out to use the tilts' rate",
+                        s / dt
+                    )));
+                }
+                (r, false)
+            }
             (Some(r), _, _) => (r, false),
             (None, Some(s), _) if s != 0.0 && s.is_finite() => (s / dt, true),
             (None, _, Some(b)) => return Err(b.origin.error(
-                "no strain between the first two frames: the shear rate cannot be inferred; give --rate",
+                "no strain between the first two frames: the shear rate cannot be inferred; give --rate (taken for an unsheared box: the tilt must then never change)",
             )),
             (None, _, None) => return Err(first.origin.error(
                 "a single frame: the shear rate cannot be inferred from the tilt; give --rate",
@@ -200,15 +214,22 @@ impl Timing {
 
     /// The strain per timestep of the interval ending at frame `f` (the first
     /// frame: that of the first interval; a single frame: γ̇ dt), after checking
-    /// that an inferred rate holds since the previous check (`last`: its
-    /// timestep and strain) and that `f`'s `ITEM: TIME` follows dt.
+    /// that it is that of the first two frames (relative [`RATE_TOLERANCE`]; 0
+    /// exactly when they had no tilt change), whether the rate was given or
+    /// inferred, since the previous check (`last`: its timestep and strain), and
+    /// that `f`'s `ITEM: TIME` follows dt.
     fn check_frame(&self, first: &Loaded, f: &Loaded, last: Option<(u64, f64)>) -> Result<f64> {
         let mut step_strain = self.strain_per_step.unwrap_or(self.rate * self.dt);
         if let (Some(s0), Some((ts, g))) = (self.strain_per_step, last) {
             let s: f64 = (f.strain - g) / (f.frame.timestep - ts) as f64;
-            if self.inferred && (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
+            if (s - s0).abs() > RATE_TOLERANCE * s0.abs() {
+                let why = if s0 == 0.0 {
+                    "the tilt did not change between the first two frames (an unsheared box, for which --rate is taken as given) but changes here"
+                } else {
+                    "the shear rate changes along the trajectory, and analyze takes one rate"
+                };
                 return Err(f.origin.error(format!(
-                    "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames): the shear rate cannot be inferred; give --rate"
+                    "strain per step {s:e} since the previous frame differs from {s0:e} (first two frames; relative tolerance {RATE_TOLERANCE:e}): {why}"
                 )));
             }
             step_strain = s;

@@ -19,7 +19,11 @@
 //!   through the minimum image. Positions are taken relative to `(xlo, ylo)`, so
 //!   `y − y_lo` is the height in the streaming profile.
 //! - Radii: a `radius` column, else a data file (`--data`, matched by atom id;
-//!   types are checked against it when the dump has a `type` column).
+//!   types are checked against it when the dump has a `type` column). With both,
+//!   the data file is checked against every frame in the same way (atom count,
+//!   ids, types) and its radii against the `radius` column per id (relative
+//!   [`RADIUS_TOLERANCE`]: a dump printed with LAMMPS's default `%g` agrees);
+//!   the frames' radii are the column's, their types the data file's.
 //! - The columns the analysis reads (`type`, `x y` or `xu yu`, `vx vy`,
 //!   `radius`) are the same in every frame: a frame that drops or adds one (e.g.
 //!   a later frame without `radius`, which would otherwise enter the averages
@@ -49,10 +53,14 @@
 //!   `dump_modify ID time yes`), every later frame checked against it (relative
 //!   10⁻⁹) and `--dt`, if given, too; dumps without times need `--dt`. An unknown
 //!   time step is an error naming the first frame, never a default.
-//! - Rate `γ̇`: given, or inferred as `(strain per timestep)/dt` from the first two
-//!   frames; the inference is checked on every later pair of frames (relative
-//!   10⁻⁶) and fails with an error naming the frame when the strain per step
-//!   changes (then give the rate).
+//! - Rate `γ̇`: one rule for a given and an inferred rate. The strain per
+//!   timestep of the first two frames is that of every later pair of frames
+//!   (relative 10⁻⁶, [`RATE_TOLERANCE`]; an error naming the frame where it
+//!   changes). When it is not zero, `γ̇ = (strain per timestep)/dt`: inferred so
+//!   without `--rate`, and a given rate must agree with it to the same 10⁻⁶ (an
+//!   error naming both rates and the second frame). `--rate` alone sets `γ̇` only
+//!   when the tilts cannot: a single frame, or a box whose tilt never changes
+//!   (an unsheared box: then a later frame whose tilt changes is an error).
 //! - Per frame: `c_i = v_i − γ̇ (y_i − y_lo) x̂` with the dumped `y` (wrapped input:
 //!   the `y` that matches LAMMPS's `remap v` velocity, and the position LAMMPS's
 //!   forces saw). Unwrapped input is first wrapped into the dumped box; that is
@@ -149,8 +157,13 @@ use crate::system::System;
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// Relative tolerance of the strain-per-step consistency check.
+/// Relative tolerance of the strain-per-step consistency checks (every pair of
+/// frames against the first two, and a given rate against the tilts).
 pub const RATE_TOLERANCE: f64 = 1e-6;
+
+/// Relative tolerance of a dump's `radius` column against the data file's radii
+/// (LAMMPS's default `%g` prints six significant digits).
+pub const RADIUS_TOLERANCE: f64 = 1e-5;
 
 /// What the frames are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -166,7 +179,8 @@ pub enum Mode {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Options {
     pub mode: Mode,
-    /// Shear rate (MD); `None`: inferred from the tilt.
+    /// Shear rate (MD); `None`: inferred from the tilt. Checked against the
+    /// tilts when they change (module doc).
     pub rate: Option<f64>,
     /// Time step (MD): checked against the dumps' `ITEM: TIME` when they have
     /// it, needed when they do not.
@@ -310,18 +324,21 @@ impl Particles {
     }
 }
 
-/// Radii and types of a frame: from its `radius` column, else from `particles`.
+/// Radii and types of a frame: its `radius` column, else `particles`; with both,
+/// `particles` checked against the column (module doc: the column's radii, the
+/// data file's types).
 fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64>, Vec<u32>)>> {
-    if let Some(r) = &f.frame.radius {
+    let column = f.frame.radius.as_ref();
+    if let Some(r) = column {
         if let Some(k) = r.iter().position(|&x| x.is_nan() || x <= 0.0) {
             return Err(f
                 .origin
                 .error(format!("atom id {} has radius {}", f.frame.id[k], r[k])));
         }
-        let kind = f.frame.kind.iter().map(|&k| k.max(1)).collect();
-        return Ok(Some((r.clone(), kind)));
     }
-    let Some(p) = particles else { return Ok(None) };
+    let Some(p) = particles else {
+        return Ok(column.map(|r| (r.clone(), f.frame.kind.iter().map(|&k| k.max(1)).collect())));
+    };
     if p.radius.len() != f.frame.id.len() {
         return Err(f.origin.error(format!(
             "{} atoms, the data file {} has {}",
@@ -349,7 +366,19 @@ fn radii_of(f: &Loaded, particles: Option<&Particles>) -> Result<Option<(Vec<f64
                 p.source.display()
             )));
         }
-        radius.push(p.radius[i]);
+        let r = match column {
+            Some(c) if (c[k] - p.radius[i]).abs() > RADIUS_TOLERANCE * p.radius[i] => {
+                return Err(f.origin.error(format!(
+                    "atom id {id} has radius {} in the dump but {} in the data file {} (relative tolerance {RADIUS_TOLERANCE:e})",
+                    c[k],
+                    p.radius[i],
+                    p.source.display()
+                )));
+            }
+            Some(c) => c[k],
+            None => p.radius[i],
+        };
+        radius.push(r);
         kind.push(p.kind[i]);
     }
     Ok(Some((radius, kind)))
@@ -503,12 +532,14 @@ fn set_common(prov: &mut Provenance, stream: &FrameStream, first: &Loaded, last_
 }
 
 fn radii_label(first: &Loaded, particles: Option<&Particles>) -> String {
-    if first.frame.radius.is_some() {
-        "dump column radius".into()
-    } else if let Some(p) = particles {
-        format!("data file {}", p.source.display())
-    } else {
-        "none".into()
+    match (first.frame.radius.is_some(), particles) {
+        (true, None) => "dump column radius".into(),
+        (true, Some(p)) => format!(
+            "dump column radius, checked against the data file {}",
+            p.source.display()
+        ),
+        (false, Some(p)) => format!("data file {}", p.source.display()),
+        (false, None) => "none".into(),
     }
 }
 
@@ -641,7 +672,8 @@ mod tests {
     fn lf_frames_need_radii_and_the_md_mode() {
         let mut lf = Options::new(Mode::Md);
         lf.lf = true;
-        lf.rate = Some(1e-3);
+        // The tilts' rate: a strain of 10⁻³ over 10 steps of 0.05.
+        lf.rate = Some(2e-3);
         // Four atoms: too small a box for the MD pair list, refused naming the frame.
         let (_d, p, r) = analyze_text(|t| t, &lf);
         let e = r.unwrap_err().to_string();

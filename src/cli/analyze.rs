@@ -4,13 +4,22 @@
 //! MD frames are of the drag model (`--nu`, default 1) or, with `--lf`, of the LF
 //! pair damping (`jamflow md --lf`; needs radii).
 //!
-//! Outputs in `DIR` (created if missing), each written atomically, and only after
-//! every frame was read: `summary.json` (the keys of `jamflow md` / `jamflow qs`
+//! Outputs in `DIR` (created if missing), only after every frame was read:
+//! `summary.json` (the keys of `jamflow md` / `jamflow qs`
 //! summaries where they coincide, plus `analyze`: files, frames, rate source,
 //! validity bounds), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`], the
 //! format of jamflow's own runs) and `p_delta_y_blocks.csv` (the same histogram
-//! in blocks of consecutive frames, [`crate::observe::BlockedHistogram`]). A malformed or truncated dump is an error naming
+//! in blocks of consecutive frames, [`crate::observe::BlockedHistogram`]). They
+//! land together ([`crate::io::atomic::write_all_atomic`]): all three are
+//! written and synced as temporaries first, so a failed write (a full disk)
+//! leaves `DIR` as it was, and a directory this run created is removed again;
+//! `summary.json` is renamed last, so it is present only with the other two
+//! complete. A malformed or truncated dump is an error naming
 //! the file, line and frame, with a non-zero exit status and nothing written.
+//! `DIR` must not hold a `jamflow md` or `jamflow qs` run, finished or not (one
+//! of [`crate::checkpoint::RUN_FILES`], or a `summary.json` without the
+//! `analyze` object): refused before any input is read. An earlier `analyze`'s
+//! outputs in `DIR` are replaced.
 //! Options the mode would ignore (`--lf-gap` in MD without `--lf`; `--rate`,
 //! `--dt`, `--lf` in QS), `--lf` together with `--nu`, and an MD viscosity scale `|γ̇|^ν` that is
 //! not a normal float are refused before anything is written. The one-line
@@ -19,12 +28,13 @@
 //! only when stderr is a terminal.
 
 use crate::analyze::{analyze, Mode, Options, Particles};
-use crate::io::atomic::write_atomic;
+use crate::error::Error;
+use crate::io::atomic::{remove_stale_temporaries, write_all_atomic};
 use crate::io::data::read_data;
 use crate::qs::LfPairs;
 use anyhow::Context;
 use indicatif::ProgressBar;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// What the dump frames are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -44,7 +54,9 @@ pub struct AnalyzeArgs {
     /// What the frames are.
     #[arg(long, value_enum)]
     pub mode: ModeArg,
-    /// Shear rate γ̇ (MD; default: inferred from the tilt change and the time step).
+    /// Shear rate γ̇ (MD; default: inferred from the tilt change and the time
+    /// step). When the tilt changes, a given rate must agree with the inferred
+    /// one (relative 1e-6); it alone sets γ̇ for a single frame or an unchanging tilt.
     #[arg(long, allow_hyphen_values = true)]
     pub rate: Option<f64>,
     /// Time step (MD): needed when the dumps have no `ITEM: TIME`; otherwise
@@ -69,6 +81,8 @@ pub struct AnalyzeArgs {
     pub lf: bool,
     /// LAMMPS data file with the radii (and types) by atom id, when the dump has no
     /// `radius` column (needed for Z, energies and stress in MD; always in QS).
+    /// With a `radius` column it is checked against the dump (atom count, types,
+    /// radii per id to relative 1e-5) and a mismatch refused.
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// Frames dropped at the start of the trajectory.
@@ -79,7 +93,7 @@ pub struct AnalyzeArgs {
     /// `jamflow md --lf --lf-gap H` (default 0: contacts only).
     #[arg(long)]
     pub lf_gap: Option<f64>,
-    /// Output directory (created if missing).
+    /// Output directory (created if missing); not a `jamflow md`/`qs` run's.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
 }
@@ -177,15 +191,78 @@ fn console_line(an: &crate::analyze::Analysis, output: &std::path::Path) -> Stri
     }
 }
 
-/// Runs `jamflow analyze`.
 /// ζ when `--zeta` is not given.
 const DEFAULT_ZETA: f64 = 1.0;
 
+/// Refuses an output directory that holds a `jamflow md` or `jamflow qs` run,
+/// finished or not: one of [`crate::checkpoint::RUN_FILES`], or a `summary.json`
+/// that `analyze` did not write (no `analyze` object: a finished run's, or
+/// another program's).
+fn check_output_dir(dir: &Path) -> crate::error::Result<()> {
+    let summary = dir.join("summary.json");
+    let ours = || {
+        std::fs::read_to_string(&summary)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|v| v.get("analyze").is_some_and(|a| a.is_object()))
+    };
+    let held = match crate::checkpoint::run_file_in(dir) {
+        Some(f) => f,
+        None if summary.is_file() && !ours() => "a summary.json that analyze did not write",
+        None => return Ok(()),
+    };
+    Err(Error::param(
+        "-o",
+        dir.display(),
+        format!(
+            "holds a jamflow md or qs run ({held}), whose summary.json and P(Δ_y) files \
+             analyze would overwrite: write to another directory (analyze replaces only \
+             its own earlier outputs)"
+        ),
+    ))
+}
+
+/// Writes `files` (name, content) into `dir` as one output
+/// ([`write_all_atomic`]: all written before the first lands, the last one
+/// last), creating `dir` if missing; on a failure the directories this call
+/// created are removed again (those still empty).
+fn write_outputs(dir: &Path, files: &[(&str, &[u8])]) -> anyhow::Result<()> {
+    let created: Vec<&Path> = dir
+        .ancestors()
+        .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
+        .collect();
+    let write = || -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        remove_stale_temporaries(dir)?;
+        let paths: Vec<PathBuf> = files.iter().map(|(name, _)| dir.join(name)).collect();
+        let list: Vec<(&Path, &[u8])> = paths
+            .iter()
+            .zip(files)
+            .map(|(p, (_, bytes))| (p.as_path(), *bytes))
+            .collect();
+        Ok(write_all_atomic(&list)?)
+    };
+    let r = write();
+    if r.is_err() {
+        for d in created {
+            let _ = std::fs::remove_dir(d);
+        }
+    }
+    r.with_context(|| {
+        format!(
+            "jamflow analyze: writing the outputs to {} failed",
+            dir.display()
+        )
+    })
+}
+
+/// Runs `jamflow analyze`.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let opts = a.options();
     // Usage errors before any file is read.
     opts.validate()
         .context("jamflow analyze: nothing written")?;
+    check_output_dir(&a.output).context("jamflow analyze: nothing written")?;
     if a.zeta.is_none() {
         eprintln!(
             "jamflow: warning: analyze: no --zeta given, ζ = {DEFAULT_ZETA} assumed (a dump does not record it; Γ, the LF damping stress and η_QS are proportional to ζ)"
@@ -210,12 +287,17 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     });
     bar.finish_and_clear();
     let an = result.context("jamflow analyze: nothing written")?;
-    std::fs::create_dir_all(&a.output)
-        .with_context(|| format!("creating {}", a.output.display()))?;
-    an.blocked.write_files(&a.output)?;
     let mut json = serde_json::to_string_pretty(&an.summary)?;
     json.push('\n');
-    write_atomic(&a.output.join("summary.json"), json.as_bytes())?;
+    let [(p, p_csv), (b, b_csv)] = an.blocked.files();
+    write_outputs(
+        &a.output,
+        &[
+            (p, p_csv.as_bytes()),
+            (b, b_csv.as_bytes()),
+            ("summary.json", json.as_bytes()),
+        ],
+    )?;
     eprintln!("{}", console_line(&an, &a.output));
     Ok(())
 }
@@ -266,6 +348,30 @@ mod tests {
         let line = console_line(&md_analysis(true), out);
         assert!(!line.contains("NaN") && !line.contains("n/a"), "{line}");
         assert!(line.contains("eta = ") && line.contains("Z = "), "{line}");
+    }
+
+    #[test]
+    fn a_failed_write_removes_the_directories_it_created() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("new").join("out");
+        // The last file's temporary cannot be made (no directory `sub`).
+        let e = write_outputs(&out, &[("a.csv", b"a"), ("sub/summary.json", b"{}")]).unwrap_err();
+        assert!(format!("{e:#}").contains("writing the outputs to"), "{e:#}");
+        assert!(
+            !tmp.path().join("new").exists(),
+            "created directories removed"
+        );
+        // An existing directory stays, with what it held.
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("keep.txt"), "k").unwrap();
+        write_outputs(&out, &[("a.csv", b"a"), ("sub/summary.json", b"{}")]).unwrap_err();
+        let names: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["keep.txt"]);
+        write_outputs(&out, &[("a.csv", b"a"), ("summary.json", b"{}")]).unwrap();
+        assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), b"{}");
     }
 
     #[test]

@@ -5,6 +5,9 @@
 //! leaves its temporary `.jamflow-*` file; [`remove_stale_temporaries`] clears
 //! them when a run starts again in that directory. [`remove_durably`] deletes a
 //! file so that the deletion too survives a crash (the directory is fsynced).
+//! [`write_all_atomic`] lands several files as one output: all of them are
+//! written and synced before the first rename, the last one (a completion
+//! marker such as `summary.json`) is renamed last.
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -21,10 +24,62 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// `path`'s extension; it is then synced, given mode 0644 and renamed to `path`.
 /// On any error the temporary file is removed.
 pub fn write_atomic_with(path: &Path, produce: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let dir = match path.parent() {
+    let tmp = staged(path, produce)?;
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// Writes `files` (path, content) as one output. Every file is written to a
+/// temporary in its directory and synced first; a failure there (e.g. a full
+/// disk) removes the temporaries and leaves every destination as it was. Then
+/// the last file, the completion marker (e.g. `summary.json`), is removed
+/// durably if it exists, the others are renamed into place in order, their
+/// directories synced, and the last one is renamed last (and synced): it is
+/// present only with every other file complete, also after a failed rename or a
+/// crash.
+pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> Result<()> {
+    let mut tmps = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        tmps.push(staged(path, |tmp| {
+            std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e))
+        })?);
+    }
+    let (Some((marker, _)), Some(marker_tmp)) = (files.last(), tmps.pop()) else {
+        return Ok(());
+    };
+    remove_durably(marker)?;
+    for (tmp, (path, _)) in tmps.into_iter().zip(files) {
+        tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+        sync_dir(parent(path))?;
+    }
+    marker_tmp
+        .persist(marker)
+        .map_err(|e| Error::io(marker, e.error))?;
+    sync_dir(parent(marker))
+}
+
+/// The directory of `path` (`.` for a bare file name).
+fn parent(path: &Path) -> &Path {
+    match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
-    };
+    }
+}
+
+/// Fsyncs the directory `dir` (its entries: renames and removals).
+fn sync_dir(dir: &Path) -> Result<()> {
+    std::fs::File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| Error::io(dir, e))
+}
+
+/// The temporary file of [`write_atomic_with`], produced, synced and given mode
+/// 0644, not yet renamed (dropped: removed).
+fn staged(
+    path: &Path,
+    produce: impl FnOnce(&Path) -> Result<()>,
+) -> Result<tempfile::NamedTempFile> {
+    let dir = parent(path);
     let suffix = path
         .extension()
         .map(|e| format!(".{}", e.to_string_lossy()))
@@ -46,8 +101,7 @@ pub fn write_atomic_with(path: &Path, produce: impl FnOnce(&Path) -> Result<()>)
         file.set_permissions(std::fs::Permissions::from_mode(0o644))
             .map_err(|e| Error::io(path, e))?;
     }
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
+    Ok(tmp)
 }
 
 /// Removes `path` if it exists (unlink, atomic) and fsyncs its directory, so the
@@ -58,13 +112,7 @@ pub fn remove_durably(path: &Path) -> Result<bool> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
         Err(e) => return Err(Error::io(path, e)),
     }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    std::fs::File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(|e| Error::io(dir, e))?;
+    sync_dir(parent(path))?;
     Ok(true)
 }
 
@@ -129,6 +177,34 @@ mod tests {
         assert!(remove_durably(&p).unwrap());
         assert!(!p.exists());
         assert!(!remove_durably(&p).unwrap());
+    }
+
+    #[test]
+    fn write_all_atomic_lands_all_or_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, marker) = (dir.path().join("a.csv"), dir.path().join("summary.json"));
+        write_atomic(&a, b"old").unwrap();
+        write_atomic(&marker, b"old").unwrap();
+        // The marker's temporary cannot be made (missing directory): nothing lands.
+        let bad = dir.path().join("missing").join("summary.json");
+        let e = write_all_atomic(&[(&a, b"new"), (&bad, b"new")]).unwrap_err();
+        assert!(e.to_string().contains("missing"), "{e}");
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            2,
+            "no temporary left"
+        );
+        // A marker that cannot be replaced (a directory): refused before any rename.
+        std::fs::remove_file(&marker).unwrap();
+        std::fs::create_dir(&marker).unwrap();
+        write_all_atomic(&[(&a, b"new"), (&marker, b"new")]).unwrap_err();
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        std::fs::remove_dir(&marker).unwrap();
+        write_all_atomic(&[(&a, b"new"), (&marker, b"done")]).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"new");
+        assert_eq!(std::fs::read(&marker).unwrap(), b"done");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[test]

@@ -224,16 +224,23 @@ impl BlockedHistogram {
         self.block_samples
     }
 
-    /// Writes `p_delta_y.csv` (the total, [`Histogram::to_csv`]) and
-    /// `p_delta_y_blocks.csv` ([`BlockedHistogram::to_blocks_csv`]) into `dir`,
-    /// each atomically: the one rule for every run and analysis.
+    /// Writes [`BlockedHistogram::files`] into `dir`, each atomically.
     pub fn write_files(&self, dir: &std::path::Path) -> crate::Result<()> {
-        use crate::io::atomic::write_atomic;
-        write_atomic(&dir.join("p_delta_y.csv"), self.total().to_csv().as_bytes())?;
-        write_atomic(
-            &dir.join("p_delta_y_blocks.csv"),
-            self.to_blocks_csv().as_bytes(),
-        )
+        for (name, text) in self.files() {
+            crate::io::atomic::write_atomic(&dir.join(name), text.as_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// The files of the histogram, name and content: `p_delta_y.csv` (the total,
+    /// [`Histogram::to_csv`]) and `p_delta_y_blocks.csv`
+    /// ([`BlockedHistogram::to_blocks_csv`]), the one rule for every run and
+    /// analysis.
+    pub fn files(&self) -> [(&'static str, String); 2] {
+        [
+            ("p_delta_y.csv", self.total().to_csv()),
+            ("p_delta_y_blocks.csv", self.to_blocks_csv()),
+        ]
     }
 
     /// `p_delta_y_blocks.csv`: `delta_y,count_1,…,count_B` per bin (bin centres

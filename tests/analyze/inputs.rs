@@ -1,6 +1,8 @@
-//! Dump inputs: rate inference from the tilts, the time step from
-//! `ITEM: TIME`, and truncated or malformed dumps (errors naming file, frame and
-//! line, no outputs).
+//! Dump inputs: rate inference from the tilts and a given rate checked against
+//! them, the time step from `ITEM: TIME`, a data file checked against a
+//! `radius` column, truncated or malformed dumps (errors naming file, frame and
+//! line, no outputs); the output directory: a `jamflow md`/`qs` run's refused,
+//! the outputs landing all or nothing.
 
 use super::*;
 
@@ -36,8 +38,8 @@ fn the_shear_rate_is_inferred_from_the_tilts_and_checked() {
     let v = analyze_md_ok(dir, &p, &["--dt", "0.05"], "inferred");
     close("rate", v["rate"].as_f64().unwrap(), 0.002, 1e-9);
     assert_eq!(v["analyze"]["rate_source"], "inferred");
-    let v = analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.003"], "given");
-    assert_eq!(v["rate"].as_f64(), Some(0.003));
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.002"], "given");
+    assert_eq!(v["rate"].as_f64(), Some(0.002));
     assert_eq!(v["analyze"]["rate_source"], "--rate");
     // One frame: nothing to infer from; --rate makes it analysable.
     let p = dir.join("one.dump");
@@ -64,20 +66,261 @@ fn the_shear_rate_is_inferred_from_the_tilts_and_checked() {
             "no strain between the first two frames".into(),
         ],
     );
-    // A rate that changes along the trajectory (frame 4) is refused when
-    // inferred, and accepted when given (the given rate is the model's).
+    // A rate that changes along the trajectory (frame 4) is refused, inferred
+    // or given.
     let p = dir.join("changed.dump");
     std::fs::write(&p, dump_sheared_by(&[0.001, 0.001, 0.003])).unwrap();
-    expect_failure(
+    for args in [&["--dt", "0.05"][..], &["--dt", "0.05", "--rate", "0.002"]] {
+        expect_failure_with(
+            dir,
+            &p,
+            args,
+            &[
+                format!("{}:46:", p.display()),
+                "frame 4".into(),
+                "since the previous frame differs from 1e-4 (first two frames; relative tolerance 1e-6)".into(),
+                "the shear rate changes along the trajectory".into(),
+            ],
+        );
+    }
+}
+
+/// A given `--rate` is checked against the tilts' (strain per step over dt),
+/// on the first two frames and every later pair; it alone sets the rate of a
+/// box whose tilt never changes.
+#[test]
+fn a_given_rate_is_checked_against_the_tilts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = dir.join("small.dump");
+    std::fs::write(&p, small_dump()).unwrap();
+    // The tilts give 0.002: the opposite sign, another rate, or a wrong --dt
+    // (rate × dt is what the tilts measure) are refused on frame 2 (line 16).
+    for (rate, dt) in [("-0.002", "0.05"), ("0.01", "0.05"), ("0.002", "0.1")] {
+        expect_failure_with(
+            dir,
+            &p,
+            &["--dt", dt, "--rate", rate],
+            &[
+                format!("{}:16:", p.display()),
+                "frame 2".into(),
+                format!(
+                    "--rate {:e} disagrees with the shear rate",
+                    rate.parse::<f64>().unwrap()
+                ),
+                "strain per step 1e-4 between the first two frames".into(),
+                "relative tolerance 1e-6".into(),
+            ],
+        );
+    }
+    // Agreement to rounding is accepted, and the given value is used.
+    let v = analyze_md_ok(
         dir,
         &p,
+        &["--dt", "0.05", "--rate", "0.0020000000001"],
+        "near",
+    );
+    assert_eq!(v["rate"].as_f64(), Some(0.0020000000001));
+    // An unsheared box (the tilt never changes): --rate alone.
+    let p = dir.join("unsheared.dump");
+    std::fs::write(&p, dump_sheared_by(&[0.0; 3])).unwrap();
+    let v = analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.002"], "unsheared");
+    assert_eq!(v["rate"].as_f64(), Some(0.002));
+    assert_eq!(v["analyze"]["rate_source"], "--rate");
+    // No tilt change between the first two frames but later: refused at frame 3
+    // (line 31), also with --rate.
+    let p = dir.join("still.dump");
+    std::fs::write(&p, dump_sheared_by(&[0.0, 0.001, 0.001])).unwrap();
+    expect_failure_with(
+        dir,
+        &p,
+        &["--dt", "0.05", "--rate", "0.002"],
         &[
-            format!("{}:46:", p.display()),
-            "frame 4".into(),
-            "since the previous frame differs from 1e-4 (first two frames)".into(),
+            format!("{}:31:", p.display()),
+            "frame 3".into(),
+            "the tilt did not change between the first two frames".into(),
         ],
     );
-    analyze_md_ok(dir, &p, &["--dt", "0.05", "--rate", "0.002"], "changed");
+}
+
+/// Writes a data file of the `small_dump` particles, after `edit`.
+fn small_data(path: &Path, edit: impl FnOnce(&mut System)) {
+    let mut sys = System::bidisperse(6, 0.5, 3).unwrap();
+    edit(&mut sys);
+    write_data(path, &sys, "analyze test").unwrap();
+}
+
+/// `--data` with a dump that has a `radius` column: checked against it per id
+/// (atom count, types, radii to relative 1e-5), a mismatch refused.
+#[test]
+fn a_data_file_is_checked_against_the_radius_column() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = dir.join("small.dump");
+    std::fs::write(&p, small_dump()).unwrap();
+    let data = dir.join("x.data");
+    let d = data.to_str().unwrap();
+    let kind = System::bidisperse(6, 0.5, 3).unwrap().kind[0];
+    type Edit = fn(&mut System);
+    let cases: [(Edit, String); 3] = [
+        (
+            |s| *s = System::bidisperse(8, 0.5, 3).unwrap(),
+            format!("6 atoms, the data file {d} has 8"),
+        ),
+        (
+            |s| s.kind[0] = 3 - s.kind[0],
+            format!("atom id 1 has type {kind} in the dump but {}", 3 - kind),
+        ),
+        (|s| s.radius[3] *= 1.001, "atom id 4 has radius".into()),
+    ];
+    for (edit, needle) in cases {
+        small_data(&data, edit);
+        expect_failure_with(
+            dir,
+            &p,
+            &["--dt", "0.05", "--data", d],
+            &[format!("{}:1:", p.display()), "frame 1".into(), needle],
+        );
+    }
+    // Agreeing to rounding: accepted, the column's radii used.
+    small_data(&data, |s| s.radius[3] *= 1.0 + 1e-7);
+    let with = analyze_md_ok(dir, &p, &["--dt", "0.05", "--data", d], "with");
+    let without = analyze_md_ok(dir, &p, &["--dt", "0.05"], "without");
+    assert_eq!(
+        with["analyze"]["radii"],
+        format!("dump column radius, checked against the data file {d}")
+    );
+    assert_eq!(with["e_pot"], without["e_pot"]);
+}
+
+/// Every file of `dir` (name → bytes).
+fn contents(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let bytes = std::fs::read(e.path()).unwrap_or_default();
+            (e.file_name().to_string_lossy().into_owned(), bytes)
+        })
+        .collect()
+}
+
+/// `-o` into a `jamflow md` or `jamflow qs` run directory (finished, or with
+/// only its streamed series) is refused before anything is written; an earlier
+/// `analyze` output directory is replaced.
+#[test]
+fn a_run_directory_is_refused_as_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let data = dir.join("a.data");
+    write_data(&data, &quenched(64, 0.84, 1), "analyze test").unwrap();
+    let d = data.to_str().unwrap();
+    let (md, qs) = (dir.join("md"), dir.join("qs"));
+    ok(&jamflow(&[
+        "md",
+        d,
+        "--rate",
+        "1e-2",
+        "--zeta",
+        "0.1",
+        "--nu",
+        "1",
+        "--strain",
+        "0.02",
+        "--dump-every",
+        "10",
+        "-o",
+        md.to_str().unwrap(),
+    ]));
+    ok(&jamflow(&[
+        "qs",
+        d,
+        "--steps",
+        "3",
+        "--dump-every",
+        "1",
+        "-o",
+        qs.to_str().unwrap(),
+    ]));
+    let md_dump = md.join("traj.dump");
+    let qs_dump = qs.join("traj.dump");
+    let analyze_into = |out: &Path, mode: &str| {
+        let dump = if mode == "md" { &md_dump } else { &qs_dump };
+        jamflow(&[
+            "analyze",
+            dump.to_str().unwrap(),
+            "--mode",
+            mode,
+            "--zeta",
+            "0.1",
+            "--data",
+            d,
+            "-o",
+            out.to_str().unwrap(),
+        ])
+    };
+    let refused = |out: &Path, mode: &str, held: &str| {
+        let before = contents(out);
+        let o = analyze_into(out, mode);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "must fail: {err}");
+        assert!(
+            err.contains("nothing written")
+                && err.contains(&format!("holds a jamflow md or qs run ({held})")),
+            "{err}"
+        );
+        assert!(
+            contents(out) == before,
+            "{}: the run's files changed",
+            out.display()
+        );
+    };
+    refused(&md, "md", "checkpoint.bin");
+    refused(&qs, "qs", "checkpoint.bin");
+    // A run killed before its first checkpoint: its streamed series marks it.
+    for (run, series, mode) in [(&md, "timeseries.csv", "md"), (&qs, "steps.csv", "qs")] {
+        std::fs::remove_file(run.join("checkpoint.bin")).unwrap();
+        std::fs::remove_file(run.join("summary.json")).unwrap();
+        refused(run, mode, series);
+    }
+    // A summary.json that analyze did not write.
+    let other = dir.join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("summary.json"), "{\"eta\": 1.0}\n").unwrap();
+    refused(&other, "md", "a summary.json that analyze did not write");
+    // analyze's own earlier output is replaced.
+    let out = dir.join("out");
+    ok(&analyze_into(&out, "md"));
+    assert_eq!(
+        read_json(&out.join("summary.json"))["analyze"]["mode"],
+        "md"
+    );
+    ok(&analyze_into(&out, "qs"));
+    assert_eq!(
+        read_json(&out.join("summary.json"))["analyze"]["mode"],
+        "qs"
+    );
+}
+
+/// A write that fails (here: `summary.json` cannot be replaced, being a
+/// directory) leaves none of the outputs, nor a temporary.
+#[test]
+fn the_outputs_land_all_or_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = dir.join("small.dump");
+    std::fs::write(&p, small_dump()).unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("summary.json")).unwrap();
+    let o = analyze_md(dir, &p, &["--dt", "0.05"], "out");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "must fail: {err}");
+    assert!(
+        err.contains(&format!("writing the outputs to {} failed", out.display())),
+        "{err}"
+    );
+    let left: Vec<String> = contents(&out).into_keys().collect();
+    assert_eq!(left, ["summary.json"], "only the directory that was there");
 }
 
 /// Writes `lines` to `path` with token `col` (space-separated) of line `row`

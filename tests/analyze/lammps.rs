@@ -44,6 +44,12 @@ fn lammps_golden_dumps_reproduce_lammps_thermo() {
     assert!((dt - 0.05).abs() < 1e-12, "dt {dt}");
     let rate = a.summary["rate"].as_f64().unwrap();
     assert!((rate - 0.01).abs() < 1e-9 * 0.01, "rate {rate}");
+    // The run's rate given: LAMMPS's tilts pass the check against it.
+    let mut given = o.clone();
+    given.rate = Some(0.01);
+    let dump = golden.join(case).join("lammps.dump");
+    let g = analyze(&[dump], &given, Some(&parts(case)), &mut |_| {}).unwrap();
+    assert_eq!(g.summary["analyze"]["rate_source"], "--rate");
     let rows: Vec<_> = thermo(case)
         .into_iter()
         .filter(|r| r.0 % 100 == 0)
