@@ -612,8 +612,13 @@ pub fn check_dump(data: &[u8]) {
     // MD options with `dt` go past that for both.
     let mut given_dt = Options::new(Mode::Md);
     given_dt.dt = Some(0.05);
+    // A given rate must agree with the tilts: the one the run with `dt` inferred
+    // (so that path goes on past the check), else 10⁻³ (frames without shear).
+    let inferred = analyze(std::slice::from_ref(&path), &given_dt, None, &mut |_| {})
+        .ok()
+        .and_then(|a| a.summary["rate"].as_f64());
     let mut given_rate = given_dt.clone();
-    given_rate.rate = Some(1e-3);
+    given_rate.rate = Some(inferred.unwrap_or(1e-3));
     let mut lf = given_dt.clone();
     lf.lf = true;
     for opts in [
