@@ -21,10 +21,14 @@
 //!   in the same directory, `fsync`, rename): a crash leaves the previous
 //!   checkpoint intact. [`load`] validates the tag, the version and the state.
 //! - Run directories of `md` and `qs` (the one place of these rules):
-//!   [`prepare_run_dir`] refuses a fresh run over an existing one and clears a
-//!   killed writer's temporaries; [`mark_unfinished`] removes a resumed run's
-//!   `summary.json` (its presence marks a finished run) once the resume has been
-//!   checked, before the first step.
+//!   [`prepare_run_dir`] refuses a fresh run over an existing one (a
+//!   `checkpoint.bin` or `summary.json`), otherwise removes what an earlier run
+//!   that failed or was killed before its first checkpoint left
+//!   ([`RUN_OUTPUTS`]: a blow-up's `last_good.data` and `timeseries.csv`, a
+//!   `traj.dump` the new run might not write), and clears a killed writer's
+//!   temporaries; [`mark_unfinished`] removes a resumed run's `summary.json`
+//!   (its presence marks a finished run) and a stale `last_good.data` once the
+//!   resume has been checked, before the first step.
 
 use crate::dynamics::{Md, MdState};
 use crate::error::{Error, Result};
@@ -160,12 +164,35 @@ fn corrupt(origin: &Path, reason: String) -> Error {
     }
 }
 
+/// The outputs an MD or QS run writes besides `checkpoint.bin` and
+/// `summary.json` (whose presence refuses a fresh run): what a run that
+/// failed or was killed before its first checkpoint can leave, among them
+/// MD's `last_good.data` (written only by a blow-up) and `traj.dump` (only with
+/// `--dump-every`), which a fresh run would not overwrite.
+pub const RUN_OUTPUTS: [&str; 8] = [
+    "timeseries.csv",
+    "steps.csv",
+    "traj.dump",
+    "p_delta_y.csv",
+    "p_delta_y_blocks.csv",
+    "final.data",
+    "last_good.data",
+    "timing.json",
+];
+
 /// Prepares the output directory of an MD or QS run: a fresh run (`resume`
 /// false) is refused where a run already left `checkpoint.bin` or
 /// `summary.json` (nothing is overwritten; continue with `--resume` or use
-/// another directory); the directory is created and the temporaries of a killed
-/// writer are removed ([`crate::io::atomic::remove_stale_temporaries`]).
-pub fn prepare_run_dir(dir: &Path, resume: bool) -> Result<()> {
+/// another directory); otherwise it removes what an earlier run that failed or
+/// was killed before its first checkpoint left ([`RUN_OUTPUTS`]: e.g. a blown-up
+/// run's `last_good.data` and `timeseries.csv`), so that its directory ends
+/// with this run's outputs only. The directory is created and the temporaries
+/// of a killed writer are removed ([`crate::io::atomic::remove_stale_temporaries`]).
+/// The run's own configuration file `config` is never removed (a run may start
+/// from the `last_good.data` or `final.data` of its directory). Call it once
+/// the run's parameters and configuration have been checked: a refused run
+/// leaves the directory as it was.
+pub fn prepare_run_dir(dir: &Path, resume: bool, config: &Path) -> Result<()> {
     if !resume {
         for f in ["checkpoint.bin", "summary.json"] {
             if dir.join(f).exists() {
@@ -180,6 +207,16 @@ pub fn prepare_run_dir(dir: &Path, resume: bool) -> Result<()> {
             }
         }
     }
+    if !resume {
+        let input = std::fs::canonicalize(config).ok();
+        for f in RUN_OUTPUTS {
+            let path = dir.join(f);
+            if input.is_some() && std::fs::canonicalize(&path).ok() == input {
+                continue;
+            }
+            crate::io::atomic::remove_durably(&path)?;
+        }
+    }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::io::atomic::remove_stale_temporaries(dir)
 }
@@ -187,11 +224,15 @@ pub fn prepare_run_dir(dir: &Path, resume: bool) -> Result<()> {
 /// Marks the directory of a resumed MD or QS run unfinished: removes its
 /// `summary.json` durably ([`crate::io::atomic::remove_durably`]), so that a
 /// finished run extended with a larger `--strain` or `--steps` is not taken for
-/// finished (`reproduce` skips a job directory that has one) until it ends again.
-/// Call it once the checkpoint and the streamed files have been checked, before
-/// the first step: a refused resume leaves the directory as it was.
+/// finished (`reproduce` skips a job directory that has one) until it ends again,
+/// and a `last_good.data` a blow-up left after the checkpoint (the resumed run
+/// writes its own if it blows up; one that ends keeps no stale one). Call it
+/// once the checkpoint and the streamed files have been checked, before the
+/// first step: a refused resume leaves the directory as it was.
 pub fn mark_unfinished(dir: &Path) -> Result<()> {
-    crate::io::atomic::remove_durably(&dir.join("summary.json"))?;
+    for f in ["summary.json", "last_good.data"] {
+        crate::io::atomic::remove_durably(&dir.join(f))?;
+    }
     Ok(())
 }
 

@@ -64,6 +64,17 @@ impl Error {
         }
     }
 
+    /// The reason of an error, without the parameter name and value
+    /// ([`Error::InvalidParameter`]) or file and line ([`Error::Parse`]) it
+    /// carries, for a caller that reports the same rule at its own place (a
+    /// file's line, another parameter); other errors whole.
+    pub fn into_reason(self) -> String {
+        match self {
+            Error::InvalidParameter { reason, .. } | Error::Parse { reason, .. } => reason,
+            other => other.to_string(),
+        }
+    }
+
     /// Shorthand for an I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {

@@ -10,9 +10,13 @@
 //!   IEEE-exact operations (`+ − × ÷ √`), so the same seed gives a bitwise-identical
 //!   configuration on every machine.
 //! - Construction validates everything: finite values, positive radii,
-//!   `0 < N ≤` [`MAX_PARTICLES`], and a packing fraction `φ = Σπr²/L²` at most
-//!   [`MAX_PACKING_FRACTION`] ([`check_packing_fraction`]). The generator also
-//!   requires N even and `0 < φ < 1`; a read configuration may have any N.
+//!   `0 < N ≤` [`MAX_PARTICLES`], and the box ([`check_box`], the one rule for
+//!   every configuration, generated or read from any file): a packing fraction
+//!   `φ = Σπr²/L²` at most [`MAX_PACKING_FRACTION`], a side `L` that f64
+//!   resolves (below), and `Σπr²`, `L²`, `φ` normal floats (not underflowing:
+//!   a box whose area overflows has φ = 0 and zero or NaN stresses). The
+//!   generator also requires N even and `0 < φ < 1`; a read configuration may
+//!   have any N.
 //! - Resolution: f64 holds a coordinate `c` to `|c| ε` (`ε` = [`f64::EPSILON`]).
 //!   Construction refuses a position with `|c| ε` above [`RESOLUTION`] of the
 //!   smallest diameter (a coordinate that far outside the box wraps to rounding
@@ -21,7 +25,9 @@
 //!   [`System::check_affine_strain`] refuses one whose displacements `δγ y`
 //!   (`|y| < L`, error up to `|δγ| L ε`) break the same bound (at `δγ = 10³⁰⁰`
 //!   every `x` would be noise). The bound: `|c|, |δγ| L ≤` [`System::resolved_extent`]
-//!   `≈ 4.5·10⁶` diameters.
+//!   `≈ 4.5·10⁶` diameters. Positions are wrapped into `[0, L)²`, so the box side
+//!   obeys the same bound, `L ≤` [`max_side`] (a box of side 10¹⁶⁰ around disks
+//!   of diameter 1 is refused; the generator states it as a smallest φ).
 
 use crate::error::{finite, Error, Result};
 use crate::geometry::{ShearBox, Vec2};
@@ -48,23 +54,76 @@ pub const RESOLUTION: f64 = 1e-9;
 /// (`φ = 6·10¹⁰`, two disks in a box of side 10⁻⁵, would take hours).
 pub const MAX_PACKING_FRACTION: f64 = 4.0;
 
-/// Refuses `φ = Σπr²/L² >` [`MAX_PACKING_FRACTION`] (or not finite); the error
-/// reason states `φ`, `N` and `L`. Shared by [`System::new`] and the data reader.
-pub fn check_packing_fraction(radius: &[f64], side: f64) -> Result<()> {
-    let phi = disk_area(radius) / (side * side);
+/// The box rule of every system: refuses a box of side `side` for disks of
+/// radii `radius` (non-empty, positive) unless
+/// - the packing fraction `φ = Σπr²/L²` is at most [`MAX_PACKING_FRACTION`]
+///   (error on `phi`, stating `φ`, `N` and `L`);
+/// - f64 resolves every position of the box `[0, L)²` to [`RESOLUTION`] of the
+///   smallest diameter: `L ≤` [`max_side`] `≈ 4.5·10⁶` smallest diameters
+///   (error on `box side`; beyond it `ulp(L)` is not small against a disk, and
+///   `L²` overflows long before `L` does: a box of side 10¹⁶⁰ has area ∞, so
+///   φ = 0 and every stress is 0 or NaN);
+/// - `Σπr²`, `L²` and `φ` are normal floats (error on `phi`: with radii near
+///   the underflow threshold, `r² < 2.2·10⁻³⁰⁸`, the densities and stresses
+///   lose their digits).
+///
+/// The one place of this rule: [`System::new`] applies it, the generator states
+/// it as a bound on the requested φ, and the data reader reports it at the
+/// file's `xlo xhi` line.
+pub fn check_box(radius: &[f64], side: f64) -> Result<()> {
+    let area = disk_area(radius);
+    let phi = area / (side * side);
+    let n = radius.len();
     if !(phi <= MAX_PACKING_FRACTION) {
         return Err(Error::param(
             "phi",
             phi,
             format!(
-                "packing fraction Σπr²/L² of {} disks in a box of side {side:e} exceeds \
+                "packing fraction Σπr²/L² of {n} disks in a box of side {side:e} exceeds \
                  {MAX_PACKING_FRACTION}: the disks would overlap their own periodic images \
-                 many times over (jamming is at φ ≈ 0.84)",
-                radius.len()
+                 many times over (jamming is at φ ≈ 0.84)"
+            ),
+        ));
+    }
+    let limit = max_side(radius);
+    if !(side <= limit) {
+        return Err(Error::param(
+            "box side",
+            format!("{side:e}"),
+            format!(
+                "exceeds {limit:.3e}, the largest side at which f64 resolves the positions in \
+                 [0, L) to {RESOLUTION:e} of the smallest diameter {:?} (a coordinate near L \
+                 is held only to L·ε = {:.1e}; the box area L² = {:.1e})",
+                2.0 * min_radius(radius),
+                side * f64::EPSILON,
+                side * side
+            ),
+        ));
+    }
+    if !(area.is_normal() && (side * side).is_normal() && phi.is_normal()) {
+        return Err(Error::param(
+            "phi",
+            phi,
+            format!(
+                "packing fraction Σπr²/L² = {area:e}/{:e} of {n} disks in a box of side \
+                 {side:e}: the disk area, the box area and φ must be normal floats (radii \
+                 this small lose their digits to underflow)",
+                side * side
             ),
         ));
     }
     Ok(())
+}
+
+/// The largest box side [`check_box`] accepts for disks of radii `radius`:
+/// `RESOLUTION · d_min / ε`, the bound of [`System::resolved_extent`].
+pub fn max_side(radius: &[f64]) -> f64 {
+    resolved_extent(2.0 * min_radius(radius))
+}
+
+/// Smallest of `radius` (`+∞` when empty).
+fn min_radius(radius: &[f64]) -> f64 {
+    radius.iter().copied().fold(f64::INFINITY, f64::min)
 }
 
 /// The largest `|c|` that f64 resolves to [`RESOLUTION`] of `diameter`.
@@ -87,7 +146,7 @@ pub(crate) struct Unresolved {
 /// the smallest diameter (`radius` non-empty, `side` the box side): the one rule
 /// of [`System::new`], shared with the data reader so that it can name the row.
 pub(crate) fn unresolved_coordinate(pos: &[Vec2], radius: &[f64], side: f64) -> Option<Unresolved> {
-    let extent = resolved_extent(2.0 * radius.iter().copied().fold(f64::INFINITY, f64::min));
+    let extent = max_side(radius);
     pos.iter().enumerate().find_map(|(index, r)| {
         let axis = [r.x, r.y].iter().position(|c| c.abs() > extent)?;
         let value = [r.x, r.y][axis];
@@ -185,7 +244,7 @@ impl System {
                 ));
             }
         }
-        check_packing_fraction(&radius, cell.side())?;
+        check_box(&radius, cell.side())?;
         if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
             let name = ["position x", "position y"][u.axis];
             let reason = format!("of particle id {} {}", u.index + 1, u.reason);
@@ -222,17 +281,17 @@ impl System {
         radius.extend(std::iter::repeat_n(LARGE_RADIUS, half));
         let kind: Vec<u32> = (0..n).map(|i| if i < half { 1 } else { 2 }).collect();
         let side = side_for_packing_fraction(&radius, phi);
-        // The positions fill [0, L)²: L itself must be resolved (module doc).
-        let extent = resolved_extent(2.0 * SMALL_RADIUS);
-        if !(side <= extent) {
+        // The box rule (module doc), stated as the bound on φ it implies.
+        if let Err(e) = check_box(&radius, side) {
+            let extent = max_side(&radius);
             let phi_min = disk_area(&radius) / (extent * extent);
             return Err(Error::param(
                 "phi",
                 phi,
                 format!(
-                    "is too small for {n} disks: the box side would be {side:e}, beyond the \
-                     {extent:e} where f64 still resolves {RESOLUTION:e} of a diameter \
-                     (φ must be ≥ {phi_min:e})"
+                    "is too small for {n} disks: the box side would be {side:e}, which {} \
+                     (φ must be ≥ {phi_min:e})",
+                    e.into_reason()
                 ),
             ));
         }
@@ -270,7 +329,7 @@ impl System {
 
     /// Smallest radius (`+∞` for an empty system).
     pub fn min_radius(&self) -> f64 {
-        self.radius.iter().copied().fold(f64::INFINITY, f64::min)
+        min_radius(&self.radius)
     }
 
     /// The largest coordinate magnitude resolved to [`RESOLUTION`] of the smallest
@@ -459,6 +518,43 @@ mod tests {
             let e = make(c).unwrap_err().to_string();
             assert!(e.contains("position y") && e.contains("id 1"), "{e}");
         }
+    }
+
+    #[test]
+    fn boxes_f64_cannot_resolve_or_whose_areas_underflow_are_refused() {
+        let r = vec![0.5, 0.7];
+        let pos = vec![Vec2::new(0.1, 0.2), Vec2::new(0.3, 0.4)];
+        let build = |side: f64, r: &[f64]| {
+            System::new(
+                ShearBox::new(side, 0.0).unwrap(),
+                pos.clone(),
+                vec![Vec2::zeros(); 2],
+                r.to_vec(),
+                vec![1, 2],
+            )
+        };
+        // The side f64 resolves to RESOLUTION of the smallest diameter (1).
+        let limit = max_side(&r);
+        assert_eq!(limit, RESOLUTION / f64::EPSILON);
+        assert!(build(limit, &r).is_ok());
+        // Beyond it (10¹⁶⁰: L² = ∞, φ = 0, every stress 0 or NaN before).
+        for side in [limit * (1.0 + 1e-12), 1e7, 1e160, 1e300] {
+            let e = build(side, &r).unwrap_err().to_string();
+            assert!(
+                e.contains("`box side`") && e.contains("exceeds 4.504e6"),
+                "{side:e}: {e}"
+            );
+        }
+        // The same rule scales with the smallest diameter.
+        let tiny = [1e-3, 0.7];
+        assert!(build(0.99 * max_side(&tiny), &tiny).is_ok());
+        assert!(build(1.01 * max_side(&tiny), &tiny).is_err());
+        // Radii so small that r² underflows: φ would lose its digits.
+        let e = build(5e-154, &[1e-160, 1e-160]).unwrap_err().to_string();
+        assert!(e.contains("`phi`") && e.contains("normal floats"), "{e}");
+        // The generator states the rule as a bound on φ (its own test below).
+        let e = System::bidisperse(16, 1e-300, 1).unwrap_err().to_string();
+        assert!(e.contains("`phi`") && e.contains("exceeds"), "{e}");
     }
 
     #[test]

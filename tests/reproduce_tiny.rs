@@ -3,7 +3,8 @@
 //! rising with φ; results bitwise independent of the number of worker threads;
 //! a rerun skips finished jobs; an insta snapshot of the table guards the numbers;
 //! jobs whose summaries carry warnings are listed in `report.md`; damaged job
-//! outputs (another job's summary, no η, a short histogram row, an overflowing
+//! outputs (another job's summary, no η, a negative η or η_QS, a short
+//! histogram row, a histogram cut short or missing a row, an overflowing
 //! error bar) and job directories left by an older plan (a QS job without the
 //! transient, an MD job at another φ) stop the report with the file, the job and
 //! the field named and the advice to remove the job directory, never a panic or
@@ -15,7 +16,8 @@
 //! incomplete one from its finished jobs, listing the others; QS jobs with
 //! unconverged steps are listed in `report.md` with their stop reasons;
 //! `--lf-gap` reaches every LF job, the report and `study.json`, and a study
-//! of one gap is not continued with another; the `jamflow init` command in a
+//! of one gap is not continued with another; a study directory whose name is
+//! not UTF-8 runs like any other; the `jamflow init` command in a
 //! starting configuration's title remakes it byte for byte.
 
 use jamflow::reproduce::{report_only, run_study, Kind, Plan, Preset};
@@ -237,12 +239,14 @@ fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
         // The state an interrupted run leaves: the job's own command run to half
         // its length (checkpoint and state files), without summary.json.
         std::fs::remove_dir_all(&jd).unwrap();
-        let args: Vec<String> = job
+        let args: Vec<std::ffi::OsString> = job
             .args(&plan, a.path())
             .into_iter()
-            .map(|x| match x.strip_prefix(cut) {
-                Some(v) if cut == "--steps=" => format!("{cut}{}", v.parse::<u64>().unwrap() / 2),
-                Some(v) => format!("{cut}{}", v.parse::<f64>().unwrap() / 2.0),
+            .map(|x| match x.to_str().and_then(|x| x.strip_prefix(cut)) {
+                Some(v) if cut == "--steps=" => {
+                    format!("{cut}{}", v.parse::<u64>().unwrap() / 2).into()
+                }
+                Some(v) => format!("{cut}{}", v.parse::<f64>().unwrap() / 2.0).into(),
                 None => x,
             })
             .collect();
@@ -269,6 +273,36 @@ fn an_unfinished_job_is_resumed_bit_for_bit_not_skipped() {
     }
 }
 
+/// A study directory whose name is not UTF-8 (Linux file names are bytes):
+/// every job gets its paths intact, the study ends as one in any other
+/// directory (the same table), and `report.md` lists the commands lossily.
+#[cfg(unix)]
+#[test]
+fn a_study_in_a_directory_whose_name_is_not_utf8_runs_like_any_other() {
+    use std::os::unix::ffi::OsStrExt;
+    let base = tempfile::tempdir().unwrap();
+    let (plain, odd) = (
+        base.path().join("rdir"),
+        base.path().join(std::ffi::OsStr::from_bytes(b"rdir\xff")),
+    );
+    run_study(&Plan::new(Preset::Tiny), &plain, 2, 1).unwrap();
+    run_study(&Plan::new(Preset::Tiny), &odd, 2, 1).unwrap();
+    assert_eq!(read(&odd.join("table.md")), read(&plain.join("table.md")));
+    for j in Plan::new(Preset::Tiny).jobs() {
+        assert!(odd.join("jobs").join(&j.name).join("summary.json").exists());
+    }
+    assert!(read(&odd.join("report.md")).contains("rdir\u{FFFD}/configs/"));
+    // The command line too, with nothing left behind by a failure.
+    let cli = base.path().join(std::ffi::OsStr::from_bytes(b"cli\xfe"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_jamflow"))
+        .args(["reproduce", "--preset", "tiny", "-o"])
+        .arg(&cli)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&cli.join("table.md")), read(&plain.join("table.md")));
+}
+
 /// Copies the directory tree `from` to `to`.
 fn copy_tree(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
@@ -289,7 +323,7 @@ fn damaged_job_outputs_stop_the_report_with_the_file_named() {
     run_study(&Plan::new(Preset::Tiny), base.path(), 2, 1).unwrap();
     // Each case: a damage to the finished outputs, and what the error names.
     type Damage = fn(&Path);
-    let cases: [(&str, Damage, &[&str]); 6] = [
+    let cases: [(&str, Damage, &[&str]); 10] = [
         (
             "another job's summary",
             |d| {
@@ -325,7 +359,74 @@ fn damaged_job_outputs_stop_the_report_with_the_file_named() {
                 lines[4] = "1,2";
                 std::fs::write(&p, lines.join("\n")).unwrap();
             },
-            &["p_delta_y.csv:5", "is not a finite number"],
+            &["p_delta_y.csv:5", "2 fields, the header has 5", "remove"],
+        ),
+        (
+            "a histogram cut to its first 50 lines",
+            |d| {
+                let p = d.join("jobs/md_lf_phi0.8000_zeta0.1_rate1e-2/p_delta_y.csv");
+                let t = std::fs::read_to_string(&p).unwrap();
+                let head: Vec<&str> = t.lines().take(50).collect();
+                std::fs::write(&p, head.join("\n") + "\n").unwrap();
+            },
+            &[
+                "md_lf_phi0.8000_zeta0.1_rate1e-2/p_delta_y.csv:51",
+                "job md_lf_phi0.8000_zeta0.1_rate1e-2",
+                "cut short",
+                "remove",
+            ],
+        ),
+        (
+            "a histogram row removed",
+            |d| {
+                let p = d.join("jobs/md_lf_phi0.8000_zeta0.1_rate1e-2/p_delta_y.csv");
+                let t = std::fs::read_to_string(&p).unwrap();
+                let rows: Vec<&str> = t
+                    .lines()
+                    .enumerate()
+                    .filter(|(k, _)| *k != 500)
+                    .map(|(_, l)| l)
+                    .collect();
+                std::fs::write(&p, rows.join("\n") + "\n").unwrap();
+            },
+            &[
+                "p_delta_y.csv:501: field `delta_y_lo`",
+                "lower edge of bin 500 of 1000",
+                "remove",
+            ],
+        ),
+        (
+            "a negative η",
+            |d| {
+                let p = d.join("jobs/md_nu1_phi0.8000_zeta0.1_rate1e-2/summary.json");
+                let mut v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                v["eta"] = serde_json::json!(-5.0);
+                std::fs::write(&p, v.to_string()).unwrap();
+            },
+            &[
+                "md_nu1_phi0.8000_zeta0.1_rate1e-2/summary.json",
+                "job md_nu1_phi0.8000_zeta0.1_rate1e-2",
+                "eta = -5.0",
+                "positive",
+                "remove",
+            ],
+        ),
+        (
+            "a negative η_QS",
+            |d| {
+                let p = d.join("jobs/qs_phi0.8000/summary.json");
+                let mut v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                v["eta_qs"]["1"]["mean"] = serde_json::json!(-0.1);
+                std::fs::write(&p, v.to_string()).unwrap();
+            },
+            &[
+                "qs_phi0.8000/summary.json",
+                "job qs_phi0.8000",
+                "eta_qs.1.mean = -0.1",
+                "remove",
+            ],
         ),
         (
             "an error bar of 1e308 on a log axis (plotters would not return)",

@@ -1,7 +1,9 @@
 //! The rules of run directories (`md`, `qs`, `flowcurve`, `reproduce`): what a
-//! resume must agree with, what a fresh run refuses to overwrite, how damaged
+//! resume must agree with, what a fresh run refuses to overwrite and what it
+//! clears (a blown-up run's `last_good.data` and dump), how damaged
 //! checkpoints are caught, how a resume treats a time series that is behind or
-//! ahead of its checkpoint (the states a kill can leave), which parameters are
+//! ahead of its checkpoint (the states a kill can leave) or has a damaged row
+//! (edited, a field inserted: refused naming line and column), which parameters are
 //! refused before anything is written because the results could only be garbage
 //! (inf/NaN, a friction update that diverges) and which are warned about (an
 //! overshooting friction update, a steady window too short for error bars), and
@@ -630,4 +632,144 @@ fn md_reports_a_stdout_it_cannot_write_and_ends_quietly_on_a_closed_pipe() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_resume_refuses_a_damaged_kept_row_naming_its_line_and_column() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(d.path(), "a.data", "1");
+    let out = d.path().join("run");
+    // A finished run of 300 steps (its checkpoint at step 300), then extended.
+    let run = |strain: &str, extra: &[&str]| with_strain(md(&cfg, &out, extra), strain);
+    ok(&refs(&run("0.015", &[])));
+    let series = out.join("timeseries.csv");
+    let good = std::fs::read_to_string(&series).unwrap();
+    let ckpt = std::fs::read(out.join("checkpoint.bin")).unwrap();
+    let edit = |line: usize, f: &dyn Fn(&str) -> String| -> String {
+        let mut l: Vec<String> = good.lines().map(str::to_string).collect();
+        l[line - 1] = f(&l[line - 1]);
+        l.join("\n") + "\n"
+    };
+    // `sed '3s/0\.[0-9]/X/'`: the first `0.d` of the row of step 10.
+    let x = edit(3, &|l| {
+        let at = l
+            .match_indices("0.")
+            .find(|(i, _)| l[i + 2..].starts_with(|c: char| c.is_ascii_digit()))
+            .unwrap()
+            .0;
+        format!("{}X{}", &l[..at], &l[at + 3..])
+    });
+    // A `nan` field inserted into the row of step 20.
+    let nan = edit(4, &|l| {
+        let mut f: Vec<&str> = l.split(',').collect();
+        f.insert(5, "nan");
+        f.join(",")
+    });
+    for (damaged, needles) in [
+        (
+            &x,
+            &["timeseries.csv:3: field `time`", "row 2", "step 10", "`X`"][..],
+        ),
+        (
+            &nan,
+            &["timeseries.csv:4", "row 3", "21 fields, the header has 20"],
+        ),
+    ] {
+        std::fs::write(&series, damaged).unwrap();
+        fails_with(&refs(&run("0.03", &["--resume"])), needles);
+        assert_eq!(&std::fs::read_to_string(&series).unwrap(), damaged);
+        assert_eq!(std::fs::read(out.join("checkpoint.bin")).unwrap(), ckpt);
+        assert!(
+            out.join("summary.json").exists(),
+            "a refused resume changes nothing"
+        );
+    }
+    std::fs::write(&series, &good).unwrap();
+    ok(&refs(&run("0.03", &["--resume"])));
+
+    // QS's steps.csv: a stop reason it does not write.
+    let qs_out = d.path().join("qs");
+    let qs = |steps: &str, extra: &[&str]| {
+        let mut a = vec!["qs", s(&cfg), "--steps", steps, "-o", s(&qs_out)];
+        a.extend(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    };
+    ok(&refs(&qs("5", &[])));
+    let steps = qs_out.join("steps.csv");
+    let good = std::fs::read_to_string(&steps).unwrap();
+    let mut l: Vec<String> = good.lines().map(str::to_string).collect();
+    let f: Vec<&str> = l[3].split(',').collect();
+    let stop = f[7].to_string();
+    l[3] = l[3].replacen(&stop, &stop.replace('_', "-"), 1);
+    std::fs::write(&steps, l.join("\n") + "\n").unwrap();
+    fails_with(
+        &refs(&qs("8", &["--resume"])),
+        &[
+            "steps.csv:4: field `stop`",
+            "row 3",
+            "step 3",
+            "names the writer uses",
+        ],
+    );
+    std::fs::write(&steps, &good).unwrap();
+    ok(&refs(&qs("8", &["--resume"])));
+}
+
+#[test]
+fn a_run_clears_the_state_a_blown_up_run_left_in_its_directory() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(d.path(), "a.data", "1");
+    let out = d.path().join("run");
+    // γ̇ = 10 blows up at once (no checkpoint), γ̇ = 3 at step 17 (after the
+    // checkpoint of step 10).
+    let blowup = |rate: &str, strain: &str, out: &Path, extra: &[&str]| {
+        let base = [
+            "md",
+            s(&cfg),
+            "--rate",
+            rate,
+            "--zeta",
+            "1",
+            "--nu",
+            "1",
+            "--strain",
+            strain,
+            "--checkpoint-every",
+            "10",
+            "--dump-every",
+            "5",
+            "-o",
+            s(out),
+        ];
+        owned(&base, extra)
+    };
+    fails_with(&refs(&blowup("10", "50", &out, &[])), &["last_good.data"]);
+    for f in ["last_good.data", "timeseries.csv", "traj.dump"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    assert!(!out.join("checkpoint.bin").exists());
+    // A fresh run (without a dump) leaves only its own outputs.
+    ok(&refs(&md(&cfg, &out, &[])));
+    assert!(out.join("summary.json").exists());
+    for f in ["last_good.data", "traj.dump"] {
+        assert!(
+            !out.join(f).exists(),
+            "stale {f} left beside the new results"
+        );
+    }
+    // A run that starts from the blow-up's last good state, in its directory,
+    // keeps its input.
+    let again = d.path().join("again");
+    fails_with(&refs(&blowup("10", "50", &again, &[])), &["last_good.data"]);
+    let input = again.join("last_good.data");
+    let bytes = std::fs::read(&input).unwrap();
+    ok(&refs(&md(&input, &again, &[])));
+    assert_eq!(std::fs::read(&input).unwrap(), bytes);
+    // A resume that ends before the blow-up's step removes its state too.
+    let late = d.path().join("late");
+    fails_with(&refs(&blowup("3", "50", &late, &[])), &["step 17"]);
+    assert!(late.join("last_good.data").exists() && late.join("checkpoint.bin").exists());
+    ok(&refs(&blowup("3", "2.1", &late, &["--resume"])));
+    assert!(late.join("summary.json").exists());
+    assert!(!late.join("last_good.data").exists());
 }

@@ -53,13 +53,18 @@
 //!   [`crate::interrupt::Interrupted`].
 //! - A blow-up ([`crate::Error::Blowup`]) syncs the streamed files (they keep
 //!   the rows up to the failing step), writes the newest state that passed the
-//!   guard to `DIR/last_good.data`, then fails naming step and particle.
+//!   guard to `DIR/last_good.data`, then fails naming step and particle. A later
+//!   fresh run in `DIR` removes that `last_good.data` and the failed run's other
+//!   outputs before its first step (unless it starts from that very file), and
+//!   so does a `--resume` for `last_good.data`
+//!   ([`crate::checkpoint::prepare_run_dir`], [`crate::checkpoint::mark_unfinished`]):
+//!   a directory never holds a blow-up's state beside another run's results.
 //! - stdout gets one result line; a closed pipe ends the command quietly with
 //!   success, any other write error is an error.
 
 use crate::checkpoint::{self, Checkpoint};
 use crate::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
-use crate::io::appended::{Appended, Layout};
+use crate::io::appended::{Appended, Column, Layout};
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data};
 use crate::io::streams::{StreamSpec, Streams};
@@ -214,6 +219,10 @@ pub struct MdArgs {
 /// Everything that defines a run (stored in `summary.json` and the checkpoint).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
+    /// The configuration file, recorded as text (a path that is not UTF-8 is
+    /// recorded with U+FFFD for its invalid bytes; a resume compares the file's
+    /// content, never this path).
+    #[serde(serialize_with = "lossy_path")]
     pub config: PathBuf,
     pub params: MdParams,
     pub strain: f64,
@@ -225,6 +234,13 @@ pub struct RunConfig {
     #[serde(default)]
     pub dump_every: u64,
     pub init_velocity: InitVelocity,
+}
+
+/// Serialises a path as text, lossily where it is not UTF-8 (serde refuses
+/// such a path, which would make a run into or from any non-UTF-8 path fail
+/// when it writes its checkpoint or summary).
+fn lossy_path<S: serde::Serializer>(p: &Path, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&p.to_string_lossy())
 }
 
 impl RunConfig {
@@ -351,8 +367,16 @@ pub const TIMESERIES_HEADER: &str = "step,time,strain,sigma,sigma_el,sigma_kin,s
 dissipation,dissipation_formula,e_pot,k_pec,z,max_overlap,ledger_work,ledger_dissipated,ledger_delta_energy,ledger_residual";
 
 /// `timeseries.csv` as an appended file: the header, then one line per row
-/// whose first field is its step.
-const TIMESERIES: Layout = Layout::csv("time series", TIMESERIES_HEADER, 0);
+/// whose first field is its step, then 19 floats ([`timeseries_row`]; a resume
+/// checks every kept row against these columns).
+const TIMESERIES: Layout = Layout::csv("time series", TIMESERIES_HEADER, 0, &TIMESERIES_COLUMNS);
+
+/// What each column of [`TIMESERIES_HEADER`] holds: the step, then floats.
+const TIMESERIES_COLUMNS: [Column; 20] = {
+    let mut c = [Column::Float; 20];
+    c[0] = Column::Count;
+    c
+};
 
 fn timeseries_row(out: &mut String, s: &Sample, md: &Md) {
     let p = s.pressure();
@@ -406,21 +430,55 @@ pub const LEDGER_WARN: f64 = 1e-2;
 /// What makes a finished run's numbers suspect (listed in `summary.json` and
 /// printed on stderr): an energy ledger that does not close (the time step is
 /// too large for the run, or the dissipation too stiff for it).
+///
+/// Without shear work (`W = 0`: a run too short to book a step — a 1-step
+/// timing run, the ledger starts after the first step — or one whose stress
+/// stays 0, e.g. a single disk or disks that never touch), `residual/W` is
+/// undefined (NaN in [`Summary`], `null` in `summary.json`); the residual is
+/// then measured against the largest of `|D|` and `|Δ(K_pec + U)|`, and a
+/// ledger that books nothing at all (all three 0) closes exactly.
 pub fn warnings(s: &Summary) -> Vec<String> {
-    let r = s.ledger.relative_residual;
+    let l = &s.ledger;
     let mut out = Vec::new();
-    // A run too short to book a step (a 1-step timing run: the ledger starts
-    // after the first step) has W = residual = 0 and r = 0/0: nothing to check.
-    let empty = s.ledger.work == 0.0 && s.ledger.residual == 0.0;
-    if !empty && !(r.abs() <= LEDGER_WARN) {
-        out.push(format!(
-            "the energy ledger does not close: residual/W = {r:.3e} (|·| > {LEDGER_WARN:e}); \
-             the time step dt = {} is probably too large for this run, so its averages are \
-             unreliable",
-            s.dt
-        ));
+    let dt_advice = format!(
+        "the time step dt = {} is probably too large for this run, so its averages are \
+         unreliable",
+        s.dt
+    );
+    if l.work != 0.0 {
+        let r = l.relative_residual;
+        if !(r.abs() <= LEDGER_WARN) {
+            out.push(format!(
+                "the energy ledger does not close: residual/W = {r:.3e} (|·| > \
+                 {LEDGER_WARN:e}); {dt_advice}"
+            ));
+        }
+    } else {
+        let scale = l.dissipated.abs().max(l.delta_energy.abs());
+        if !(l.residual.abs() <= LEDGER_WARN * scale) {
+            out.push(format!(
+                "the energy ledger does not close: no shear work (W = 0), residual = {:.3e} \
+                 against D = {:.3e}, Δ(K_pec + U) = {:.3e} (|residual| > {LEDGER_WARN:e} of \
+                 the larger); {dt_advice}",
+                l.residual, l.dissipated, l.delta_energy
+            ));
+        }
     }
     out
+}
+
+/// The ledger's closure for the result line: `residual/W`, or without shear
+/// work (`W = 0`, where the ratio is undefined; [`warnings`]) the absolute
+/// residual.
+fn ledger_closure(l: &crate::observe::LedgerSummary) -> String {
+    if l.work != 0.0 {
+        format!("ledger residual/W = {:.2e}", l.relative_residual)
+    } else {
+        format!(
+            "ledger residual = {:.2e} (no shear work: W = 0)",
+            l.residual
+        )
+    }
 }
 
 /// The end-of-run outputs (the streamed files are synced by the last
@@ -546,7 +604,7 @@ pub fn execute(
         let obs = Observer::new(ocfg, md.strain())?;
         (md, obs)
     };
-    checkpoint::prepare_run_dir(dir, resume)?;
+    checkpoint::prepare_run_dir(dir, resume, &cfg.config)?;
     let step = md.step_count();
     let spec = StreamSpec {
         series: &series_path,
@@ -641,14 +699,14 @@ pub fn run(args: &MdArgs) -> anyhow::Result<()> {
         eprintln!("jamflow md: warning: {w}");
     }
     let line = format!(
-        "eta = {:.6e} ± {:.2e}, <sigma> = {:.6e} ± {:.2e}, <Gamma> = {:.6e}, Z = {:.3}, ledger residual/W = {:.2e} ({})",
+        "eta = {:.6e} ± {:.2e}, <sigma> = {:.6e} ± {:.2e}, <Gamma> = {:.6e}, Z = {:.3}, {} ({})",
         summary.eta,
         summary.eta_err,
         summary.shear_stress,
         summary.shear_stress_err,
         summary.dissipation,
         summary.z,
-        summary.ledger.relative_residual,
+        ledger_closure(&summary.ledger),
         args.output.join("summary.json").display()
     );
     super::print_stdout(&line)
@@ -680,6 +738,60 @@ mod tests {
             init_velocity: InitVelocity::Streaming,
             output: dir.to_path_buf(),
         }
+    }
+
+    #[test]
+    fn the_rows_the_writer_prints_pass_the_resume_check() {
+        assert_eq!(
+            TIMESERIES_HEADER.split(',').count(),
+            TIMESERIES_COLUMNS.len()
+        );
+        let mut sys = System::bidisperse(32, 0.8, 3).unwrap();
+        crate::quench::quench(&mut sys, &Fire::default()).unwrap();
+        set_streaming_velocities(&mut sys, 1e-2, None);
+        let params = MdParams::new(0.05, 1e-2, Dissipation::Drag { zeta: 1.0, nu: 1.0 });
+        let mut md = Md::new(sys, params).unwrap();
+        let mut row = String::new();
+        for _ in 0..20 {
+            row.clear();
+            timeseries_row(&mut row, md.sample(), &md);
+            TIMESERIES.check_row(row.trim_end()).unwrap();
+            md.step().unwrap();
+        }
+        assert!(TIMESERIES.check_row(&row.replacen(',', ",,", 1)).is_err());
+    }
+
+    #[test]
+    fn without_shear_work_the_ledger_is_judged_by_its_residual() {
+        let mut sys = System::bidisperse(32, 0.8, 3).unwrap();
+        crate::quench::quench(&mut sys, &Fire::default()).unwrap();
+        let md = Md::new(sys, MdParams::new(0.05, 1e-2, Dissipation::None)).unwrap();
+        let obs = Observer::new(ObserveConfig::default(), md.strain()).unwrap();
+        let mut s = obs.summary(&md);
+        let l = &mut s.ledger;
+        (l.work, l.dissipated, l.delta_energy, l.residual) = (0.0, 0.0, 0.0, 0.0);
+        l.relative_residual = f64::NAN;
+        // Nothing booked: closes exactly, and the result line says why no ratio.
+        assert!(warnings(&s).is_empty());
+        assert_eq!(
+            ledger_closure(&s.ledger),
+            "ledger residual = 0.00e0 (no shear work: W = 0)"
+        );
+        // Dissipation without shear work: judged against D and ΔE.
+        let l = &mut s.ledger;
+        (l.dissipated, l.delta_energy, l.residual) = (2.0, -2.0 + 1e-9, 1e-9);
+        assert!(warnings(&s).is_empty());
+        s.ledger.residual = 0.1;
+        let w = warnings(&s);
+        assert!(
+            w.len() == 1 && w[0].contains("no shear work (W = 0)"),
+            "{w:?}"
+        );
+        // With shear work, residual/W as before.
+        s.ledger.work = 1.0;
+        s.ledger.relative_residual = 0.1;
+        assert!(warnings(&s)[0].contains("residual/W = 1.000e-1"));
+        assert!(ledger_closure(&s.ledger).starts_with("ledger residual/W = 1.00e-1"));
     }
 
     #[test]

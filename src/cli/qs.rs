@@ -72,7 +72,8 @@ use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data_string};
 use crate::io::streams::{StreamSpec, Streams};
 use crate::qs::observe::{
-    csv_row, transient_steps, QsObserveConfig, QsObserver, QsObserverV5, QsSummary, CSV_HEADER,
+    csv_row, transient_steps, QsObserveConfig, QsObserver, QsObserverV5, QsSummary, CSV_COLUMNS,
+    CSV_HEADER,
 };
 use crate::qs::{step, LfPairs, Minimizer, QsParams, StepRecord, DEFAULT_GAMMA0, DEFAULT_MARGIN};
 use crate::system::System;
@@ -157,7 +158,7 @@ pub const VERSION: u32 = 6;
 
 /// `steps.csv` as an appended file: the header, then one row per step done
 /// (the first at step 1) whose first field is its step.
-const STEPS: Layout = Layout::csv("per-step table", CSV_HEADER, 1);
+const STEPS: Layout = Layout::csv("per-step table", CSV_HEADER, 1, &CSV_COLUMNS);
 
 /// The complete state of a QS run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -467,7 +468,7 @@ pub fn execute(a: &QsArgs, progress: Option<&ProgressBar>) -> anyhow::Result<()>
     // Refused before anything is written (qs::step checks it too).
     st.system
         .check_affine_strain("--gamma0", st.params.gamma0)?;
-    checkpoint::prepare_run_dir(&a.output, a.resume)?;
+    checkpoint::prepare_run_dir(&a.output, a.resume, &a.config)?;
     let mut streams = open_streams(a, &st)?;
     if a.resume {
         checkpoint::mark_unfinished(&a.output)?;
@@ -570,6 +571,21 @@ mod tests {
             st.step = k;
         }
         (st, records)
+    }
+
+    #[test]
+    fn the_rows_the_writer_prints_pass_the_resume_check() {
+        assert_eq!(CSV_HEADER.split(',').count(), CSV_COLUMNS.len());
+        let (st, records) = run(3);
+        for r in &records {
+            for stop in crate::minimize::Stop::ALL {
+                let r = StepRecord { stop, ..*r };
+                let row = csv_row(&r, st.system.len());
+                STEPS.check_row(&row).unwrap();
+            }
+        }
+        let row = csv_row(&records[0], st.system.len()).replacen(",", ",0,", 1);
+        assert!(STEPS.check_row(&row).is_err());
     }
 
     #[test]

@@ -24,8 +24,18 @@
 //!   missing or wrong record is an error naming the file, line and record: the
 //!   records cannot be regenerated. The resumed file is then byte-identical to
 //!   that of an uninterrupted run.
-//! - Nothing is checked beyond the line that carries a record's step: the content
-//!   is the writer's, which reproduces it bit for bit.
+//! - A CSV table ([`Layout::csv`]) declares what each of its columns holds
+//!   ([`Column`]), and every kept row is checked whole ([`Layout::check_row`]):
+//!   as many fields as the header, each in the exact form its writer prints (an
+//!   integer in decimal, an f64 in its shortest round-trip form, a name the
+//!   writer knows); a damaged row (an edited or inserted field, a torn one) is an
+//!   error naming the file, line and column, since the resumed run would keep it.
+//!   Values are not judged: a float column accepts whatever an f64 prints as,
+//!   `NaN` and `±inf` included (the writers print what the step computed; the
+//!   MD guard and QS's divergence check refuse non-finite states before a row
+//!   is written), but only in that form (`nan`, `1.50` or `+1` are not the
+//!   writer's). Of the other records (the dump's frames) only the lines a
+//!   layout's `check` names are checked.
 
 use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions};
@@ -49,12 +59,53 @@ pub struct Layout {
     /// The first step that may have a record: 0 (the starting state is
     /// recorded) or later (e.g. 1: a record per step done).
     pub first: u64,
+    /// A CSV table's columns, one per header field, each checked on every kept
+    /// row ([`Layout::check_row`]); empty: rows are not parsed (the dump).
+    pub columns: &'static [Column],
+}
+
+/// What a CSV column holds, in the form its writer prints it (module doc).
+#[derive(Clone, Copy, Debug)]
+pub enum Column {
+    /// An unsigned integer, `u64`'s `Display` (the step, counts).
+    Count,
+    /// An f64 in its shortest round-trip form, `f64`'s `Debug` (`0.5`, `-0.0`,
+    /// `1e-7`, `NaN`, `inf`): any value, in exactly that form.
+    Float,
+    /// A name the writer knows (e.g. a stop reason): the predicate says which.
+    Name(fn(&str) -> bool),
+}
+
+impl Column {
+    /// Whether `text` is a value of this column as its writer prints it.
+    fn holds(self, text: &str) -> bool {
+        match self {
+            Column::Count => text.parse::<u64>().is_ok_and(|v| v.to_string() == text),
+            Column::Float => text.parse::<f64>().is_ok_and(|v| format!("{v:?}") == text),
+            Column::Name(known) => known(text),
+        }
+    }
+
+    /// What the column holds, for messages.
+    fn describe(self) -> &'static str {
+        match self {
+            Column::Count => "an unsigned integer in decimal",
+            Column::Float => "a number in the writer's shortest round-trip form",
+            Column::Name(_) => "one of the names the writer uses",
+        }
+    }
 }
 
 impl Layout {
     /// A CSV table under `header` with one single-line row per record whose first
-    /// field is its step, the first at step `first`.
-    pub const fn csv(what: &'static str, header: &'static str, first: u64) -> Self {
+    /// field is its step, the first at step `first`; `columns` says what each of
+    /// the header's fields holds (the first one [`Column::Count`], the step).
+    pub const fn csv(
+        what: &'static str,
+        header: &'static str,
+        first: u64,
+        columns: &'static [Column],
+    ) -> Self {
         Self {
             what,
             record: "row",
@@ -62,7 +113,35 @@ impl Layout {
             lines: 1,
             check: csv_row_has_step,
             first,
+            columns,
         }
+    }
+
+    /// Checks a CSV row (without its `\n`) against [`Layout::columns`]: as many
+    /// fields as the header, each in its column's form. The error is the
+    /// offending column's name (or `None` for a wrong field count) and why.
+    /// Always `Ok` for a layout without columns.
+    pub fn check_row(&self, text: &str) -> std::result::Result<(), (Option<&'static str>, String)> {
+        if self.columns.is_empty() {
+            return Ok(());
+        }
+        let names: Vec<&'static str> = self.header.unwrap_or("").split(',').collect();
+        let fields: Vec<&str> = text.split(',').collect();
+        if fields.len() != names.len() {
+            return Err((
+                None,
+                format!("{} fields, the header has {}", fields.len(), names.len()),
+            ));
+        }
+        for ((field, name), column) in fields.iter().zip(&names).zip(self.columns) {
+            if !column.holds(field) {
+                return Err((
+                    Some(name),
+                    format!("`{field}` is not {}", column.describe()),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -225,6 +304,13 @@ fn kept_length(path: &Path, every: u64, layout: &Layout, step: u64) -> Result<u6
                     format!("expected the {record} of step {expected}, found `{text}`"),
                 ));
             }
+            if let Err((column, why)) = layout.check_row(text) {
+                let what = format!("the {record} of step {expected} is damaged: {why}");
+                return Err(match column {
+                    Some(name) => bad(line, name.into(), format!("{} ({what})", field())),
+                    None => bad(line, field(), what),
+                });
+            }
             offset += len;
         }
     }
@@ -236,7 +322,7 @@ mod tests {
     use super::*;
 
     /// One-line rows `step,value` under a header.
-    const ROWS: Layout = Layout::csv("time series", "step,x", 0);
+    const ROWS: Layout = Layout::csv("time series", "step,x", 0, &[Column::Count, Column::Count]);
 
     fn write(a: &mut Appended, steps: impl IntoIterator<Item = u64>) {
         for s in steps {
@@ -278,7 +364,12 @@ mod tests {
     #[test]
     fn rows_from_step_1_resume_and_are_checked_from_step_1() {
         // One row per step done, none for the starting state (QS's steps.csv).
-        const DONE: Layout = Layout::csv("per-step table", "step,x", 1);
+        const DONE: Layout = Layout::csv(
+            "per-step table",
+            "step,x",
+            1,
+            &[Column::Count, Column::Count],
+        );
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("steps.csv");
         let mut a = Appended::create(&path, 1, &DONE).unwrap();
@@ -305,6 +396,72 @@ mod tests {
             e.contains("steps.csv:3") && e.contains("row 2") && e.contains("step 2"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_damaged_kept_row_is_refused_naming_its_line_and_column() {
+        // Rows `step,x,stop` with x a float, as the writers print them.
+        const COLUMNS: [Column; 3] = [
+            Column::Count,
+            Column::Float,
+            Column::Name(|t| t == "done" || t == "failed"),
+        ];
+        const TABLE: Layout = Layout::csv("time series", "step,x,stop", 0, &COLUMNS);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ts.csv");
+        let xs = [0.5, -0.0, 1e-7, f64::NAN, f64::INFINITY, 2.5e300];
+        let good: String = std::iter::once("step,x,stop\n".to_string())
+            .chain(
+                xs.iter()
+                    .enumerate()
+                    .map(|(k, x)| format!("{k},{x:?},done\n")),
+            )
+            .collect();
+        // The writer's own rows, NaN and inf included, resume.
+        std::fs::write(&path, &good).unwrap();
+        assert!(Appended::resume(&path, 1, &TABLE, 5).is_ok());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), good);
+        for (row, text, needles) in [
+            (
+                2,
+                "2,X,done",
+                &["ts.csv:4: field `x`", "row 3", "`X`", "step 2"][..],
+            ),
+            (2, "2,nan,done", &["field `x`", "`nan`"]),
+            (2, "2,1.50,done", &["field `x`", "`1.50`"]),
+            (
+                1,
+                "1,-0.0,nan,done",
+                &["ts.csv:3", "row 2", "4 fields, the header has 3"],
+            ),
+            (3, "3,NaN", &["ts.csv:5", "2 fields, the header has 3"]),
+            (3, "3,NaN,finished", &["field `stop`", "`finished`"]),
+            (4, "4,inf,done,", &["ts.csv:6", "4 fields"]),
+        ] {
+            let mut lines: Vec<String> = good.lines().map(str::to_string).collect();
+            lines[row + 1] = text.to_string();
+            let damaged = lines.join("\n") + "\n";
+            std::fs::write(&path, &damaged).unwrap();
+            let e = Appended::resume(&path, 1, &TABLE, 5)
+                .err()
+                .unwrap()
+                .to_string();
+            for n in needles {
+                assert!(e.contains(n), "{text}: {n:?} not in {e}");
+            }
+            assert!(e.contains("cannot resume"), "{e}");
+            // Refused: the file is left as it was.
+            assert_eq!(std::fs::read_to_string(&path).unwrap(), damaged);
+            // A damaged row past the checkpoint's step is cut, not refused.
+            if row > 2 {
+                assert!(Appended::resume(&path, 1, &TABLE, 2).is_ok());
+            }
+        }
+        // A count in its writer's form only.
+        for t in ["+1", "01", "1.0", "-1"] {
+            assert!(!Column::Count.holds(t), "{t}");
+        }
+        assert!(Column::Count.holds("18446744073709551615"));
     }
 
     #[test]

@@ -125,7 +125,7 @@ mod tests {
         // engine's slot order): `record_frame` must not do it on other steps.
         let dir = tempfile::tempdir().unwrap();
         let (series, dump) = (dir.path().join("s.csv"), dir.path().join("t.dump"));
-        let layout = Layout::csv("series", "step", 0);
+        let layout = Layout::csv("series", "step", 0, &[crate::io::appended::Column::Count]);
         let sys = System::bidisperse(4, 0.5, 1).unwrap();
         for dump_every in [0, 5] {
             let spec = StreamSpec {

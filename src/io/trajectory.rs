@@ -59,6 +59,7 @@ fn layout(n: usize, timed: bool) -> Layout {
             }
         },
         first: 0,
+        columns: &[],
     }
 }
 

@@ -1,5 +1,7 @@
 //! Histograms of `Δ_y`: [`Histogram`] (fixed linear bins with under- and
-//! overflow, the `p_delta_y.csv` format) and [`BlockedHistogram`], the same
+//! overflow, the `p_delta_y.csv` format, written by [`Histogram::to_csv`] and
+//! read back, every guarantee of the writer checked, by
+//! [`Histogram::from_csv`]) and [`BlockedHistogram`], the same
 //! histogram kept in blocks of consecutive samples so that a statistic of the
 //! histogram (the shoulder of P(Δ_y)) can be given a jackknife error that
 //! respects the correlation between samples.
@@ -22,6 +24,9 @@
 //! [`BlockedHistogram::blocks`] is empty, so no jackknife error is claimed.
 
 use serde::{Deserialize, Serialize};
+
+/// The header of `p_delta_y.csv` ([`Histogram::to_csv`]).
+const CSV_HEADER: &str = "delta_y_lo,delta_y_hi,delta_y,count,density";
 
 /// Fixed linear binning of `[lo, hi)` into `bins` bins.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,17 +98,25 @@ impl Histogram {
         self.counts.iter().sum::<u64>() + self.under + self.over
     }
 
+    /// Edges and centre `(lo, hi, centre)` of bin `k`, as [`Histogram::to_csv`]
+    /// writes them (and [`Histogram::from_csv`] expects them).
+    fn bin(&self, k: usize) -> (f64, f64, f64) {
+        let w = self.width();
+        let lo = self.spec.lo + k as f64 * w;
+        (lo, lo + w, self.spec.lo + (k as f64 + 0.5) * w)
+    }
+
     /// The P(Δ_y) file format shared by every jamflow run (`p_delta_y.csv`):
-    /// `delta_y_lo,delta_y_hi,delta_y,count,density` per bin (`delta_y` is the
-    /// centre, density `count/(total·width)` with `total` including outliers),
-    /// then `# underflow U overflow O total T`.
+    /// the header `delta_y_lo,delta_y_hi,delta_y,count,density`, then those
+    /// fields per bin (`delta_y` is the centre, density `count/(total·width)` with
+    /// `total` including outliers; floats in shortest round-trip form), then
+    /// `# underflow U overflow O total T`.
     pub fn to_csv(&self) -> String {
         use std::fmt::Write as _;
-        let w = self.width();
-        let mut s = String::from("delta_y_lo,delta_y_hi,delta_y,count,density\n");
-        for (k, (x, c, p)) in self.rows().into_iter().enumerate() {
-            let lo = self.spec.lo + k as f64 * w;
-            let _ = writeln!(s, "{lo:?},{:?},{x:?},{c},{p:?}", lo + w);
+        let mut s = format!("{CSV_HEADER}\n");
+        for (k, (_, c, p)) in self.rows().into_iter().enumerate() {
+            let (lo, hi, x) = self.bin(k);
+            let _ = writeln!(s, "{lo:?},{hi:?},{x:?},{c},{p:?}");
         }
         let _ = writeln!(
             s,
@@ -115,6 +128,153 @@ impl Histogram {
         s
     }
 
+    /// Reads back a `p_delta_y.csv` that [`Histogram::to_csv`] wrote for a
+    /// histogram of `spec`, checking everything the writer guarantees: the
+    /// header; exactly `spec.bins` rows of 5 fields, each a finite number;
+    /// row `k`'s edges and centre those of bin `k` of `spec` (bit for bit: the
+    /// writer prints them in shortest round-trip form); counts that are
+    /// unsigned integers; the trailer `# underflow U overflow O total T` with
+    /// `T` the sum of the counts, `U` and `O`; each density
+    /// `count/(T·width)` as the writer computes it; nothing after the trailer.
+    /// A file cut short, a row edited, removed or inserted, or a histogram of
+    /// another binning is refused: an [`crate::Error::Parse`] naming `origin`,
+    /// the line and the field.
+    pub fn from_csv(
+        text: &str,
+        spec: HistogramSpec,
+        origin: &std::path::Path,
+    ) -> crate::Result<Self> {
+        let mut h = Histogram::new(spec)?;
+        let err = |line: usize, field: &str, reason: String| crate::Error::Parse {
+            file: origin.to_path_buf(),
+            line,
+            field: field.to_string(),
+            reason,
+        };
+        let mut lines = text.lines().enumerate().map(|(k, l)| (k + 1, l));
+        match lines.next() {
+            Some((_, l)) if l == CSV_HEADER => {}
+            other => {
+                return Err(err(
+                    1,
+                    "header",
+                    format!("expected `{CSV_HEADER}`, found {:?}", other.map(|o| o.1)),
+                ))
+            }
+        }
+        let names: Vec<&str> = CSV_HEADER.split(',').collect();
+        let mut densities = Vec::with_capacity(spec.bins);
+        for k in 0..spec.bins {
+            let Some((ln, l)) = lines.next().filter(|(_, l)| !l.starts_with('#')) else {
+                return Err(err(
+                    k + 2,
+                    "delta_y",
+                    format!(
+                        "the file ends after {k} of its {} bins (the histogram [{}, {}) in {} \
+                         bins of the run's writer): it is cut short",
+                        spec.bins, spec.lo, spec.hi, spec.bins
+                    ),
+                ));
+            };
+            let f: Vec<&str> = l.split(',').map(str::trim).collect();
+            if f.len() != names.len() {
+                return Err(err(
+                    ln,
+                    "row",
+                    format!("{} fields, the header has {}", f.len(), names.len()),
+                ));
+            }
+            let mut v = [0.0; 5];
+            for (c, (t, name)) in f.iter().zip(&names).enumerate() {
+                v[c] = t
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| err(ln, name, format!("`{t}` is not a finite number")))?;
+            }
+            let want = h.bin(k);
+            let edges = [
+                (want.0, "lower edge"),
+                (want.1, "upper edge"),
+                (want.2, "centre"),
+            ];
+            for (c, (w, what)) in edges.into_iter().enumerate() {
+                if v[c] != w {
+                    return Err(err(
+                        ln,
+                        names[c],
+                        format!(
+                            "{} differs from {w:?}, the {what} of bin {} of {} of the run's \
+                             histogram [{}, {}) (a row removed, inserted or edited, or \
+                             another binning)",
+                            f[c],
+                            k + 1,
+                            spec.bins,
+                            spec.lo,
+                            spec.hi
+                        ),
+                    ));
+                }
+            }
+            h.counts[k] = f[3]
+                .parse::<u64>()
+                .map_err(|_| err(ln, "count", format!("`{}` is not a count", f[3])))?;
+            densities.push((ln, v[4]));
+        }
+        let trailer = lines.next();
+        let parsed = trailer.and_then(|(_, l)| {
+            let t: Vec<&str> = l.split_whitespace().collect();
+            match t[..] {
+                ["#", "underflow", u, "overflow", o, "total", n] => Some((
+                    u.parse::<u64>().ok()?,
+                    o.parse::<u64>().ok()?,
+                    n.parse::<u64>().ok()?,
+                )),
+                _ => None,
+            }
+        });
+        let tl = spec.bins + 2;
+        let Some((under, over, total)) = parsed else {
+            return Err(err(
+                tl,
+                "trailer",
+                format!(
+                    "expected `# underflow U overflow O total T` after the {} bins, found {:?}",
+                    spec.bins,
+                    trailer.map(|t| t.1)
+                ),
+            ));
+        };
+        (h.under, h.over) = (under, over);
+        if h.total() != total {
+            return Err(err(
+                tl,
+                "total",
+                format!(
+                    "{total} is not the sum of the counts and outliers, {}",
+                    h.total()
+                ),
+            ));
+        }
+        for ((ln, p), (_, _, want)) in densities.into_iter().zip(h.rows()) {
+            if p != want {
+                return Err(err(
+                    ln,
+                    "density",
+                    format!("{p:?} is not count/(total·width) = {want:?}"),
+                ));
+            }
+        }
+        if let Some((ln, l)) = lines.next() {
+            return Err(err(
+                ln,
+                "trailer",
+                format!("unexpected `{l}` after the trailer"),
+            ));
+        }
+        Ok(h)
+    }
+
     /// `(bin centre, count, density)` rows; density `count/(total·width)`.
     pub fn rows(&self) -> Vec<(f64, u64, f64)> {
         let w = self.width();
@@ -122,7 +282,7 @@ impl Histogram {
         self.counts
             .iter()
             .enumerate()
-            .map(|(k, &c)| (self.spec.lo + (k as f64 + 0.5) * w, c, c as f64 / (t * w)))
+            .map(|(k, &c)| (self.bin(k).2, c, c as f64 / (t * w)))
             .collect()
     }
 }
@@ -247,9 +407,8 @@ impl BlockedHistogram {
             let _ = write!(s, ",count_{b}");
         }
         s.push('\n');
-        let w = self.open.width();
         for k in 0..self.open.spec.bins {
-            let _ = write!(s, "{:?}", self.open.spec.lo + (k as f64 + 0.5) * w);
+            let _ = write!(s, "{:?}", self.open.bin(k).2);
             for h in &self.closed {
                 let _ = write!(s, ",{}", h.counts[k]);
             }
@@ -276,6 +435,78 @@ mod tests {
             hi: 10.0,
             bins: 10,
         }
+    }
+
+    #[test]
+    fn the_csv_reads_back_exactly_and_damage_is_refused_at_its_line() {
+        let mut h = Histogram::new(HistogramSpec::default()).unwrap();
+        for k in 0..5000u64 {
+            h.add(((k * 7919) % 1201) as f64 / 10.0 - 60.0);
+        }
+        h.add(f64::NAN);
+        assert!(h.under > 0 && h.over > 0);
+        let csv = h.to_csv();
+        let origin = std::path::Path::new("p.csv");
+        let spec = HistogramSpec::default();
+        assert_eq!(Histogram::from_csv(&csv, spec, origin).unwrap(), h);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 1 + 1000 + 1);
+        let edited = |k: usize, text: &str| {
+            let mut l = lines.clone();
+            l[k] = text;
+            l.join("\n") + "\n"
+        };
+        let refused = |text: &str, needles: &[&str]| {
+            let e = Histogram::from_csv(text, spec, origin)
+                .unwrap_err()
+                .to_string();
+            for n in needles {
+                assert!(e.contains(n), "{n:?} not in {e}");
+            }
+        };
+        // Cut short (the first 50 lines), a row removed, a row inserted.
+        refused(
+            &(lines[..50].join("\n") + "\n"),
+            &["p.csv:51", "49 of its 1000 bins"],
+        );
+        // (Line k + 1 holds bin k, numbered from 1.)
+        let mut l = lines.clone();
+        l.remove(300);
+        refused(
+            &l.join("\n"),
+            &["p.csv:301", "delta_y_lo", "lower edge of bin 300 of 1000"],
+        );
+        let mut l = lines.clone();
+        l.insert(300, lines[300]);
+        refused(&l.join("\n"), &["p.csv:302", "delta_y_lo", "of bin 301 of"]);
+        // An edited count, density, edge; a short row; another binning.
+        let row = lines[520];
+        let f: Vec<&str> = row.split(',').collect();
+        let count: u64 = f[3].parse().unwrap();
+        let bumped = format!("{},{},{},{},{}", f[0], f[1], f[2], count + 1, f[4]);
+        refused(&edited(520, &bumped), &["p.csv:1002", "total"]);
+        let density = format!("{},{},{},{},0.5", f[0], f[1], f[2], f[3]);
+        refused(&edited(520, &density), &["p.csv:521", "density"]);
+        let edge = format!("{},{},{},{},{}", f[0], f[1], "1.0", f[3], f[4]);
+        refused(
+            &edited(520, &edge),
+            &["p.csv:521", "field `delta_y`", "centre of bin 520"],
+        );
+        refused(
+            &edited(520, "1,2"),
+            &["p.csv:521", "2 fields, the header has 5"],
+        );
+        refused(
+            &edited(520, "a,b,c,d,e"),
+            &["p.csv:521", "`a` is not a finite number"],
+        );
+        let other = HistogramSpec { bins: 500, ..spec };
+        let e = Histogram::from_csv(&csv, other, origin)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("p.csv:2") && e.contains("delta_y_hi"), "{e}");
+        refused(&(csv.clone() + "x\n"), &["p.csv:1003", "after the trailer"]);
+        refused(&csv.replacen("delta_y_lo", "lo", 1), &["p.csv:1", "header"]);
     }
 
     #[test]

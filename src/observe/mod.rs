@@ -595,7 +595,9 @@ pub struct LedgerSummary {
     pub delta_energy: f64,
     /// `W − D − Δ(K_pec + U)`.
     pub residual: f64,
-    /// `residual/|W|`.
+    /// `residual/|W|`; NaN (`null` in `summary.json`) without shear work,
+    /// `W = 0` (e.g. a single disk, or disks that never touch: σ = 0), where it
+    /// is undefined and `residual` is the check.
     pub relative_residual: f64,
     /// `D` with the formula Γ (first order in dt; diagnostic).
     pub dissipated_formula: f64,

@@ -33,6 +33,7 @@
 
 use super::{StepRecord, StepResult};
 use crate::geometry::Vec2;
+use crate::io::appended::Column;
 use crate::minimize::Stop;
 use crate::observe::{
     blocking_curve, BlockAverage, BlockLevel, BlockedHistogram, Estimate, Histogram, HistogramSpec,
@@ -475,6 +476,17 @@ pub struct QsSummary {
 
 /// Per-step CSV header of [`csv_row`].
 pub const CSV_HEADER: &str = "step,strain,energy_affine,energy,iterations,evaluations,curvatures,stop,force_norm,max_force,max_overlap_affine,max_overlap,z_affine,z,delta_y2,delta2,delta_max,lf_pairs,lf_sum,lf_contact_pairs,lf_contact_sum";
+
+/// What each column of [`CSV_HEADER`] holds, as [`csv_row`] prints it (a
+/// resume checks every kept row of `steps.csv` against them,
+/// [`crate::io::appended`]).
+pub const CSV_COLUMNS: [Column; 21] = {
+    use Column::{Count as C, Float as F};
+    let stop = Column::Name(|t| Stop::ALL.iter().any(|s| s.as_str() == t));
+    [
+        C, F, F, F, C, C, C, stop, F, F, F, F, F, F, F, F, F, C, F, C, F,
+    ]
+};
 
 /// One per-step CSV row (floats in shortest round-trip form).
 pub fn csv_row(r: &StepRecord, n: usize) -> String {

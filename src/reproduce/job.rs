@@ -4,10 +4,13 @@
 //! [`job_dir`], [`replica_seed`]).
 //!
 //! Contract: a job is fully described by its arguments, so any point of any
-//! figure can be rerun by hand; the paths depend only on the study directory,
-//! φ, the replica and the job's name.
+//! figure can be rerun by hand ([`Job::command_line`] lists them for
+//! `report.md`); the paths depend only on the study directory, φ, the replica
+//! and the job's name, and reach the job as they are (`OsString`: a study
+//! directory whose name is not UTF-8 works like any other).
 
 use super::plan::Plan;
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 /// Dissipation model of an MD job.
@@ -70,6 +73,15 @@ pub enum Kind {
     Qs { phi: f64 },
 }
 
+impl Kind {
+    /// The packing fraction of the job's configuration.
+    pub fn phi(&self) -> f64 {
+        match self {
+            Kind::Md { phi, .. } | Kind::Qs { phi } => *phi,
+        }
+    }
+}
+
 /// One run of the study.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Job {
@@ -108,21 +120,21 @@ pub fn job_dir(dir: &Path, job: &Job) -> PathBuf {
 }
 
 impl Job {
-    /// The job's `jamflow` command line (without the program name).
-    pub fn args(&self, plan: &Plan, dir: &Path) -> Vec<String> {
-        let out = job_dir(dir, self).display().to_string();
-        match &self.kind {
+    /// The job's `jamflow` command line (without the program name). Paths are
+    /// passed as they are (`OsString`), so a study directory of any name works,
+    /// non-UTF-8 included.
+    pub fn args(&self, plan: &Plan, dir: &Path) -> Vec<OsString> {
+        let config = config_path(dir, self.kind.phi(), self.replica).into_os_string();
+        let mut output = OsString::from("--output=");
+        output.push(job_dir(dir, self));
+        let mut a: Vec<OsString> = match &self.kind {
             Kind::Md {
-                phi,
-                model,
-                zeta,
-                rate,
+                model, zeta, rate, ..
             } => {
                 let reg = plan.regime(*model);
                 let steps = (reg.strain / (rate * plan.dt)).ceil() as u64;
                 let mut a = vec![
                     "md".to_string(),
-                    config_path(dir, *phi, self.replica).display().to_string(),
                     format!("--rate={rate:e}"),
                     format!("--zeta={zeta:e}"),
                     format!("--dt={}", plan.dt),
@@ -135,21 +147,36 @@ impl Job {
                     Model::Drag(nu) => a.push(format!("--nu={nu:?}")),
                     Model::Lf => a.extend(["--lf".into(), format!("--lf-gap={}", plan.lf_gap)]),
                 }
-                a.push(format!("--output={out}"));
-                a
+                a.into_iter().map(OsString::from).collect()
             }
-            Kind::Qs { phi } => vec![
+            Kind::Qs { .. } => [
                 "qs".to_string(),
-                config_path(dir, *phi, self.replica).display().to_string(),
                 format!("--steps={}", plan.qs_steps),
                 format!("--gamma0={:e}", plan.qs_gamma0),
                 format!("--zeta={:e}", plan.zeta),
                 format!("--transient={}", plan.qs_transient),
                 format!("--checkpoint-every={}", (plan.qs_steps / 10).max(100)),
                 format!("--lf-gap={}", plan.lf_gap),
-                format!("--output={out}"),
-            ],
-        }
+            ]
+            .into_iter()
+            .map(OsString::from)
+            .collect(),
+        };
+        a.insert(1, config);
+        a.push(output);
+        a
+    }
+
+    /// [`Job::args`] as one line for a reader (`report.md`): the arguments
+    /// joined by spaces, a path that is not UTF-8 shown with U+FFFD in place of
+    /// its invalid bytes.
+    pub fn command_line(&self, plan: &Plan, dir: &Path) -> String {
+        let args: Vec<String> = self
+            .args(plan, dir)
+            .iter()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
+        args.join(" ")
     }
 
     /// Estimated CPU time in microseconds on one core of the reference machine
@@ -198,6 +225,28 @@ mod tests {
     use super::super::plan::Preset;
     use super::*;
 
+    #[cfg(unix)]
+    #[test]
+    fn a_study_directory_that_is_not_utf8_reaches_the_job_arguments_intact() {
+        use std::os::unix::ffi::OsStrExt;
+        let dir = Path::new(std::ffi::OsStr::from_bytes(b"/tmp/rdir\xff"));
+        let plan = Plan::new(Preset::Tiny);
+        for j in plan.jobs() {
+            let args = j.args(&plan, dir);
+            assert_eq!(
+                Path::new(&args[1]),
+                config_path(dir, j.kind.phi(), j.replica)
+            );
+            let mut out = OsString::from("--output=");
+            out.push(job_dir(dir, &j));
+            assert_eq!(args.last(), Some(&out), "{}", j.name);
+            // The report's listing shows it lossily.
+            assert!(j
+                .command_line(&plan, dir)
+                .contains("/tmp/rdir\u{FFFD}/configs/"));
+        }
+    }
+
     #[test]
     fn every_shoulder_job_runs_each_replica_from_its_own_configuration() {
         for preset in [Preset::Tiny, Preset::Quick, Preset::Full] {
@@ -215,8 +264,7 @@ mod tests {
                     let phi = match kind {
                         Kind::Md { phi, .. } | Kind::Qs { phi } => phi,
                     };
-                    let path = config_path(dir, phi, k).display().to_string();
-                    assert_eq!(args[1], path, "{}", j.name);
+                    assert_eq!(args[1], config_path(dir, phi, k), "{}", j.name);
                     assert!(plan.configs().contains(&(phi, k)), "{}", j.name);
                     configs.push(replica_seed(7, k));
                 }

@@ -4,8 +4,9 @@
 //! - A [`Preset`] fixes sizes, packing fractions, rates and run lengths
 //!   ([`Plan`]); only the LF gap can be changed ([`Plan::with_lf_gap`]). Every
 //!   job is one `jamflow md` or `jamflow qs` run, described by its exact
-//!   command-line arguments ([`Job::args`]), so any point of any figure can be
-//!   rerun by hand. Starting configurations are `jamflow init --minimizer fire`
+//!   command-line arguments ([`Job::args`], paths passed as they are, so a
+//!   study directory of any name works, non-UTF-8 included), so any point of
+//!   any figure can be rerun by hand. Starting configurations are `jamflow init --minimizer fire`
 //!   states (byte for byte), one per φ, seeded by `--seed`; the shoulder jobs' replicas
 //!   ([`Plan::shoulder_jobs`]) start from independent ones ([`replica_seed`]).
 //! - Layout of the output directory: `study.json` (preset, seed and LF gap; a

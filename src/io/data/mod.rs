@@ -50,8 +50,12 @@
 //!   cannot wrap it to `RESOLUTION` (1e−9) of the smallest diameter is an error
 //!   at its row ([`crate::system`]'s resolution rule). The `z` coordinate and image
 //!   flags are ignored.
-//! - The packing fraction `Σπr²/L²` is at most
-//!   [`crate::system::MAX_PACKING_FRACTION`] (an error at the `xlo xhi` line).
+//! - The box obeys [`crate::system::check_box`], the rule of every system (an
+//!   error at the `xlo xhi` line naming the side): the packing fraction
+//!   `Σπr²/L²` is at most [`crate::system::MAX_PACKING_FRACTION`], the side is
+//!   one f64 resolves to `RESOLUTION` of the smallest diameter (`L ≲ 4.5·10⁶`
+//!   diameters: `0.0 1e160 xlo xhi` would give a box of area ∞, φ = 0 and zero
+//!   or NaN stresses), and `Σπr²`, `L²`, `φ` do not underflow.
 //! - Ids must be exactly `1..=N` (any order); particle `i` gets id `i + 1`. Atom
 //!   types must lie in `1..=T`; they are kept as labels (each row's own diameter
 //!   sets its size).
@@ -253,6 +257,20 @@ mod tests {
             set(l, "ylo yhi", "0.0 0.001 ylo yhi");
         });
         fails_at(r, xl, "xlo xhi", &["packing fraction", "exceeds 4"]);
+        // A box f64 cannot resolve (its area overflowed to ∞, so φ = 0 and every
+        // stress 0 or NaN): refused at the box line, naming the side.
+        for side in ["1e160", "4.6e6"] {
+            let r = parse_edited(|l| {
+                set(l, "xlo xhi", &format!("0.0 {side} xlo xhi"));
+                set(l, "ylo yhi", &format!("0.0 {side} ylo yhi"));
+            });
+            fails_at(
+                r,
+                xl,
+                "xlo xhi",
+                &["box of side", "exceeds 4.504e6", "smallest diameter 1.0"],
+            );
+        }
         // A rectangle is reported at its `ylo yhi` line, a 3D tilt at its tilt line.
         let yl = line_of("ylo yhi");
         let r = parse_edited(|l| set(l, "ylo yhi", "0.0 7.0 ylo yhi"));

@@ -5,7 +5,7 @@
 use super::DataExtras;
 use crate::error::{Error, Result};
 use crate::geometry::{fold_strain, ShearBox, Vec2};
-use crate::system::{check_packing_fraction, unresolved_coordinate, System};
+use crate::system::{check_box, unresolved_coordinate, System};
 use std::path::Path;
 
 struct Parser<'a> {
@@ -35,15 +35,6 @@ impl Parser<'_> {
             return Err(self.err(line, field, format!("`{tok}` is not finite")));
         }
         Ok(x)
-    }
-}
-
-/// The reason of an error, without the parameter name and value
-/// ([`Error::InvalidParameter`]) or file and line ([`Error::Parse`]) it carries.
-fn reason_of(e: Error) -> String {
-    match e {
-        Error::InvalidParameter { reason, .. } | Error::Parse { reason, .. } => reason,
-        other => other.to_string(),
     }
 }
 
@@ -197,22 +188,28 @@ pub fn parse_data(text: &str, origin: &Path) -> Result<(System, DataExtras)> {
         vel,
         had_velocities,
     } = atoms;
+    // The box rule of `System::new` (packing fraction, a side f64 resolves,
+    // no underflow), reported at the box line.
+    check_box(&radius, side).map_err(|e| {
+        p.err(
+            h.line_of("xlo xhi"),
+            "xlo xhi",
+            format!("box of side {side:e}: {}", e.into_reason()),
+        )
+    })?;
     // The resolution rule of `System::new`, reported at the row it concerns.
     if let Some(u) = unresolved_coordinate(&pos, &radius, cell.side()) {
         let (name, lo) = [("x", xlo), ("y", ylo)][u.axis];
         let reason = format!("{:?} {} (measured from {name}lo)", u.value + lo, u.reason);
         return Err(p.err(atom_line[u.index], name, reason));
     }
-    // The packing-fraction rule of `System::new`, reported at the box line.
-    check_packing_fraction(&radius, side)
-        .map_err(|e| p.err(h.line_of("xlo xhi"), "xlo xhi", reason_of(e)))?;
     let sys = System::new(cell, pos, vel, radius, kind)?;
     // The resolution rule of affine strains, for the tilt read as the strain
     // `xy/L`: the strain taken when the title has none. The title's accumulated
     // strain is not held to it (module doc).
     let tilt_strain = tilt.0 / side;
     sys.check_affine_strain("xy/L", tilt_strain).map_err(|e| {
-        let reason = reason_of(e);
+        let reason = e.into_reason();
         p.err(
             h.tilt_line,
             "xy",
@@ -367,7 +364,7 @@ fn title_strain(p: &Parser, title: &str, side: f64, xy: f64) -> Result<(f64, boo
                 format!(
                     "{} (the title's `{TITLE_STRAIN}…` is jamflow's record of the accumulated \
                      strain and needs a finite number)",
-                    reason_of(e)
+                    e.into_reason()
                 ),
             )
         })?;

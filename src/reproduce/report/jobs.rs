@@ -4,12 +4,16 @@
 //!
 //! Contract: a job without `summary.json` has not finished and reads as `None`
 //! (its histogram too: an interrupted job's is partial); a finished job's
-//! summary must be the summary of that job as the plan runs it
-//! ([`check_summary`]), and a damaged output is an error naming the file, line
-//! and field.
+//! summary must be the summary of that job as the plan runs it, with physically
+//! possible values where the report takes logarithms and fits (a positive η;
+//! [`check_summary`]), its histogram exactly what its writer writes for the
+//! job's binning (rows, bin edges, counts, densities, trailer; [`histogram`]),
+//! and a damaged output is an error naming the file, the job, the line or
+//! field, and advising to remove the job directory and rerun.
 
 use super::Est;
-use crate::qs::observe::transient_steps;
+use crate::observe::{Histogram, ObserveConfig};
+use crate::qs::observe::{transient_steps, QsObserveConfig};
 use crate::reproduce::{job_dir, Job, Kind, Model, Plan};
 use anyhow::{anyhow, bail, Context};
 use serde_json::Value;
@@ -135,8 +139,9 @@ fn summary(dir: &Path, plan: &Plan, job: &Job) -> anyhow::Result<Option<Value>> 
 
 /// A summary must carry its job's settings as `plan` runs it — MD: φ (to 1e−9),
 /// model, ν, ζ, γ̇, strain and transient (to 1e−12); QS: φ, ζ, γ₀, steps, the
-/// transient (strain and steps) and the LF gap — and a finite η (MD) or an
-/// `eta_qs` table (QS): a file from an older plan, copied from another job, or
+/// transient (strain and steps) and the LF gap — and physically possible values
+/// of what the report puts on log axes and into power-law fits
+/// ([`check_values`]): a file from an older plan, copied from another job, or
 /// damaged, is refused (naming the field) instead of entering the figures.
 fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
     let num = |ptr: &str| v.pointer(ptr).and_then(Value::as_f64);
@@ -183,6 +188,13 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
             if !num("/eta").is_some_and(f64::is_finite) {
                 bail!("no finite eta");
             }
+            check_values(
+                v,
+                &[
+                    ("/eta", Sign::Positive),
+                    ("/delta_y2/mean", Sign::NonNegative),
+                ],
+            )?;
         }
         Kind::Qs { phi } => {
             close("phi", "/phi", *phi, 1e-9)?;
@@ -195,54 +207,94 @@ fn check_summary(v: &Value, kind: &Kind, plan: &Plan) -> anyhow::Result<()> {
                 transient_steps(plan.qs_transient, plan.qs_gamma0)?,
             )?;
             close("LF gap", "/params/lf_pairs/Gap", plan.lf_gap, 1e-12)?;
-            if !v.get("eta_qs").is_some_and(Value::is_object) {
+            let Some(table) = v.get("eta_qs").and_then(Value::as_object) else {
                 bail!("no eta_qs table");
-            }
+            };
+            let etas: Vec<String> = table.keys().map(|k| format!("/eta_qs/{k}/mean")).collect();
+            let mut fields: Vec<(&str, Sign)> =
+                etas.iter().map(|p| (p.as_str(), Sign::Positive)).collect();
+            fields.extend([
+                ("/eta_qs_lf/mean", Sign::Positive),
+                ("/eta_qs_lf_contacts/mean", Sign::NonNegative),
+                ("/delta_y_rms/mean", Sign::NonNegative),
+            ]);
+            check_values(v, &fields)?;
+        }
+    }
+    Ok(())
+}
+
+/// What a summary value must be ([`check_values`]).
+#[derive(Clone, Copy)]
+enum Sign {
+    /// `> 0`: a viscosity, which the report takes the logarithm of.
+    Positive,
+    /// `≥ 0`: a mean of non-negative quantities.
+    NonNegative,
+}
+
+/// The values of a finished summary that the report puts on log axes and into
+/// power-law fits, each at its JSON pointer, must be finite and physically
+/// possible, else the error names the field: η of MD and every η_QS(ν) and
+/// η_QS,LF positive (a sheared dissipative steady state has `⟨σ⟩γ̇ = ⟨Γ⟩ > 0`;
+/// η_QS(ν) = ζ(N/A)⟨|Δ|^(1+ν)⟩ vanishes only where no disk ever moves
+/// non-affinely, which no φ of a plan allows), and the means of non-negative
+/// quantities (`⟨Δ_y²⟩`, `√⟨Δ_y²⟩`, η_QS,LF over the overlapping pairs, which
+/// may have none) not negative. A value the summary does not hold is left to
+/// the reader of the figure that needs it.
+fn check_values(v: &Value, fields: &[(&str, Sign)]) -> anyhow::Result<()> {
+    for &(ptr, sign) in fields {
+        let Some(x) = v.pointer(ptr) else { continue };
+        let field = ptr.trim_start_matches('/').replace('/', ".");
+        let ok = x.as_f64().is_some_and(|x| {
+            x.is_finite()
+                && match sign {
+                    Sign::Positive => x > 0.0,
+                    Sign::NonNegative => x >= 0.0,
+                }
+        });
+        if !ok {
+            let want = match sign {
+                Sign::Positive => "a finite positive number (it enters log axes and fits)",
+                Sign::NonNegative => "a finite number ≥ 0 (a mean of non-negative quantities)",
+            };
+            bail!("{field} = {x}: must be {want}");
         }
     }
     Ok(())
 }
 
 /// P(Δ_y) of a finished job (its caller checks that it has finished: an
-/// interrupted job's histogram is partial) as `(Δ_y centre, density, count)`.
+/// interrupted job's histogram is partial) as `(Δ_y centre, density, count)`:
+/// `p_delta_y.csv` read back and checked against the binning the job runs with
+/// and everything its writer guarantees ([`Histogram::from_csv`]: the number
+/// of rows, each bin's edges and centre, the counts, densities and the trailer's
+/// total), so a truncated or edited file is refused, naming the file, the job,
+/// the line and the field, and advising to redo the job.
 fn histogram(dir: &Path, job: &Job) -> anyhow::Result<Vec<(f64, f64, f64)>> {
-    let path = job_dir(dir, job).join("p_delta_y.csv");
+    let jd = job_dir(dir, job);
+    let path = jd.join("p_delta_y.csv");
     let text = read_text(&path)?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.starts_with('#'));
-    let header: Vec<&str> = lines.next().map_or("", |(_, l)| l).split(',').collect();
-    let col = |n: &str| {
-        header
-            .iter()
-            .position(|h| *h == n)
-            .ok_or_else(|| anyhow!("{}: no {n} column", path.display()))
+    // Neither `md` nor `qs` has a flag for the binning: every job runs with
+    // the observers' default.
+    let spec = match job.kind {
+        Kind::Md { .. } => ObserveConfig::default().histogram,
+        Kind::Qs { .. } => QsObserveConfig::default().histogram,
     };
-    let (c_x, c_count, c_dens) = (col("delta_y")?, col("count")?, col("density")?);
-    let mut out = Vec::new();
-    for (k, l) in lines {
-        let f: Vec<&str> = l.split(',').collect();
-        let get = |c: usize, name: &str| -> anyhow::Result<f64> {
-            let t = f.get(c).map(|t| t.trim()).unwrap_or("");
-            t.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    anyhow!(
-                        "{}:{}: field `{name}`: `{t}` is not a finite number",
-                        path.display(),
-                        k + 1
-                    )
-                })
-        };
-        out.push((
-            get(c_x, "delta_y")?,
-            get(c_dens, "density")?,
-            get(c_count, "count")?,
-        ));
-    }
-    Ok(out)
+    let h = Histogram::from_csv(&text, spec, &path).with_context(|| {
+        format!(
+            "{}: not the P(Δ_y) histogram of job {} as its run writes it (a damaged or \
+             truncated file, or one left by another jamflow version): remove {} and rerun \
+             to redo the job",
+            path.display(),
+            job.name,
+            jd.display()
+        )
+    })?;
+    Ok(h.rows()
+        .into_iter()
+        .map(|(x, c, p)| (x, p, c as f64))
+        .collect())
 }
 
 /// `f` of a finished job's summary (an error when the summary lacks it), `None`

@@ -4,7 +4,11 @@
 //! Only finished jobs (with a `summary.json`, checked against the job) enter it:
 //! an unfinished one's points are left out of the figures and fits, rows that
 //! need it show "—", and `report.md` lists it ([`Report::unfinished`]). A damaged
-//! output of a finished job is an error naming the file.
+//! output of a finished job is an error naming the file, the job and the line
+//! or field, advising to remove the job directory: a summary of another job or
+//! plan, or with an impossible value where the report takes logs and fits
+//! (η ≤ 0), and a histogram that is not exactly what its run writes (bin
+//! count and edges, counts, densities, the trailer's total).
 //!
 //! Definitions used (stated again in the "Definitions" section of `report.md`,
 //! [`definitions`]):

@@ -254,7 +254,7 @@ pub fn write(rep: &Report, plan: &Plan, dir: &Path, seconds: f64) -> anyhow::Res
         "## Jobs\n\nEach job is one command (rerun any by hand):\n\n```"
     );
     for j in plan.jobs() {
-        let _ = writeln!(md, "jamflow {}", j.args(plan, dir).join(" "));
+        let _ = writeln!(md, "jamflow {}", j.command_line(plan, dir));
     }
     let _ = writeln!(md, "```");
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
