@@ -57,7 +57,7 @@ pub mod verlet;
 
 pub use engine::{Ledger, Md, MdState};
 
-use crate::error::{Error, Result};
+use crate::error::{readable, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// The dissipation model.
@@ -261,12 +261,13 @@ impl MdParams {
                         "zeta",
                         zeta,
                         format!(
-                            "ζ·dt = {b} (dt = {}) is ≥ {DRAG_ZETA_DT_MAX}: the ν = 1 drag update \
+                            "ζ·dt = {} (dt = {}) is ≥ {DRAG_ZETA_DT_MAX}: the ν = 1 drag update \
                              c ← (1 − ζ dt) c amplifies the peculiar velocities every step; \
                              use dt < {DRAG_ZETA_DT_MAX}/ζ (below 1/ζ = {} for a velocity that is \
                              not reversed every step)",
-                            self.dt,
-                            1.0 / zeta
+                            readable(b),
+                            readable(self.dt),
+                            readable(1.0 / zeta)
                         ),
                     ));
                 }
@@ -287,12 +288,13 @@ impl MdParams {
                         "zeta",
                         zeta,
                         format!(
-                            "ζ·dt = {b} (dt = {}) is ≥ {LF_ZETA_DT_MAX}: the LF damping update \
+                            "ζ·dt = {} (dt = {}) is ≥ {LF_ZETA_DT_MAX}: the LF damping update \
                              u ← (1 − 2ζ dt) u of a contact's normal relative velocity amplifies \
                              it every step; use dt < 2/(ζ (Z_i + Z_j)) for disks with Z_i, Z_j \
                              damped pairs, e.g. dt < {} for {LF_WARN_CONTACTS} each",
-                            self.dt,
-                            1.0 / (LF_WARN_CONTACTS * zeta)
+                            readable(b),
+                            readable(self.dt),
+                            readable(1.0 / (LF_WARN_CONTACTS * zeta))
                         ),
                     ));
                 }
@@ -362,13 +364,14 @@ impl MdParams {
                 let b = zeta * dt;
                 if b > 0.5 * DRAG_ZETA_DT_MAX {
                     out.push(format!(
-                        "ζ·dt = {b} > 1: the ν = 1 drag update c ← (1 − ζ dt) c over-corrects, \
+                        "ζ·dt = {} > 1: the ν = 1 drag update c ← (1 − ζ dt) c over-corrects, \
                          relaxing a peculiar velocity by the factor {:.3} per step, which \
                          reverses its sign every step, instead of exp(−ζ dt) (it is stable up \
                          to ζ dt = 2 and the energy ledger closes, but the relaxation is the \
                          integrator's); use dt < 1/ζ = {}",
+                        readable(b),
                         1.0 - b,
-                        1.0 / zeta
+                        readable(1.0 / zeta)
                     ));
                 }
             }
@@ -403,12 +406,13 @@ impl MdParams {
                 let warn = 1.0 / LF_WARN_CONTACTS;
                 if b >= warn {
                     out.push(format!(
-                        "ζ·dt = {b} ≥ 1/{LF_WARN_CONTACTS}: the explicit LF damping update is \
+                        "ζ·dt = {} ≥ 1/{LF_WARN_CONTACTS}: the explicit LF damping update is \
                          guaranteed stable only while ζ dt (Z_i + Z_j) < 2 for every contact \
                          (Z_i: damped pairs of disk i, its neighbours within the LF gap included), i.e. for fewer than 1/(ζ dt) = {:.3} \
                          contacts per disk; use dt < {}",
+                        readable(b),
                         1.0 / b,
-                        warn / zeta
+                        readable(warn / zeta)
                     ));
                 }
             }

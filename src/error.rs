@@ -1,6 +1,12 @@
 //! Error type of the library: every failure names *what* went wrong, *where*
 //! (file and line, or parameter) and *why*. No function of the library panics on
 //! bad input; it returns one of these.
+//!
+//! Numbers in messages: [`readable`] is the one formatter of a float that a
+//! message (error or warning) shows, plain in `[10⁻⁴, 10⁶)` and in exponent
+//! form outside (f64's `Display` prints 1e300 with 301 digits);
+//! [`Error::param`] applies it to a parameter's value rendered as a float, and
+//! the reasons that quote user-given floats call it.
 
 use std::path::PathBuf;
 
@@ -50,11 +56,13 @@ impl Error {
         value: impl std::fmt::Display,
         reason: impl Into<String>,
     ) -> Self {
-        // f64's `Display` writes 1e-300 with 300 digits: long float renderings
-        // are shortened here, for every parameter ([`num`]).
+        // f64's `Display` writes 1e-300 with 300 digits and 1e-13 as
+        // 0.0000000000001: a float rendering (a fraction, or too long for an
+        // integer) is shown by [`readable`] here, for every parameter; integers
+        // (counts, u64::MAX) stay exact.
         let value = value.to_string();
         let value = match value.parse::<f64>() {
-            Ok(x) if value.len() > 24 => num(x),
+            Ok(x) if value.contains('.') || value.len() > 24 => readable(x),
             _ => value,
         };
         Error::InvalidParameter {
@@ -73,9 +81,10 @@ impl Error {
     }
 }
 
-/// `x` for a message: plain in `[10⁻⁴, 10⁶)`, in exponent form outside (f64's
-/// `Display` would print 1e300 with 301 digits).
-fn num(x: f64) -> String {
+/// `x` for a message: plain in `[10⁻⁴, 10⁶)` (and 0, ±∞, NaN), in exponent form
+/// outside (f64's `Display` would print 1e300 with 301 digits and 1e-300 with
+/// 300 zeros). Not for files: decks and tables use exact round-trip forms.
+pub fn readable(x: f64) -> String {
     if x == 0.0 || (1e-4..1e6).contains(&x.abs()) || !x.is_finite() {
         format!("{x}")
     } else {
@@ -102,7 +111,30 @@ mod tests {
         assert!(e.contains("`gamma0` = 1e-300: too small"), "{e}");
         let e = Error::param("nu", 0.5, "x").to_string();
         assert!(e.contains("`nu` = 0.5"), "{e}");
+        let e = Error::param("gamma0", 1e-13, "x").to_string();
+        assert!(e.contains("`gamma0` = 1e-13: x"), "{e}");
+        let e = Error::param("rate", 12345678.5, "x").to_string();
+        assert!(e.contains("`rate` = 1.23456785e7: x"), "{e}");
         let e = Error::param("steps", u64::MAX, "x").to_string();
         assert!(e.contains(&u64::MAX.to_string()), "{e}");
+    }
+
+    #[test]
+    fn readable_uses_exponents_outside_the_plain_range() {
+        for (x, want) in [
+            (1e300, "1e300"),
+            (-1e300, "-1e300"),
+            (1e-300, "1e-300"),
+            (5e-5, "5e-5"),
+            (1e6, "1e6"),
+            (999999.5, "999999.5"),
+            (1e-4, "0.0001"),
+            (0.3, "0.3"),
+            (11.700000000000001, "11.700000000000001"),
+            (0.0, "0"),
+            (f64::INFINITY, "inf"),
+        ] {
+            assert_eq!(readable(x), want, "{x:e}");
+        }
     }
 }

@@ -22,7 +22,7 @@
 //!   and at every flip. Between rebuilds no pair can enter `σ_ij`: a pair outside
 //!   `σ_ij + skin` at the build has moved by at most `2 max|Δr| + |Δt| < skin`.
 
-use crate::error::{Error, Result};
+use crate::error::{readable, Error, Result};
 use crate::geometry::Vec2;
 use crate::potential::Pairs;
 use crate::system::System;
@@ -48,7 +48,9 @@ impl CellList {
             return Err(Error::BoxTooSmall {
                 method: "cell/Verlet",
                 reason: format!(
-                    "side L = {side} with reach {reach} (2·r_max + skin, plus the LF gap in MD) gives {nx}×{ny} cells; 3×3 are needed"
+                    "side L = {} with reach {} (2·r_max + skin, plus the LF gap in MD) gives {nx}×{ny} cells; 3×3 are needed",
+                    readable(side),
+                    readable(reach)
                 ),
             });
         }

@@ -1,8 +1,10 @@
 //! The CLI's contract on bad input: a message on stderr naming the file, line and
 //! field (or the parameter), a non-zero exit status that is not a panic (Rust
-//! panics exit with 101), and no output file left behind. Also checks that
-//! `init` + `forces --json` work end to end and that `forces` output is
-//! deterministic.
+//! panics exit with 101), and no output file left behind; sizes beyond the
+//! memory (`bench-forces --replicate`, `flowcurve`'s rates) are refused before
+//! anything is allocated, and huge or tiny values are printed readably. Also
+//! checks that `init` + `forces --json` work end to end and that `forces`
+//! output is deterministic.
 
 mod common;
 
@@ -436,4 +438,153 @@ fn unwritable_standard_output_fails_cleanly_and_a_closed_pipe_is_quiet() {
         "{:?}: {e}",
         o.status
     );
+}
+
+/// `bench-forces --replicate K` checks the memory of the `N·K²` replica before
+/// building it (it used to abort in the allocation: "memory allocation of
+/// 65536000000 bytes failed", exit status 134), with `init --n`'s check.
+#[test]
+fn bench_forces_refuses_a_replica_beyond_the_memory_available() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let g = good.to_str().unwrap();
+    // 16 × 16000² = 4.1·10⁹ disks (below the 32-bit limit): ≈ 800 GiB.
+    let o = jamflow(&["bench-forces", g, "--replicate", "16000"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    if std::fs::read_to_string("/proc/meminfo").is_ok_and(|m| m.contains("MemAvailable")) {
+        fails_with(
+            &o,
+            &[
+                "`--replicate` = 16000",
+                "4.096e9 disks need",
+                "GiB",
+                "available",
+            ],
+        );
+    }
+    assert!(o.stdout.is_empty(), "no report");
+    // A replica that fits still runs.
+    let o = jamflow(&["bench-forces", g, "--replicate", "2", "--evaluations", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["n"].as_u64(), Some(64));
+}
+
+/// `flowcurve` bounds the number of rates before planning any (10⁸ rates used
+/// to be planned, several kB each, until the OOM killer stopped it), and a
+/// negative `--rate-range` reaches the range check instead of clap's
+/// "unexpected argument".
+#[test]
+fn flowcurve_bounds_the_rates_and_range_checks_negative_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let g = good.to_str().unwrap();
+    let out = dir.path().join("fc");
+    let o = out.to_str().unwrap();
+    let run = |rates: &[&str]| {
+        let mut args = vec!["flowcurve", g];
+        args.extend_from_slice(rates);
+        args.extend(["--zeta", "0.1", "--nu", "1", "--strain", "0.02", "-o", o]);
+        jamflow(&args)
+    };
+    let t = std::time::Instant::now();
+    fails_with(
+        &run(&["--rate-range", "1e-3:1e-2:100000000"]),
+        &["--rate-range", "100000000 shear rates, more than 1000"],
+    );
+    fails_with(
+        &run(&["--rate-range", "1e-3:1e-2:18446744073709551615"]),
+        &["more than 1000"],
+    );
+    assert!(t.elapsed().as_secs() < 10, "refused before planning");
+    let many: Vec<String> = (1..=1001).map(|k| format!("{}", k as f64 * 1e-5)).collect();
+    fails_with(
+        &run(&["--rates", &many.join(",")]),
+        &["--rates gives 1001 shear rates"],
+    );
+    for bad in ["-1e-2:1e-1:3", "1e-2:-1e-1:3"] {
+        let r = run(&["--rate-range", bad]);
+        fails_with(&r, &["--rate-range needs finite LO, HI > 0", bad]);
+        assert!(
+            !stderr(&r).contains("unexpected argument"),
+            "{}",
+            stderr(&r)
+        );
+    }
+    assert!(!out.exists(), "nothing written");
+}
+
+/// Error messages and warnings print huge and tiny user values in exponent
+/// form ([`jamflow::error::readable`]), not with hundreds of digits.
+#[test]
+fn huge_and_tiny_values_are_printed_readably() {
+    let dir = tempfile::tempdir().unwrap();
+    // 64 disks: a box large enough for the MD cell list.
+    let good = dir.path().join("n64.data");
+    let g = good.to_str().unwrap();
+    let o = jamflow(&["init", "--n", "64", "--phi", "0.84", "-o", g]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("md");
+    let o = out.to_str().unwrap();
+    let md = |extra: &[&str]| {
+        let mut args = vec!["md", g, "--rate", "1e-3"];
+        args.extend_from_slice(extra);
+        args.extend(["-o", o]);
+        jamflow(&args)
+    };
+    let cases: [(&[&str], &[&str]); 5] = [
+        (
+            &["--zeta", "1e300", "--nu", "1", "--strain", "0.1"],
+            &["ζ·dt = 5e298 (dt = 0.05)", "1/ζ = 1e-300"],
+        ),
+        (
+            &[
+                "--zeta", "0.1", "--nu", "1", "--skin", "1e300", "--strain", "0.1",
+            ],
+            &["with reach 1e300 (2·r_max"],
+        ),
+        (
+            &[
+                "--zeta", "0.1", "--lf", "--lf-gap", "1e300", "--strain", "0.1",
+            ],
+            &["with reach 1e300 (2·r_max"],
+        ),
+        (
+            &["--zeta", "0.1", "--nu", "1", "--strain", "1e-300"],
+            &["--strain 1e-300 is less than the strain of one step"],
+        ),
+        (
+            &[
+                "--zeta",
+                "0.1",
+                "--nu",
+                "1",
+                "--strain",
+                "1e300",
+                "--transient",
+                "1e301",
+            ],
+            &["[0, 1e300), got 1e301"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let r = md(args);
+        fails_with(&r, needles);
+        let e = stderr(&r);
+        assert!(!e.contains("0000000000") && e.len() < 1000, "{args:?}: {e}");
+        assert!(!out.exists(), "{args:?}: nothing written");
+    }
+    // A warning: a 10-step run at dt = 1e-298 warns about its short window and
+    // its ledger, both with the values in exponent form.
+    let r = md(&[
+        "--zeta", "0.1", "--nu", "1", "--dt", "1e-298", "--strain", "1e-300",
+    ]);
+    let e = stderr(&r);
+    assert!(r.status.success(), "{e}");
+    assert!(
+        e.contains("--strain 1e-300 with --transient 0 leaves too short a steady window")
+            && e.contains("dt = 1e-298 is probably too large"),
+        "{e}"
+    );
+    assert!(!e.contains("0000000000"), "{e}");
 }

@@ -1,6 +1,8 @@
-//! `jamflow export-lammps`: the bundle it writes (deck, data file, README, table)
-//! and its refusal of bad parameters (a clear message, exit status 1 or 2, never
-//! a panic, nothing written). No LAMMPS needed; `tests/live_md.rs` runs the decks.
+//! `jamflow export-lammps`: the bundle it writes (deck, data file, README, table),
+//! its refusal of bad parameters by the rules of `md` and `qs` (a clear message,
+//! exit status 1 or 2, never a panic, nothing written), and a failed write that
+//! leaves the output directory as it was. No LAMMPS needed; `tests/live_md.rs`
+//! runs the decks.
 
 use jamflow::io::data::read_data;
 use std::path::{Path, PathBuf};
@@ -418,4 +420,267 @@ fn qs_export_refuses_pairs_inside_the_table() {
         &["inner end", "lower rlo_frac"],
         &out,
     );
+}
+
+/// `export-lammps` applies `jamflow md`'s and `jamflow qs`'s rules and refuses
+/// the values that made meaningless decks (`erate 1e300`, `neighbor 1e300
+/// bin`, `set type 1 diameter 1e300`, all written with exit status 0 before),
+/// naming the parameter; negative values reach the range checks instead of
+/// clap's "unexpected argument '-1' found". An LF gap that jamflow's own cell
+/// list cannot hold in this box but LAMMPS can is still exported, and the
+/// README says so.
+#[test]
+fn export_uses_the_run_commands_rules() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config(tmp.path(), "0.8");
+    let c = cfg.to_str().unwrap();
+    let out = tmp.path().join("never");
+    let o = out.to_str().unwrap();
+    let md = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = ["export-lammps", c, "md"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v.extend(["--steps".to_string(), "10".to_string()]);
+        v.extend(["-o".to_string(), o.to_string()]);
+        v
+    };
+    let qs = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = ["export-lammps", c, "qs", "--steps", "2"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v.extend(["-o".to_string(), o.to_string()]);
+        v
+    };
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            md(&["--rate", "1e300", "--zeta", "0.1", "--nu", "1"]),
+            vec!["`rate` = 1e300", "|rate|·dt = 5e298", "below 0.5"],
+        ),
+        (
+            md(&["--rate", "-20", "--zeta", "0.1", "--nu", "1"]),
+            vec!["`rate` = -20", "below 0.5"],
+        ),
+        (
+            md(&[
+                "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--skin", "1e300",
+            ]),
+            vec!["`skin` = 1e300", "must not exceed the box side"],
+        ),
+        (
+            md(&[
+                "--rate", "1e-3", "--zeta", "0.1", "--lf", "--lf-gap", "1e300",
+            ]),
+            vec!["`lf_gap` = 1e300", "below L/2"],
+        ),
+        (
+            md(&["--rate", "1e-200", "--zeta", "0.1", "--nu", "2"]),
+            vec!["viscosity scale", "not a normal float"],
+        ),
+        // Negative values: parsed, then refused by the range checks.
+        (
+            md(&["--rate", "1e-3", "--zeta", "-1", "--nu", "1"]),
+            vec!["`zeta` = -1", "≥ 0"],
+        ),
+        (
+            md(&[
+                "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--skin", "-1",
+            ]),
+            vec!["`skin` = -1", "≥ 0"],
+        ),
+        (
+            md(&["--rate", "1e-3", "--zeta", "0.1", "--lf", "--lf-gap", "-1"]),
+            vec!["`lf_gap` = -1", "≥ 0"],
+        ),
+        (
+            md(&[
+                "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--dt", "-0.1",
+            ]),
+            vec!["`dt` = -0.1"],
+        ),
+        (qs(&["--ftol", "-1"]), vec!["`ftol` = -1", "≥ 0"]),
+        (qs(&["--etol", "-1"]), vec!["`etol` = -1", "≥ 0"]),
+        (
+            qs(&["--table-rlo", "-0.5"]),
+            vec!["`table rlo_frac` = -0.5", "(0, 1)"],
+        ),
+        // `jamflow qs`'s strain-step rule, printed readably.
+        (
+            qs(&["--gamma0", "1e-13"]),
+            vec!["`gamma0` = 1e-13", "≥ 1e-12"],
+        ),
+        (qs(&["--gamma0", "-0.5"]), vec!["`gamma0` = -0.5", "½"]),
+    ];
+    for (args, needles) in cases {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        refuses(&a, &needles, &out);
+        let e = String::from_utf8_lossy(&jamflow(&a).stderr).into_owned();
+        assert!(!e.contains("unexpected argument"), "{a:?}: {e}");
+    }
+    // N = 32 at φ = 0.8: L ≈ 6.8, so σ_max + gap < L/2 allows gaps up to ≈ 2.0,
+    // while `jamflow md`'s cell list stops near 0.3: gap 1.5 is exported (with
+    // the README's note) and refused by `jamflow md`.
+    let gap = tmp.path().join("gap");
+    export(
+        &cfg,
+        "md",
+        &[
+            "--rate", "1e-3", "--zeta", "0.1", "--lf", "--lf-gap", "1.5", "--steps", "10",
+        ],
+        &gap,
+    );
+    assert!(read(&gap.join("in.jamflow")).contains("set             type 1 diameter 2.5"));
+    let readme = read(&gap.join("README.md"));
+    assert!(
+        readme.contains("Beyond jamflow in this box")
+            && readme.contains("gives 1×2 cells; 3×3 are needed"),
+        "{readme}"
+    );
+    let run = tmp.path().join("run");
+    let o = jamflow(&[
+        "md",
+        c,
+        "--rate",
+        "1e-3",
+        "--zeta",
+        "0.1",
+        "--lf",
+        "--lf-gap",
+        "1.5",
+        "--strain",
+        "0.01",
+        "-o",
+        run.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("box too small"));
+    // Within jamflow's reach the README has no such note.
+    let near = tmp.path().join("near");
+    export(
+        &cfg,
+        "md",
+        &[
+            "--rate", "1e-3", "--zeta", "0.1", "--lf", "--lf-gap", "0.1", "--steps", "10",
+        ],
+        &near,
+    );
+    assert!(!read(&near.join("README.md")).contains("Beyond jamflow"));
+}
+
+/// Names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A failed write leaves the output directory as it was: no partial bundle
+/// (a full disk used to leave `in.jamflow` alone). Simulated without root by a
+/// directory in place of `README.md`, and by a file-size limit (`ulimit -f`,
+/// SIGXFSZ ignored: writes past it fail with EFBIG as on a full disk) that the
+/// QS pair table (≈ 26 MB) exceeds.
+#[test]
+fn a_failed_export_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config(tmp.path(), "0.8");
+    let c = cfg.to_str().unwrap();
+
+    // An existing directory with a user's file and a directory named README.md.
+    let dir = tmp.path().join("taken");
+    std::fs::create_dir_all(dir.join("README.md")).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let o = jamflow(&[
+        "export-lammps",
+        c,
+        "qs",
+        "--steps",
+        "2",
+        "-o",
+        dir.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("README.md") && e.contains("directory"), "{e}");
+    assert_eq!(
+        names(&dir),
+        ["README.md", "notes.txt"],
+        "no bundle file written"
+    );
+
+    let sh = Path::new("/bin/sh");
+    if !sh.exists() {
+        eprintln!("skipped the file-size-limit case: no /bin/sh");
+        return;
+    }
+    let limited = |args: &[&str]| {
+        // 2000 blocks (≥ 1 MB whatever the block size): the deck, data file and
+        // README fit, the table does not.
+        let mut cmd = Command::new(sh);
+        cmd.arg("-c")
+            .arg("ulimit -f 2000 && trap '' XFSZ && exec \"$0\" \"$@\"")
+            .arg(env!("CARGO_BIN_EXE_jamflow"))
+            .args(args);
+        cmd.output().unwrap()
+    };
+    // Into a new directory: it is not created.
+    let fresh = tmp.path().join("new/bundle");
+    let o = limited(&[
+        "export-lammps",
+        c,
+        "qs",
+        "--steps",
+        "2",
+        "-o",
+        fresh.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("harmonic.table"), "{e}");
+    assert!(!tmp.path().join("new").exists(), "no directory left: {e}");
+    // Over an earlier bundle: it stays as it was, byte for byte.
+    let old = tmp.path().join("old");
+    export(
+        &cfg,
+        "md",
+        &[
+            "--rate", "1e-3", "--zeta", "0.1", "--nu", "1", "--steps", "10",
+        ],
+        &old,
+    );
+    let before: Vec<(String, Vec<u8>)> = names(&old)
+        .into_iter()
+        .map(|n| {
+            let b = std::fs::read(old.join(&n)).unwrap();
+            (n, b)
+        })
+        .collect();
+    let o = limited(&[
+        "export-lammps",
+        c,
+        "qs",
+        "--steps",
+        "2",
+        "-o",
+        old.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let after: Vec<(String, Vec<u8>)> = names(&old)
+        .into_iter()
+        .map(|n| {
+            let b = std::fs::read(old.join(&n)).unwrap();
+            (n, b)
+        })
+        .collect();
+    assert_eq!(before, after, "the earlier bundle is untouched");
 }

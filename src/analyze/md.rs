@@ -381,7 +381,9 @@ fn time_step(
     if let Some(g) = given {
         if (g - dt).abs() > TIME_TOLERANCE * dt {
             return Err(b.origin.error(format!(
-                "--dt {g} disagrees with the time step {dt} of the dump's ITEM: TIME (first two frames)"
+                "--dt {} disagrees with the time step {} of the dump's ITEM: TIME (first two frames)",
+                crate::error::readable(g),
+                crate::error::readable(dt)
             )));
         }
     }

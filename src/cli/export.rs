@@ -2,13 +2,21 @@
 //! [--dt DT] --steps K [--dump-every K] | qs --steps K [--gamma0 G]
 //! [--linesearch quadratic|forcezero]) -o DIR`: writes a LAMMPS deck
 //! (`in.jamflow`), the data file (`config.data`), the pair table (QS,
-//! `harmonic.table`) and a README into DIR, every file atomically; see
+//! `harmonic.table`) and a README into DIR, all or nothing
+//! ([`crate::export::write_bundle`]: a failed write, e.g. a full disk, leaves
+//! DIR as it was; other files in an existing DIR are kept); see
 //! [`crate::export`] for the mapping.
 //!
 //! Like `jamflow md`, an MD export starts by default from the streaming profile
 //! `v = γ̇ y x̂` (`--init-velocity keep` keeps the file's velocities), so the two
 //! commands simulate the same run. Bad parameters are rejected before anything is
-//! written, among them every count or interval above LAMMPS's `int`
+//! written, by `jamflow md`'s and `jamflow qs`'s own rules plus the deck's
+//! ([`MdExport::validate`]: a step strain `|γ̇| dt < ½`; [`MdExport::check_box`]:
+//! `σ_max + LF gap < L/2` and a skin of at most the box side `L`, looser than
+//! what jamflow's own cell list holds in the box;
+//! [`QsExport::validate`]). Negative numbers are parsed as values (`--zeta -1`,
+//! `--skin -1`, `--ftol -1`), so the range checks name them. Among the refusals
+//! is every count or interval above LAMMPS's `int`
 //! (2³¹ − 1: `--steps`, `--dump-every`, `--thermo-every`, `--maxiter`,
 //! `--maxeval`) and tables above `--table-n 10000000`
 //! ([`crate::export::table::MAX_N`]); the MD cadence defaults derived from
@@ -34,8 +42,10 @@ pub struct ExportArgs {
 #[derive(Debug, Clone, clap::Subcommand)]
 pub enum Protocol {
     /// Sheared MD (drag, LF or plain NVE).
+    #[command(allow_negative_numbers = true)]
     Md(MdExportArgs),
     /// Quasistatic shear (affine step + CG minimisation per step).
+    #[command(allow_negative_numbers = true)]
     Qs(QsExportArgs),
 }
 
@@ -43,7 +53,7 @@ pub enum Protocol {
 #[derive(Debug, Clone, clap::Args)]
 #[command(group(clap::ArgGroup::new("model").required(true).args(["nu", "lf", "nve"])))]
 pub struct MdExportArgs {
-    /// Shear rate γ̇ (0: no deformation).
+    /// Shear rate γ̇ (0: no deformation; |γ̇|·dt < ½).
     #[arg(long, allow_hyphen_values = true)]
     pub rate: f64,
     /// Friction coefficient ζ ≥ 0 (drag or LF).
@@ -70,7 +80,7 @@ pub struct MdExportArgs {
     /// most 2147483647).
     #[arg(long)]
     pub thermo_every: Option<u64>,
-    /// Verlet skin.
+    /// Verlet skin (≥ 0, at most the box side).
     #[arg(long, default_value_t = 0.3)]
     pub skin: f64,
     /// Initial velocities written to the data file.
@@ -94,7 +104,7 @@ pub struct QsExportArgs {
     /// Number of QS steps, at most 2147483647 (LAMMPS's `variable loop N` is an int).
     #[arg(long)]
     pub steps: u64,
-    /// Strain step γ0.
+    /// Strain step γ0 (1e-12 ≤ |γ0| < ½).
     #[arg(long, default_value_t = crate::qs::DEFAULT_GAMMA0, allow_hyphen_values = true)]
     pub gamma0: f64,
     /// Line search of LAMMPS's CG.

@@ -4,7 +4,12 @@
 //!
 //! Contract:
 //! - `--rate-range LO:HI:K` is `K ≥ 2` rates spaced evenly in `log γ̇` from LO to HI
-//!   inclusive (`K = 1`: LO alone); both forms keep the order given.
+//!   inclusive (`K = 1`: LO alone); both forms keep the order given. At most
+//!   [`MAX_RATES`] rates, checked before any rate is planned (`K` is checked
+//!   before the list is generated): every planned rate costs memory (its run
+//!   settings, directory name and progress bar, several kB) before any runs.
+//!   Values starting with `-` are parsed (`--rate-range -1e-2:…`) and refused
+//!   by the range checks, naming the flag.
 //! - Each rate runs [`super::md::execute`] into `DIR/rate_<γ̇>/` (the same files as
 //!   `jamflow md`), independently and deterministically: the results do not
 //!   depend on the number of threads (`--threads`, default: all cores) or on the
@@ -39,8 +44,8 @@ pub struct FlowcurveArgs {
     /// Shear rates, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub rates: Option<Vec<f64>>,
-    /// LO:HI:K — K rates log-spaced from LO to HI.
-    #[arg(long)]
+    /// LO:HI:K — K rates log-spaced from LO to HI (LO, HI > 0; 1 ≤ K ≤ 1000).
+    #[arg(long, allow_hyphen_values = true)]
     pub rate_range: Option<String>,
     #[command(flatten)]
     pub run: RunArgs,
@@ -57,7 +62,31 @@ pub const FLOWCURVE_HEADER: &str =
     "rate,eta,eta_err,shear_stress,shear_stress_err,dissipation,dissipation_err,\
 z,z_err,delta_y2,delta_y2_err,delta_pow,delta_pow_err,ledger_relative_residual,steady_samples";
 
-/// Parses `LO:HI:K` into K log-spaced rates.
+/// Most shear rates of one flow curve (`--rates` or `--rate-range`). Each rate
+/// is a whole MD run with its own directory, and each planned rate holds its
+/// run settings, directory name and progress bar in memory before any runs
+/// (several kB per rate, measured with `/usr/bin/time`: 10⁵ rates peaked at
+/// 0.73 GB resident before the first run ended, 10⁶ at 4.4 GB); a flow curve has a few
+/// dozen rates (the `full` preset's has 6, ten per decade over six decades
+/// would be 61), so 1000 is far beyond any real one while keeping the plan
+/// a few megabytes.
+pub const MAX_RATES: usize = 1000;
+
+/// Refuses more than [`MAX_RATES`] rates given as `flag`.
+fn check_rate_count(flag: &str, k: usize) -> anyhow::Result<()> {
+    if k > MAX_RATES {
+        bail!(
+            "{flag} gives {k} shear rates, more than {MAX_RATES}: each rate is a whole MD run \
+             with its own directory, and every planned rate costs memory before any runs \
+             (several kB each); no flow curve needs that many (split the range into several \
+             runs if it really does)"
+        );
+    }
+    Ok(())
+}
+
+/// Parses `LO:HI:K` into K log-spaced rates (`K ≤` [`MAX_RATES`], checked
+/// before the list is built).
 pub fn parse_rate_range(s: &str) -> anyhow::Result<Vec<f64>> {
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 {
@@ -69,6 +98,7 @@ pub fn parse_rate_range(s: &str) -> anyhow::Result<Vec<f64>> {
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > 0.0) || k == 0 {
         bail!("--rate-range needs finite LO, HI > 0 and K ≥ 1, got {s:?}");
     }
+    check_rate_count("--rate-range", k)?;
     if k == 1 {
         return Ok(vec![lo]);
     }
@@ -111,7 +141,10 @@ fn row(out: &mut String, rate: f64, s: &Summary) {
 /// Runs `jamflow flowcurve`.
 pub fn run(a: &FlowcurveArgs) -> anyhow::Result<()> {
     let rates = match (&a.rates, &a.rate_range) {
-        (Some(r), None) => r.clone(),
+        (Some(r), None) => {
+            check_rate_count("--rates", r.len())?;
+            r.clone()
+        }
         (None, Some(s)) => parse_rate_range(s)?,
         _ => bail!("give exactly one of --rates and --rate-range"),
     };
@@ -244,6 +277,22 @@ mod tests {
         assert_eq!(parse_rate_range("0.1:1:1").unwrap(), vec![0.1]);
         for bad in ["1:2", "0:1:3", "1:2:0", "a:1:2", "-1:1:2"] {
             assert!(parse_rate_range(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn rate_counts_are_bounded_before_the_list_is_built() {
+        assert_eq!(parse_rate_range("1e-3:1e-2:1000").unwrap().len(), MAX_RATES);
+        // K = usize::MAX would need 2⁶⁴ · 8 bytes: refused from K alone.
+        for k in [MAX_RATES + 1, 100_000_000, usize::MAX] {
+            let e = parse_rate_range(&format!("1e-3:1e-2:{k}"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("--rate-range")
+                    && e.contains(&format!("{k} shear rates, more than 1000")),
+                "{e}"
+            );
         }
     }
 

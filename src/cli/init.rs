@@ -8,6 +8,8 @@
 //! every step succeeded. `--strain` obeys the resolution rule of affine shears
 //! ([`System::check_affine_strain`], as `forces --strain`): it is refused, before
 //! the quench, when f64 cannot resolve its displacements in the generated box.
+//! An `N` whose working memory exceeds the memory available is refused before
+//! anything is allocated ([`super::check_memory`], ≈ 400 B per disk).
 
 use crate::cli::qs::MinimizerArg;
 use crate::error::Error;
@@ -55,7 +57,7 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
     if !a.strain.is_finite() {
         return Err(Error::param("--strain", a.strain, "must be finite").into());
     }
-    check_memory(a.n)?;
+    super::check_memory("--n", a.n, a.n as f64, BYTES_PER_DISK)?;
     let mut sys = System::bidisperse(a.n, a.phi, a.seed)?;
     // Before the quench, which changes neither the box nor the radii the bound
     // depends on: a shear whose displacements f64 cannot resolve is refused.
@@ -112,33 +114,6 @@ pub fn run(a: &InitArgs) -> anyhow::Result<()> {
 /// cell and neighbour lists: peak resident 17 MB at N = 65536, ≈ 260 B per disk
 /// with the binary, 2026-12-16).
 const BYTES_PER_DISK: f64 = 400.0;
-
-/// Refuses an `N` whose estimated working memory exceeds the memory available
-/// now (Linux `MemAvailable`; no check where that is not readable), instead of
-/// letting the allocation abort the process.
-fn check_memory(n: usize) -> anyhow::Result<()> {
-    let Ok(info) = std::fs::read_to_string("/proc/meminfo") else {
-        return Ok(());
-    };
-    let avail_kib = info
-        .lines()
-        .find_map(|l| l.strip_prefix("MemAvailable:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok());
-    let need = n as f64 * BYTES_PER_DISK;
-    match avail_kib {
-        Some(kib) if need > 1024.0 * kib => Err(Error::param(
-            "--n",
-            n,
-            format!(
-                "needs ≈ {:.1} GiB of memory (≈ {BYTES_PER_DISK} B per disk), {:.1} GiB are available",
-                need / (1u64 << 30) as f64,
-                kib / (1u64 << 20) as f64
-            ),
-        )
-        .into()),
-        _ => Ok(()),
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -59,6 +59,7 @@
 
 use crate::checkpoint::{self, Checkpoint};
 use crate::dynamics::{set_streaming_velocities, Dissipation, Md, MdParams};
+use crate::error::readable;
 use crate::io::appended::{Appended, Layout};
 use crate::io::atomic::write_atomic;
 use crate::io::data::{read_data, write_data};
@@ -243,13 +244,16 @@ impl RunConfig {
             bail!("--rate must be non-zero (the run length is given as a strain)");
         }
         if !(self.strain.is_finite() && self.strain > 0.0) {
-            bail!("--strain must be finite and positive, got {}", self.strain);
+            bail!(
+                "--strain must be finite and positive, got {}",
+                readable(self.strain)
+            );
         }
         if !(self.transient.is_finite() && self.transient >= 0.0 && self.transient < self.strain) {
             bail!(
                 "--transient must lie in [0, strain) = [0, {}), got {}",
-                self.strain,
-                self.transient
+                readable(self.strain),
+                readable(self.transient)
             );
         }
         if self.sample_every == 0 {
@@ -260,7 +264,7 @@ impl RunConfig {
         if self.strain < step_strain * (1.0 - 1e-9) {
             bail!(
                 "--strain {} is less than the strain of one step, |rate| × dt = {step_strain:e}",
-                self.strain
+                readable(self.strain)
             );
         }
         let steps = self.strain / (self.params.rate.abs() * self.params.dt);
@@ -269,7 +273,7 @@ impl RunConfig {
                 "--strain {} at |rate| × dt = {:e} needs {:e} steps, more than the largest \
                  supported run of 2^53 = {MAX_STEPS} steps (step counts and times are \
                  exact up to it)",
-                self.strain,
+                readable(self.strain),
                 self.params.rate.abs() * self.params.dt,
                 steps
             );
@@ -313,8 +317,8 @@ impl RunConfig {
                  samples of the per-particle observables every --sample-every {} steps \
                  ({MIN_PARTICLE_SAMPLES} needed), so some error bars will be missing (null); \
                  for statistics run to --strain ≥ {:e}, discard less, or sample more often",
-                self.strain,
-                self.transient,
+                readable(self.strain),
+                readable(self.transient),
                 self.sample_every,
                 (first + need) * h
             ));
@@ -417,7 +421,7 @@ pub fn warnings(s: &Summary) -> Vec<String> {
             "the energy ledger does not close: residual/W = {r:.3e} (|·| > {LEDGER_WARN:e}); \
              the time step dt = {} is probably too large for this run, so its averages are \
              unreliable",
-            s.dt
+            readable(s.dt)
         ));
     }
     out
@@ -479,7 +483,7 @@ fn check_resume(saved: &ResumeKey, now: &RunConfig, fnv: u64, done: u64) -> anyh
     if now.total_steps() < done {
         bail!(
             "the checkpoint has {done} steps, more than --strain {} gives ({} steps)",
-            now.strain,
+            readable(now.strain),
             now.total_steps()
         );
     }

@@ -1,7 +1,10 @@
 //! The `jamflow` command line: one subcommand per file. Every subcommand returns
 //! an error (printed by `main` with its chain, exit status 1; 130 for a run
 //! stopped by a signal, [`crate::interrupt`]) instead of panicking; clap rejects
-//! unknown flags with exit status 2.
+//! unknown flags with exit status 2. A command whose memory grows with a
+//! parameter (`init --n`, `bench-forces --replicate`) refuses, naming it, a
+//! size that would not fit in the memory available ([`check_memory`]) instead
+//! of aborting in the allocation.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -32,6 +35,43 @@ pub fn print_stdout(text: &str) -> anyhow::Result<()> {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
             Err(e).context("writing to standard output")
         }
+        _ => Ok(()),
+    }
+}
+
+/// Refuses a command whose working memory, estimated as `disks ×
+/// bytes_per_disk`, exceeds the memory available now (Linux `MemAvailable`; no
+/// check where that is not readable), instead of letting the allocation abort
+/// the process. `flag` and `value` name the parameter that sets the size
+/// (`init --n`, `bench-forces --replicate`); each command measures its own
+/// per-disk estimate.
+pub fn check_memory(
+    flag: &'static str,
+    value: impl std::fmt::Display,
+    disks: f64,
+    bytes_per_disk: f64,
+) -> anyhow::Result<()> {
+    let Ok(info) = std::fs::read_to_string("/proc/meminfo") else {
+        return Ok(());
+    };
+    let avail_kib = info
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok());
+    let need = disks * bytes_per_disk;
+    match avail_kib {
+        Some(kib) if need > 1024.0 * kib => Err(crate::Error::param(
+            flag,
+            value,
+            format!(
+                "{} disks need ≈ {:.1} GiB of memory (≈ {:.0} B per disk), {:.1} GiB are available",
+                crate::error::readable(disks),
+                need / (1u64 << 30) as f64,
+                bytes_per_disk,
+                kib / (1u64 << 20) as f64
+            ),
+        )
+        .into()),
         _ => Ok(()),
     }
 }

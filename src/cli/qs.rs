@@ -277,7 +277,7 @@ pub fn params(a: &QsArgs) -> anyhow::Result<(QsParams, QsObserveConfig)> {
         zeta: a.zeta,
         nus: a.nu.clone(),
         transient_steps: transient_steps(a.transient, a.gamma0)
-            .with_context(|| format!("--transient {}", a.transient))?,
+            .with_context(|| format!("--transient {}", crate::error::readable(a.transient)))?,
         ..QsObserveConfig::default()
     };
     if o.transient_steps >= a.steps {

@@ -11,9 +11,11 @@ use std::fmt::Write as _;
 /// The MD deck for `sys` (the data file it reads is written separately; its path
 /// is the deck variable `data`, default `config.data`; outputs go to
 /// `${out}.dump`, default `traj.dump`). `source` names the configuration in the
-/// header comment.
+/// header comment. Refuses what [`MdExport::validate`] and
+/// [`MdExport::check_box`] refuse.
 pub fn md_deck(sys: &System, e: &MdExport, source: &str) -> Result<String> {
     e.validate()?;
+    e.check_box(sys)?;
     let pairs = type_pairs(sys)?;
     let p = &e.params;
     let mut s = String::new();

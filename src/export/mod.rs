@@ -90,8 +90,19 @@
 //! `min(10, dump)`) never exceed `steps`, which is checked first. The pair table's
 //! size is bounded in [`table`].
 //!
+//! Parameters: [`MdExport::validate`] applies `jamflow md`'s rules
+//! ([`MdParams::validate`], the viscosity scale) and refuses a step strain
+//! `|γ̇| dt ≥ ½` ([`MAX_STEP_STRAIN`]); [`MdExport::check_box`] bounds the LF gap
+//! (`σ_max + a < L/2`: one periodic image per damped pair, jamflow's model) and
+//! the skin (at most the box side `L`), looser than `jamflow
+//! md`'s cell list, which needs a reach below ≈ 0.3 L: a deck may damp across
+//! gaps jamflow cannot run in that box (the README says so).
+//! [`QsExport::validate`] applies `jamflow qs`'s strain-step rule
+//! ([`crate::qs::check_gamma0`]) and jamflow's tolerance rule.
+//!
 //! Every deck is a plain string; [`write_bundle`] writes it with the data file, the
-//! table (QS) and a README into a directory, each file atomically.
+//! table (QS) and a README into a directory, all or nothing
+//! ([`write_atomic_all`]: staged, then renamed into place).
 
 mod md;
 mod qs;
@@ -103,8 +114,8 @@ pub use qs::qs_deck;
 pub use readme::readme_text;
 
 use crate::dynamics::MdParams;
-use crate::error::{Error, Result};
-use crate::io::atomic::write_atomic;
+use crate::error::{readable, Error, Result};
+use crate::io::atomic::write_atomic_all;
 use crate::io::data::write_data_string;
 use crate::system::System;
 use std::path::{Path, PathBuf};
@@ -157,12 +168,46 @@ pub struct MdExport {
     pub thermo_every: u64,
 }
 
+/// Largest strain of one MD step, `|γ̇|·dt` (excluded), of an MD deck: the bound
+/// of the QS strain step γ0 ([`QsExport::validate`]). At `|γ̇| dt ≥ ½` one
+/// step moves the tilt by half a box or more and a disk at the top of the box
+/// by half a box or more against one at the bottom: the run resolves nothing
+/// of the shear (MD needs `|γ̇| dt ≪ 1`; the paper's largest is 5·10⁻³), and
+/// LAMMPS loses atoms that move a box or more in one step (`--rate 1e300`:
+/// "Non-numeric atom coords" at step 0). `jamflow md` refuses such rates only
+/// through its `--strain` (at least one step's strain).
+pub const MAX_STEP_STRAIN: f64 = 0.5;
+
 impl MdExport {
-    /// Validates the parameters ([`MdParams::validate`]), the run length and the
-    /// cadences (each ≥ 1 and a LAMMPS int; `steps` first, so an error about a
-    /// cadence derived from it never hides the real cause).
+    /// Validates the parameters with `jamflow md`'s rules ([`MdParams::validate`];
+    /// at `γ̇ ≠ 0` a normal viscosity scale `|γ̇|^ν`,
+    /// [`crate::observe::viscosity_scale`]: `jamflow analyze` divides the dump's
+    /// stress by it), a step strain `|γ̇| dt <` [`MAX_STEP_STRAIN`], the run length
+    /// and the cadences (each ≥ 1 and a LAMMPS int; `steps` first, so an error
+    /// about a cadence derived from it never hides the real cause). What depends
+    /// on the box is checked by [`MdExport::check_box`].
     pub fn validate(&self) -> Result<()> {
-        self.params.validate()?;
+        let p = &self.params;
+        p.validate()?;
+        if p.rate != 0.0 {
+            crate::observe::viscosity_scale(p.rate, p.dissipation.nu(), "rate")?;
+        }
+        let step_strain = p.rate.abs() * p.dt;
+        if !(step_strain < MAX_STEP_STRAIN) {
+            return Err(Error::param(
+                "rate",
+                p.rate,
+                format!(
+                    "the strain of one step, |rate|·dt = {} (dt = {}), must be below \
+                     {MAX_STEP_STRAIN}: a step would shear the box by half its side or more, \
+                     which resolves nothing of the flow (LAMMPS loses atoms that move a box \
+                     in one step); use |rate| < {}",
+                    readable(step_strain),
+                    readable(p.dt),
+                    readable(MAX_STEP_STRAIN / p.dt)
+                ),
+            ));
+        }
         if self.steps == 0 {
             return Err(Error::param("steps", 0, "the run needs at least one step"));
         }
@@ -192,6 +237,61 @@ impl MdExport {
         )?;
         Ok(())
     }
+
+    /// The bounds that depend on the box of `sys` (side `L`, largest contact
+    /// distance `σ_max = 2 r_max`), looser than `jamflow md`'s own (its cell list
+    /// needs 3 cells of `σ_max + a + skin` across `L/√(5/4)`, i.e. a reach below
+    /// ≈ 0.3 L; LAMMPS, which sums over every periodic image, needs no such
+    /// thing, so a deck may damp across gaps jamflow cannot run in that box):
+    /// - an LF gap `a > 0`: `σ_max + a < L/2`, so that every damped pair is
+    ///   damped through one periodic image only, its minimum image, as in
+    ///   jamflow's LF model (beyond it LAMMPS would damp a pair through several
+    ///   images: another model, which neither `jamflow md` nor `jamflow analyze
+    ///   --lf` can compute);
+    /// - the skin: at most `L`. The skin only decides when LAMMPS rebuilds its
+    ///   list; a skin beyond a box side makes its ghost shell hold several
+    ///   images of every atom and its list every pair many times over, growing
+    ///   as the cutoff squared (LAMMPS 29 Sep 2021, N = 64, L = 9.4: "Neighbor
+    ///   list overflow" at a cutoff of 102, "box size << cutoff" at 402;
+    ///   `--skin 1e300` would write `neighbor 1e300 bin`).
+    pub fn check_box(&self, sys: &System) -> Result<()> {
+        let side = sys.cell.side();
+        let sigma_max = 2.0 * sys.max_radius();
+        let p = &self.params;
+        let gap = p.dissipation.pair_gap();
+        if gap > 0.0 && !(sigma_max + gap < 0.5 * side) {
+            let advice = if sigma_max < 0.5 * side {
+                format!("use a gap below {}", readable(0.5 * side - sigma_max))
+            } else {
+                "no gap fits this box".to_string()
+            };
+            return Err(Error::param(
+                "lf_gap",
+                gap,
+                format!(
+                    "the LF damping reach σ_max + gap = {} must be below L/2 = {} in this box \
+                     (σ_max = {}): beyond it LAMMPS would damp a pair through more than one \
+                     periodic image, which is not jamflow's LF model (minimum image); {advice}",
+                    readable(sigma_max + gap),
+                    readable(0.5 * side),
+                    readable(sigma_max),
+                ),
+            ));
+        }
+        if !(p.skin <= side) {
+            return Err(Error::param(
+                "skin",
+                p.skin,
+                format!(
+                    "must not exceed the box side L = {}: the skin only decides when LAMMPS \
+                     rebuilds its neighbour list, and a skin beyond a box side makes LAMMPS \
+                     hold several images of every atom and list every pair many times over",
+                    readable(side),
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// LAMMPS's line search for `minimize` (`min_modify line`).
@@ -216,7 +316,7 @@ impl LineSearch {
 /// A QS deck.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QsExport {
-    /// Strain step γ0 (non-zero, |γ0| < ½).
+    /// Strain step γ0 ([`crate::qs::MIN_GAMMA0`] ≤ |γ0| < ½).
     pub gamma0: f64,
     /// Number of QS steps (1 ..= [`LAMMPS_INT_MAX`]).
     pub steps: u64,
@@ -252,14 +352,18 @@ impl Default for QsExport {
 }
 
 impl QsExport {
-    /// Validates every parameter.
+    /// Validates every parameter: the strain step with `jamflow qs`'s rule
+    /// ([`crate::qs::check_gamma0`]) and below ½ in magnitude (the deck flips
+    /// the tilt by one box at most per step), the tolerances with jamflow's
+    /// minimiser rule ([`crate::minimize::Criteria::validate`]: finite, ≥ 0),
+    /// the counts as LAMMPS ints, `dmax` and the table ([`TableSpec::validate`]).
     pub fn validate(&self) -> Result<()> {
-        crate::error::finite("gamma0", self.gamma0)?;
-        if self.gamma0 == 0.0 || self.gamma0.abs() >= 0.5 {
+        crate::qs::check_gamma0(self.gamma0)?;
+        if self.gamma0.abs() >= 0.5 {
             return Err(Error::param(
                 "gamma0",
                 self.gamma0,
-                "the strain step must be non-zero and smaller than ½ in magnitude",
+                "the strain step must be smaller than ½ in magnitude",
             ));
         }
         if self.steps == 0 {
@@ -275,24 +379,27 @@ impl QsExport {
             "the QS loop (`variable s loop N`)",
             "LAMMPS stops with \"Illegal variable command\"",
         )?;
-        for (name, x) in [("etol", self.etol), ("ftol", self.ftol)] {
-            crate::error::finite(name, x)?;
-            if x < 0.0 {
-                return Err(Error::param(name, x, "must be ≥ 0"));
-            }
-        }
-        if self.etol == 0.0 && self.ftol == 0.0 {
-            return Err(Error::param(
-                "ftol",
-                0.0,
-                "with etol = 0 too, minimize would never converge",
-            ));
-        }
         if self.maxiter == 0 || self.maxeval == 0 {
             return Err(Error::param(
                 "maxiter/maxeval",
                 format!("{}/{}", self.maxiter, self.maxeval),
                 "must be ≥ 1",
+            ));
+        }
+        crate::minimize::Criteria {
+            zero_energy: false,
+            ftol: self.ftol,
+            force_norm: crate::minimize::ForceNorm::Two,
+            etol: self.etol,
+            max_iterations: self.maxiter,
+            max_evaluations: self.maxeval,
+        }
+        .validate()?;
+        if self.etol == 0.0 && self.ftol == 0.0 {
+            return Err(Error::param(
+                "ftol",
+                0.0,
+                "with etol = 0 too, minimize would never converge",
             ));
         }
         lammps_int(
@@ -423,8 +530,11 @@ pub fn bundle_files(
     Ok(files)
 }
 
-/// Writes the bundle into `dir` (created if missing), every file atomically;
-/// returns the paths written. Nothing is written unless every file could be built.
+/// Writes the bundle into `dir` (created if missing; other files in an existing
+/// `dir` are kept, earlier bundle files of the same names replaced), all or
+/// nothing ([`write_atomic_all`]); returns the paths written. Nothing is
+/// written unless every file could be built, and a write that fails (a full
+/// disk, a directory where a file of the bundle goes) leaves `dir` as it was.
 pub fn write_bundle(
     dir: &Path,
     sys: &System,
@@ -432,14 +542,11 @@ pub fn write_bundle(
     export: &Export,
 ) -> Result<Vec<PathBuf>> {
     let files = bundle_files(sys, source, export)?;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut written = Vec::new();
-    for (name, text) in files {
-        let p = dir.join(name);
-        write_atomic(&p, text.as_bytes())?;
-        written.push(p);
-    }
-    Ok(written)
+    let files: Vec<(&str, &[u8])> = files
+        .iter()
+        .map(|(name, text)| (*name, text.as_bytes()))
+        .collect();
+    write_atomic_all(dir, &files)
 }
 
 /// The first lines of every exported deck: what it is, where the configuration
@@ -577,6 +684,22 @@ mod tests {
         .is_err());
         assert!(QsExport { steps: 0, ..q }.validate().is_err());
         assert!(QsExport { ftol: -1.0, ..q }.validate().is_err());
+        assert!(QsExport { etol: -1.0, ..q }.validate().is_err());
+        // `jamflow qs`'s strain-step rule: |γ0| ≥ 1e-12.
+        let msg = QsExport { gamma0: 1e-13, ..q }
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("`gamma0` = 1e-13") && msg.contains("1e-12"),
+            "{msg}"
+        );
+        QsExport {
+            gamma0: -1e-12,
+            ..q
+        }
+        .validate()
+        .unwrap();
         assert!(QsExport {
             etol: 0.0,
             ftol: 0.0,
@@ -584,6 +707,56 @@ mod tests {
         }
         .validate()
         .is_err());
+    }
+
+    #[test]
+    fn md_decks_bound_the_step_strain_the_lf_gap_and_the_skin() {
+        let e = |d: Dissipation, rate: f64, skin: f64| {
+            let mut params = MdParams::new(0.05, rate, d);
+            params.skin = skin;
+            MdExport {
+                params,
+                steps: 10,
+                dump_every: 5,
+                thermo_every: 5,
+            }
+        };
+        let drag = Dissipation::Drag { zeta: 0.1, nu: 1.0 };
+        let lf = |gap| Dissipation::Lf { zeta: 0.1, gap };
+        // |γ̇| dt < ½: 9.99 × 0.05 passes, 10 × 0.05 and 1e300 do not.
+        e(drag, -9.99, 0.3).validate().unwrap();
+        for rate in [10.0, -10.0, 1e300] {
+            let msg = e(drag, rate, 0.3).validate().unwrap_err().to_string();
+            assert!(msg.starts_with("invalid parameter `rate`") && msg.contains("below 0.5"));
+        }
+        let s = System::bidisperse(32, 0.8, 2).unwrap();
+        let side = s.cell.side();
+        let widest = 0.5 * side - 1.4;
+        e(lf(0.99 * widest), 1e-3, 0.3).check_box(&s).unwrap();
+        for gap in [widest, 1e300] {
+            let msg = e(lf(gap), 1e-3, 0.3).check_box(&s).unwrap_err().to_string();
+            assert!(
+                msg.contains("`lf_gap`") && msg.contains("below L/2"),
+                "{msg}"
+            );
+        }
+        e(drag, 1e-3, side).check_box(&s).unwrap();
+        let msg = e(drag, 1e-3, 1.001 * side)
+            .check_box(&s)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("`skin`"), "{msg}");
+        // A box of side below 2σ_max (2 disks): drag and contact LF are
+        // exported as before (LAMMPS sums every image); any gap is refused.
+        let tiny = System::bidisperse(2, 0.8, 1).unwrap();
+        assert!(1.4 >= 0.5 * tiny.cell.side());
+        e(drag, 1e-3, 0.3).check_box(&tiny).unwrap();
+        e(lf(0.0), 1e-3, 0.3).check_box(&tiny).unwrap();
+        let msg = e(lf(0.01), 1e-3, 0.3)
+            .check_box(&tiny)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("no gap fits this box"), "{msg}");
     }
 
     /// The error of `r`, which must name `name` and LAMMPS's int limit.

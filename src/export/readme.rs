@@ -1,5 +1,7 @@
 //! The README of an exported bundle: how to run it, what it computes, what is
-//! exact and what is approximate.
+//! exact and what is approximate, and (MD) whether `jamflow md` itself could run
+//! the same parameters in this box: the export allows LF gaps and skins that
+//! jamflow's cell list cannot hold ([`super::MdExport::check_box`]).
 
 use super::max_bound;
 use super::{num, type_pairs, Export, DATA_FILE, DECK_FILE, PYTHON_PAIR_FILE, TABLE_FILE};
@@ -154,6 +156,20 @@ pub fn readme_text(sys: &System, export: &Export, source: &str) -> Result<String
                 let _ = writeln!(
                     w,
                     "- Not reported: the potential energy (granular gives none; `pe` is 0)."
+                );
+            }
+            let reach = 2.0 * sys.max_radius() + gap + p.skin;
+            if let Err(crate::Error::BoxTooSmall { reason, .. }) =
+                crate::neighbors::CellList::grid(sys.cell.side(), reach)
+            {
+                let _ = writeln!(
+                    w,
+                    "- Beyond jamflow in this box: `jamflow md` cannot run these parameters on \
+                    this configuration, its cell list refuses it ({reason}). LAMMPS sums over \
+                    every periodic image and needs no such grid; the export only requires \
+                    σ_max + LF gap < L/2 (each damped pair through one image, jamflow's model) \
+                    and a skin of at most L. To compare with jamflow, \
+                    use a larger N (or a replicated configuration) or a smaller gap or skin."
                 );
             }
             let _ = writeln!(

@@ -150,23 +150,31 @@ impl Default for QsParams {
     }
 }
 
-/// Smallest `|γ₀|` ([`QsParams::validate`]).
+/// Smallest `|γ₀|` ([`QsParams::validate`], [`check_gamma0`]).
 pub const MIN_GAMMA0: f64 = 1e-12;
 
+/// The rule of a QS strain step, shared by `jamflow qs` ([`QsParams::validate`])
+/// and the QS export ([`crate::export::QsExport::validate`]): finite with
+/// `|γ₀| ≥` [`MIN_GAMMA0`].
+pub fn check_gamma0(gamma0: f64) -> Result<()> {
+    if !(gamma0.is_finite() && gamma0.abs() >= MIN_GAMMA0) {
+        return Err(Error::param(
+            "gamma0",
+            gamma0,
+            format!(
+                "must be finite with |γ₀| ≥ {MIN_GAMMA0:e}: a smaller affine step is \
+                 within ≈ 10⁴ rounding units of the positions, and Δ = δ/γ₀ would be \
+                 rounding noise (or overflow)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 impl QsParams {
-    /// Validates the parameters.
+    /// Validates the parameters (the strain step by [`check_gamma0`]).
     pub fn validate(&self) -> Result<()> {
-        if !(self.gamma0.is_finite() && self.gamma0.abs() >= MIN_GAMMA0) {
-            return Err(Error::param(
-                "gamma0",
-                self.gamma0,
-                format!(
-                    "must be finite with |γ₀| ≥ {MIN_GAMMA0:e}: a smaller affine step is \
-                     within ≈ 10⁴ rounding units of the positions, and Δ = δ/γ₀ would be \
-                     rounding noise (or overflow)"
-                ),
-            ));
-        }
+        check_gamma0(self.gamma0)?;
         if !(self.skin.is_finite() && self.skin > 0.0) {
             return Err(Error::param("skin", self.skin, "must be finite and > 0"));
         }

@@ -229,12 +229,16 @@ impl Plan {
     /// list ([`Plan::check_md_boxes`]).
     pub fn with_lf_gap(mut self, gap: f64) -> anyhow::Result<Self> {
         if !(gap.is_finite() && gap >= 0.0) {
-            bail!("--lf-gap = {gap}: the LF damping gap must be finite and >= 0");
+            bail!(
+                "--lf-gap = {}: the LF damping gap must be finite and >= 0",
+                crate::error::readable(gap)
+            );
         }
         self.lf_gap = gap;
         self.check_md_boxes().with_context(|| {
             format!(
-                "--lf-gap = {gap} is too large for the {} preset",
+                "--lf-gap = {} is too large for the {} preset",
+                crate::error::readable(gap),
                 self.preset.name()
             )
         })?;
