@@ -10,7 +10,7 @@
 //! validity bounds), `p_delta_y.csv` ([`crate::observe::Histogram::to_csv`], the
 //! format of jamflow's own runs) and `p_delta_y_blocks.csv` (the same histogram
 //! in blocks of consecutive frames, [`crate::observe::BlockedHistogram`]). They
-//! land together ([`crate::io::atomic::write_all_atomic`]): all three are
+//! land together ([`crate::io::atomic::write_atomic_all`]): all three are
 //! written and synced as temporaries first, so a failed write (a full disk)
 //! leaves `DIR` as it was, and a directory this run created is removed again;
 //! `summary.json` is renamed last, so it is present only with the other two
@@ -29,7 +29,7 @@
 
 use crate::analyze::{analyze, Mode, Options, Particles};
 use crate::error::Error;
-use crate::io::atomic::{remove_stale_temporaries, write_all_atomic};
+use crate::io::atomic::{remove_stale_temporaries, write_atomic_all};
 use crate::io::data::read_data;
 use crate::qs::LfPairs;
 use anyhow::Context;
@@ -223,31 +223,11 @@ fn check_output_dir(dir: &Path) -> crate::error::Result<()> {
 }
 
 /// Writes `files` (name, content) into `dir` as one output
-/// ([`write_all_atomic`]: all written before the first lands, the last one
-/// last), creating `dir` if missing; on a failure the directories this call
-/// created are removed again (those still empty).
+/// ([`write_atomic_all`]: all staged before the first lands, the last one last;
+/// on a failure the directories it created are removed again), after clearing
+/// a killed writer's temporaries there.
 fn write_outputs(dir: &Path, files: &[(&str, &[u8])]) -> anyhow::Result<()> {
-    let created: Vec<&Path> = dir
-        .ancestors()
-        .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
-        .collect();
-    let write = || -> anyhow::Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        remove_stale_temporaries(dir)?;
-        let paths: Vec<PathBuf> = files.iter().map(|(name, _)| dir.join(name)).collect();
-        let list: Vec<(&Path, &[u8])> = paths
-            .iter()
-            .zip(files)
-            .map(|(p, (_, bytes))| (p.as_path(), *bytes))
-            .collect();
-        Ok(write_all_atomic(&list)?)
-    };
-    let r = write();
-    if r.is_err() {
-        for d in created {
-            let _ = std::fs::remove_dir(d);
-        }
-    }
+    let r = remove_stale_temporaries(dir).and_then(|()| write_atomic_all(dir, files).map(drop));
     r.with_context(|| {
         format!(
             "jamflow analyze: writing the outputs to {} failed",
