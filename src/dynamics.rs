@@ -192,6 +192,15 @@ fn check_zeta(zeta: f64) -> Result<()> {
 /// unstable beyond (derivation at [`MdParams::warnings`]; `m = 1`).
 pub const DRAG_ZETA_DT_MAX: f64 = 2.0;
 
+/// Largest strain of one step (excluded), `|γ̇|·dt` in MD ([`MdParams::validate`])
+/// and `|γ₀|` in QS ([`crate::qs::check_gamma0`]): at `½` one step moves the
+/// tilt by half a box and a disk at the top of the box by half a box against
+/// one at the bottom, so the step resolves nothing of the shear (MD needs
+/// `|γ̇| dt ≪ 1`; the paper's largest is 5·10⁻³, its QS step 5·10⁻⁵), and
+/// LAMMPS loses atoms that move a box or more in one step (`rate 1e300`:
+/// "Non-numeric atom coords" at step 0).
+pub const MAX_STEP_STRAIN: f64 = 0.5;
+
 /// Largest `ζ dt` (excluded) of LF damping: a single contact's normal relative
 /// velocity goes as `u ← (1 − 2ζ dt) u`, unstable beyond (derivation at
 /// [`MdParams::warnings`]; `m = 1`).
@@ -246,6 +255,22 @@ impl MdParams {
             ));
         }
         fin("rate", self.rate)?;
+        let step_strain = self.rate.abs() * self.dt;
+        if !(step_strain < MAX_STEP_STRAIN) {
+            return Err(Error::param(
+                "rate",
+                self.rate,
+                format!(
+                    "the strain of one step, |rate|·dt = {} (dt = {}), must be below \
+                     {MAX_STEP_STRAIN}: a step would shear the box by half its side or more, \
+                     which resolves nothing of the flow (LAMMPS loses atoms that move a box \
+                     in one step); use |rate| < {}",
+                    readable(step_strain),
+                    readable(self.dt),
+                    readable(MAX_STEP_STRAIN / self.dt)
+                ),
+            ));
+        }
         fin("skin", self.skin)?;
         if self.skin < 0.0 {
             return Err(Error::param("skin", self.skin, "must be ≥ 0"));
@@ -444,6 +469,7 @@ mod tests {
     fn validation_rejects_bad_parameters() {
         let ok = MdParams::new(0.05, 1e-3, Dissipation::Drag { zeta: 0.1, nu: 1.0 });
         ok.validate().unwrap();
+        MdParams { rate: 9.99, ..ok }.validate().unwrap();
         let bad = [
             MdParams { dt: 0.0, ..ok },
             MdParams { dt: -0.1, ..ok },
@@ -452,6 +478,8 @@ mod tests {
                 rate: f64::INFINITY,
                 ..ok
             },
+            // One step would shear the box by half its side (|γ̇| dt = ½).
+            MdParams { rate: -10.0, ..ok },
             MdParams { skin: -0.1, ..ok },
             MdParams {
                 dissipation: Dissipation::Drag {

@@ -374,7 +374,8 @@ fn strains_and_run_lengths_beyond_f64_are_refused_before_writing() {
         "-o",
         out.to_str().unwrap(),
     ]);
-    fails_with(&o, &["--gamma0", "1e300", "must be ≤"]);
+    // (Refused by the strain-step bound |γ₀| < ½, before the resolution rule.)
+    fails_with(&o, &["gamma0", "1e300", "smaller than 0.5"]);
     assert!(!out.exists(), "qs wrote nothing");
     // A strain that would take more steps than the run can count exactly.
     let out = dir.path().join("md_out");

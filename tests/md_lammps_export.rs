@@ -512,7 +512,10 @@ fn export_uses_the_run_commands_rules() {
             qs(&["--gamma0", "1e-13"]),
             vec!["`gamma0` = 1e-13", "≥ 1e-12"],
         ),
-        (qs(&["--gamma0", "-0.5"]), vec!["`gamma0` = -0.5", "½"]),
+        (
+            qs(&["--gamma0", "-0.5"]),
+            vec!["`gamma0` = -0.5", "smaller than 0.5"],
+        ),
     ];
     for (args, needles) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -92,7 +92,7 @@
 //!
 //! Parameters: [`MdExport::validate`] applies `jamflow md`'s rules
 //! ([`MdParams::validate`], the viscosity scale) and refuses a step strain
-//! `|γ̇| dt ≥ ½` ([`MAX_STEP_STRAIN`]); [`MdExport::check_box`] bounds the LF gap
+//! `|γ̇| dt ≥ ½` ([`crate::dynamics::MAX_STEP_STRAIN`], `jamflow md`'s rule); [`MdExport::check_box`] bounds the LF gap
 //! (`σ_max + a < L/2`: one periodic image per damped pair, jamflow's model) and
 //! the skin (at most the box side `L`), looser than `jamflow
 //! md`'s cell list, which needs a reach below ≈ 0.3 L: a deck may damp across
@@ -168,22 +168,12 @@ pub struct MdExport {
     pub thermo_every: u64,
 }
 
-/// Largest strain of one MD step, `|γ̇|·dt` (excluded), of an MD deck: the bound
-/// of the QS strain step γ0 ([`QsExport::validate`]). At `|γ̇| dt ≥ ½` one
-/// step moves the tilt by half a box or more and a disk at the top of the box
-/// by half a box or more against one at the bottom: the run resolves nothing
-/// of the shear (MD needs `|γ̇| dt ≪ 1`; the paper's largest is 5·10⁻³), and
-/// LAMMPS loses atoms that move a box or more in one step (`--rate 1e300`:
-/// "Non-numeric atom coords" at step 0). `jamflow md` refuses such rates only
-/// through its `--strain` (at least one step's strain).
-pub const MAX_STEP_STRAIN: f64 = 0.5;
-
 impl MdExport {
-    /// Validates the parameters with `jamflow md`'s rules ([`MdParams::validate`];
-    /// at `γ̇ ≠ 0` a normal viscosity scale `|γ̇|^ν`,
-    /// [`crate::observe::viscosity_scale`]: `jamflow analyze` divides the dump's
-    /// stress by it), a step strain `|γ̇| dt <` [`MAX_STEP_STRAIN`], the run length
-    /// and the cadences (each ≥ 1 and a LAMMPS int; `steps` first, so an error
+    /// Validates the parameters with `jamflow md`'s rules ([`MdParams::validate`],
+    /// which bounds the step strain `|γ̇| dt` by
+    /// [`crate::dynamics::MAX_STEP_STRAIN`]; at `γ̇ ≠ 0` a normal viscosity scale
+    /// `|γ̇|^ν`, [`crate::observe::viscosity_scale`]: `jamflow analyze` divides
+    /// the dump's stress by it), the run length and the cadences (each ≥ 1 and a LAMMPS int; `steps` first, so an error
     /// about a cadence derived from it never hides the real cause). What depends
     /// on the box is checked by [`MdExport::check_box`].
     pub fn validate(&self) -> Result<()> {
@@ -191,22 +181,6 @@ impl MdExport {
         p.validate()?;
         if p.rate != 0.0 {
             crate::observe::viscosity_scale(p.rate, p.dissipation.nu(), "rate")?;
-        }
-        let step_strain = p.rate.abs() * p.dt;
-        if !(step_strain < MAX_STEP_STRAIN) {
-            return Err(Error::param(
-                "rate",
-                p.rate,
-                format!(
-                    "the strain of one step, |rate|·dt = {} (dt = {}), must be below \
-                     {MAX_STEP_STRAIN}: a step would shear the box by half its side or more, \
-                     which resolves nothing of the flow (LAMMPS loses atoms that move a box \
-                     in one step); use |rate| < {}",
-                    readable(step_strain),
-                    readable(p.dt),
-                    readable(MAX_STEP_STRAIN / p.dt)
-                ),
-            ));
         }
         if self.steps == 0 {
             return Err(Error::param("steps", 0, "the run needs at least one step"));
@@ -353,19 +327,11 @@ impl Default for QsExport {
 
 impl QsExport {
     /// Validates every parameter: the strain step with `jamflow qs`'s rule
-    /// ([`crate::qs::check_gamma0`]) and below ½ in magnitude (the deck flips
-    /// the tilt by one box at most per step), the tolerances with jamflow's
+    /// ([`crate::qs::check_gamma0`]: also below ½ in magnitude), the tolerances with jamflow's
     /// minimiser rule ([`crate::minimize::Criteria::validate`]: finite, ≥ 0),
     /// the counts as LAMMPS ints, `dmax` and the table ([`TableSpec::validate`]).
     pub fn validate(&self) -> Result<()> {
         crate::qs::check_gamma0(self.gamma0)?;
-        if self.gamma0.abs() >= 0.5 {
-            return Err(Error::param(
-                "gamma0",
-                self.gamma0,
-                "the strain step must be smaller than ½ in magnitude",
-            ));
-        }
         if self.steps == 0 {
             return Err(Error::param(
                 "steps",

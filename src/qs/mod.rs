@@ -165,7 +165,7 @@ pub const MIN_GAMMA0: f64 = 1e-12;
 
 /// The rule of a QS strain step, shared by `jamflow qs` ([`QsParams::validate`])
 /// and the QS export ([`crate::export::QsExport::validate`]): finite with
-/// `|γ₀| ≥` [`MIN_GAMMA0`].
+/// `|γ₀| ≥` [`MIN_GAMMA0`] and `|γ₀| <` [`crate::dynamics::MAX_STEP_STRAIN`].
 pub fn check_gamma0(gamma0: f64) -> Result<()> {
     if !(gamma0.is_finite() && gamma0.abs() >= MIN_GAMMA0) {
         return Err(Error::param(
@@ -175,6 +175,17 @@ pub fn check_gamma0(gamma0: f64) -> Result<()> {
                 "must be finite with |γ₀| ≥ {MIN_GAMMA0:e}: a smaller affine step is \
                  within ≈ 10⁴ rounding units of the positions, and Δ = δ/γ₀ would be \
                  rounding noise (or overflow)"
+            ),
+        ));
+    }
+    if !(gamma0.abs() < crate::dynamics::MAX_STEP_STRAIN) {
+        return Err(Error::param(
+            "gamma0",
+            gamma0,
+            format!(
+                "the strain step must be smaller than {} in magnitude: one step would \
+                 shear the box by half its side or more",
+                crate::dynamics::MAX_STEP_STRAIN
             ),
         ));
     }
@@ -584,11 +595,14 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let p = QsParams {
-            gamma0: 0.0,
-            ..QsParams::default()
-        };
-        assert!(p.validate().is_err());
+        for gamma0 in [0.0, 0.5, -0.5, 1e300] {
+            let p = QsParams {
+                gamma0,
+                ..QsParams::default()
+            };
+            assert!(p.validate().is_err(), "γ₀ = {gamma0}");
+        }
+        assert!(check_gamma0(-0.499).is_ok());
         let p = QsParams {
             lf_pairs: LfPairs::Gap(-0.1),
             ..QsParams::default()
