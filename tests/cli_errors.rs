@@ -589,3 +589,23 @@ fn huge_and_tiny_values_are_printed_readably() {
     );
     assert!(!e.contains("0000000000"), "{e}");
 }
+
+#[test]
+fn negative_exponent_lists_reach_the_range_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = good_file(dir.path());
+    let out = dir.path().join("qs_out");
+    // `-0.5,1` is a value, not a flag: refused by ν's range, naming it.
+    let o = jamflow(&[
+        "qs",
+        good.to_str().unwrap(),
+        "--steps",
+        "2",
+        "--nu",
+        "-0.5,1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    fails_with(&o, &["`nu` = -0.5", "(0, 10]"]);
+    assert!(!out.exists(), "qs wrote nothing");
+}

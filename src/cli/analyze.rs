@@ -70,7 +70,7 @@ pub struct AnalyzeArgs {
     pub zeta: Option<f64>,
     /// MD: the drag exponent ν (default 1); QS: the exponents of η_QS(ν)
     /// (default 2/3,1,4/3). Comma-separated or repeated.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub nu: Vec<f64>,
     /// MD: the frames are of the LF model (pairwise normal damping of contacts,
     /// or across gaps below --lf-gap, as `jamflow md --lf`) instead of drag:

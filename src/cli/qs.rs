@@ -142,7 +142,12 @@ pub struct QsArgs {
     #[arg(long)]
     pub lf_gap: Option<f64>,
     /// Drag exponents ν of η_QS(ν), comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = [2.0 / 3.0, 1.0, 4.0 / 3.0])]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_values_t = [2.0 / 3.0, 1.0, 4.0 / 3.0]
+    )]
     pub nu: Vec<f64>,
     /// Output directory (created if missing).
     #[arg(short, long)]
