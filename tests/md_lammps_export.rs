@@ -224,6 +224,16 @@ fn refuses(args: &[&str], needles: &[&str], out: &Path) {
     assert!(!out.exists(), "{} was created for {args:?}", out.display());
 }
 
+/// `export-lammps HEAD… EXTRA… TAIL… -o OUT` as owned arguments.
+fn export_args(head: &[&str], extra: &[&str], tail: &[&str], out: &str) -> Vec<String> {
+    let mut v = vec!["export-lammps"];
+    v.extend_from_slice(head);
+    v.extend_from_slice(extra);
+    v.extend_from_slice(tail);
+    v.extend(["-o", out]);
+    v.into_iter().map(String::from).collect()
+}
+
 #[test]
 fn bad_parameters_are_refused_before_writing() {
     let tmp = tempfile::tempdir().unwrap();
@@ -231,15 +241,7 @@ fn bad_parameters_are_refused_before_writing() {
     let c = cfg.to_str().unwrap();
     let out = tmp.path().join("never");
     let o = out.to_str().unwrap();
-    let md = |extra: &[&'static str]| -> Vec<String> {
-        let mut v: Vec<String> = ["export-lammps", c, "md"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v.extend(["-o".to_string(), o.to_string()]);
-        v
-    };
+    let md = |extra: &[&str]| export_args(&[c, "md"], extra, &[], o);
     let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
         (
             md(&[
@@ -436,25 +438,8 @@ fn export_uses_the_run_commands_rules() {
     let c = cfg.to_str().unwrap();
     let out = tmp.path().join("never");
     let o = out.to_str().unwrap();
-    let md = |extra: &[&'static str]| -> Vec<String> {
-        let mut v: Vec<String> = ["export-lammps", c, "md"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v.extend(["--steps".to_string(), "10".to_string()]);
-        v.extend(["-o".to_string(), o.to_string()]);
-        v
-    };
-    let qs = |extra: &[&'static str]| -> Vec<String> {
-        let mut v: Vec<String> = ["export-lammps", c, "qs", "--steps", "2"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v.extend(["-o".to_string(), o.to_string()]);
-        v
-    };
+    let md = |extra: &[&str]| export_args(&[c, "md"], extra, &["--steps", "10"], o);
+    let qs = |extra: &[&str]| export_args(&[c, "qs", "--steps", "2"], extra, &[], o);
     let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
         (
             md(&["--rate", "1e300", "--zeta", "0.1", "--nu", "1"]),
