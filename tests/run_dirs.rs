@@ -288,11 +288,11 @@ fn a_flow_curve_with_a_failed_rate_writes_no_combined_table() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), "a.data", "1");
     let out = d.path().join("fc");
-    // γ̇ = 10 with dt = 0.05 (strain 0.5 per step; 40 steps, enough to average)
-    // blows up; 10⁻¹ finishes.
+    // γ̇ = 5 with dt = 0.05 (strain 0.25 per step; 80 steps, enough to average)
+    // blows up at its first step; 10⁻¹ finishes.
     fails_with(
-        &refs(&flowcurve(&cfg, "1e-1,10", "20", &out, &[])),
-        &["1 of 2 rates failed", "rate 1e1"],
+        &refs(&flowcurve(&cfg, "1e-1,5", "20", &out, &[])),
+        &["1 of 2 rates failed", "rate 5e0"],
     );
     assert!(out.join("rate_1e-1/summary.json").exists());
     assert!(!out.join("flowcurve.csv").exists());
@@ -720,8 +720,9 @@ fn a_run_clears_the_state_a_blown_up_run_left_in_its_directory() {
     let d = tempfile::tempdir().unwrap();
     let cfg = config(d.path(), "a.data", "1");
     let out = d.path().join("run");
-    // γ̇ = 10 blows up at once (no checkpoint), γ̇ = 3 at step 17 (after the
-    // checkpoint of step 10).
+    // γ̇ = 9.9 blows up at once (no checkpoint; 10, a step strain of ½, is
+    // refused before the run), γ̇ = 3 at step 17 (after the checkpoint of step
+    // 10).
     let blowup = |rate: &str, strain: &str, out: &Path, extra: &[&str]| {
         let base = [
             "md",
@@ -743,7 +744,7 @@ fn a_run_clears_the_state_a_blown_up_run_left_in_its_directory() {
         ];
         owned(&base, extra)
     };
-    fails_with(&refs(&blowup("10", "50", &out, &[])), &["last_good.data"]);
+    fails_with(&refs(&blowup("9.9", "50", &out, &[])), &["last_good.data"]);
     for f in ["last_good.data", "timeseries.csv", "traj.dump"] {
         assert!(out.join(f).exists(), "{f}");
     }
@@ -760,7 +761,10 @@ fn a_run_clears_the_state_a_blown_up_run_left_in_its_directory() {
     // A run that starts from the blow-up's last good state, in its directory,
     // keeps its input.
     let again = d.path().join("again");
-    fails_with(&refs(&blowup("10", "50", &again, &[])), &["last_good.data"]);
+    fails_with(
+        &refs(&blowup("9.9", "50", &again, &[])),
+        &["last_good.data"],
+    );
     let input = again.join("last_good.data");
     let bytes = std::fs::read(&input).unwrap();
     ok(&refs(&md(&input, &again, &[])));
